@@ -1,0 +1,1 @@
+"""The application above the services: the ``auv-mission`` command and its figures."""

@@ -1,0 +1,175 @@
+"""Figures: the world as in the paper's Fig. 1 and 4 (map, currents, obstacles, task graph).
+
+Drawn with matplotlib's object API (``Figure``, no pyplot), so no global backend state is touched.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Patch
+from numpy.typing import NDArray
+
+from services.world.model import World
+from services.world.seamap import SeaMap
+
+LAND_RGB = (0.80, 0.74, 0.58)
+WATER_RGB = (0.86, 0.93, 1.00)
+BAND_RGB = (0.55, 0.58, 0.62)
+
+
+def _figure(ax: Axes) -> Figure:
+    figure = ax.get_figure()
+    assert isinstance(figure, Figure)
+    return figure
+
+
+def map_image(seamap: SeaMap) -> NDArray[np.float64]:
+    """RGB image of the raster: land sand, coastal band grey (lighter further out), water blue."""
+    values = seamap.values.astype(float)
+    image = np.empty((*values.shape, 3))
+    image[:] = WATER_RGB
+    image[values == 0.0] = LAND_RGB
+    band = (values > 0.0) & (values < 1.0)
+    shade = (values[band] / 0.3)[:, np.newaxis]
+    image[band] = np.asarray(BAND_RGB) * (1 - 0.4 * shade) + np.asarray(WATER_RGB) * 0.4 * shade
+    return image
+
+
+def draw_map(ax: Axes, seamap: SeaMap) -> None:
+    x0, x1, y0, y1 = seamap.extent_m
+    ax.imshow(map_image(seamap), origin="lower", extent=(x0, x1, y0, y1), interpolation="nearest")
+
+
+def draw_currents(ax: Axes, world: World, arrows: int = 28) -> None:
+    """Current arrows of the true field over water."""
+    x = np.linspace(0, world.frame.width_m, arrows + 2)[1:-1]
+    y = np.linspace(0, world.frame.height_m, arrows + 2)[1:-1]
+    u, v = world.currents.on_grid(x, y)
+    gx, gy = np.meshgrid(x, y)
+    wet = world.seamap.value_at(gx, gy) > 0.0
+    quiver = ax.quiver(
+        gx[wet],
+        gy[wet],
+        u[wet],
+        v[wet],
+        color="#1f5f8b",
+        scale=18.0,
+        width=0.0025,
+        alpha=0.8,
+        zorder=2,
+    )
+    ax.quiverkey(quiver, 1.08, -0.06, 0.5, "current 0.5 m/s", labelpos="E", fontproperties={"size": 8})
+
+
+def draw_obstacles(ax: Axes, world: World) -> None:
+    """True obstacles (filled) and the uncertainty a fresh sonar contact leaves (dashed)."""
+    sonar = world.scenario.sonar
+    fresh = sonar.sigmas * sonar.position_sigma_m
+    for (x, y, _), r, t in zip(
+        world.obstacles.centers_m, world.obstacles.radii_m, world.obstacles.appear_time_s, strict=True
+    ):
+        sudden = t > 0
+        ax.add_patch(Circle((x, y), r, color="#c0392b", alpha=0.35 if sudden else 0.7, zorder=3))
+        ax.add_patch(Circle((x, y), r + fresh, fill=False, ls="--", lw=1.0, color="#c0392b", zorder=3))
+        if sudden:
+            ax.annotate(
+                f"t={t:.0f} s",
+                (x, y),
+                textcoords="offset points",
+                xytext=(0, r / 30 + 6),
+                ha="center",
+                fontsize=7,
+                color="#7b241c",
+                zorder=6,
+            )
+
+
+def draw_graph(ax: Axes, world: World) -> None:
+    """Edges (grey), task edges (coloured by weight, labelled with priority), waypoints, start, goal."""
+    pos = world.nodes_m[:, :2]
+    plain = [(pos[u], pos[v]) for u, v, t in world.graph.edges(data="task") if t is None]
+    ax.add_collection(LineCollection(plain, colors="0.35", linewidths=0.7, alpha=0.7, zorder=4))
+    task_edges = world.task_edges()
+    weights = np.array([world.graph.edges[e]["weight"] for e in task_edges])
+    segments = [(pos[u], pos[v]) for u, v in task_edges]
+    cmap = ListedColormap(colormaps["plasma"](np.linspace(0.0, 0.8, 256)))
+    lines = LineCollection(segments, array=weights, cmap=cmap, linewidths=3.0, zorder=5)
+    ax.add_collection(lines)
+    _figure(ax).colorbar(
+        lines,
+        ax=ax,
+        orientation="horizontal",
+        fraction=0.04,
+        pad=0.08,
+        aspect=40,
+        label=f"task edge weight ({world.scenario.tasks.weight_model} model); labels: priority",
+    )
+    for u, v in task_edges:
+        task = world.graph.edges[u, v]["task"]
+        mid = (pos[u] + pos[v]) / 2
+        ax.text(
+            mid[0],
+            mid[1],
+            f"{task.priority:.0f}",
+            fontsize=7,
+            ha="center",
+            va="center",
+            zorder=7,
+            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
+        )
+    ax.plot(pos[:, 0], pos[:, 1], "o", ms=3.5, color="black", zorder=6)
+    ax.plot(*pos[world.start], "s", ms=10, color="#e74c3c", mec="black", zorder=8)
+    ax.plot(*pos[world.goal], "s", ms=10, color="#27ae60", mec="black", zorder=8)
+
+
+def render_world(world: World, out: Path) -> Path:
+    """Write the world figure (the paper's Fig. 1 and 4 in one) as a PNG to ``out``."""
+    fig = Figure(figsize=(11, 10), dpi=110)
+    ax = fig.subplots()
+    draw_map(ax, world.seamap)
+    draw_currents(ax, world)
+    draw_obstacles(ax, world)
+    draw_graph(ax, world)
+    x0, x1, y0, y1 = world.seamap.extent_m
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ticks = np.arange(0, max(x1, y1) + 1, 1000)
+    ax.set_xticks(ticks[ticks <= x1], [f"{t / 1000:g}" for t in ticks[ticks <= x1]])
+    ax.set_yticks(ticks[ticks <= y1], [f"{t / 1000:g}" for t in ticks[ticks <= y1]])
+    west, _, south, _ = world.frame.bounds_deg()
+    ax.set_xlabel(f"east (km) from {abs(west):.4f}° {'E' if west >= 0 else 'W'}")
+    ax.set_ylabel(f"north (km) from {abs(south):.4f}° {'S' if south < 0 else 'N'}")
+    s = world.scenario
+    ax.set_title(
+        f"{s.name} (seed {s.seed}): {world.graph.number_of_nodes()} waypoints, "
+        f"{len(world.task_edges())} tasks, {world.obstacles.count} obstacles, "
+        f"{world.currents.count} vortices"
+    )
+    ax.legend(
+        handles=[
+            Patch(color=LAND_RGB, label="land"),
+            Patch(color=BAND_RGB, label="uncertain coast band"),
+            Patch(color="#c0392b", alpha=0.7, label="obstacle (faint: appears later)"),
+            Line2D([], [], ls="--", color="#c0392b", label="sonar uncertainty"),
+            Line2D([], [], color="0.35", label="edge"),
+            Line2D([], [], marker="s", ls="", color="#e74c3c", mec="black", label="start"),
+            Line2D([], [], marker="s", ls="", color="#27ae60", mec="black", label="goal"),
+        ],
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize=8,
+        framealpha=0.9,
+    )
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, bbox_inches="tight")
+    return out

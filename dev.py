@@ -1,0 +1,86 @@
+#!/usr/bin/env python3
+"""The quick start: sets up ``.venv`` with the pinned dependencies on first use, then runs.
+
+    python3 dev.py run    [ARGS...]   the main job (today: render the default world and describe it)
+    python3 dev.py test   [ARGS...]   the test suite (pytest; ARGS go to pytest)
+    python3 dev.py lint               ruff (lint and format check) and mypy
+    python3 dev.py setup              only create or update .venv
+
+Needs only Python 3.11+. ``.venv`` is rebuilt whenever ``requirements.lock`` or
+``pyproject.toml`` changes (a hash of both is kept in ``.venv/auv-mission.stamp``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+VENV = ROOT / ".venv"
+STAMP = VENV / "auv-mission.stamp"
+BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
+PYTHON = BIN / ("python.exe" if os.name == "nt" else "python")
+LOCK_INPUTS = ("requirements.lock", "pyproject.toml")
+
+
+def _fingerprint() -> str:
+    digest = hashlib.sha256()
+    for name in LOCK_INPUTS:
+        digest.update((ROOT / name).read_bytes())
+    return digest.hexdigest()
+
+
+def _pip(*args: str) -> None:
+    subprocess.run([str(PYTHON), "-m", "pip", "--disable-pip-version-check", "-q", *args], check=True)
+
+
+def setup() -> None:
+    """Create ``.venv`` and install the locked dependencies and the project (editable)."""
+    if sys.version_info < (3, 11):  # noqa: UP036 (dev.py may be started by an older python3)
+        sys.exit(f"dev.py: Python 3.11 or newer is needed, this is {sys.version.split()[0]}")
+    if STAMP.is_file() and STAMP.read_text().strip() == _fingerprint() and PYTHON.exists():
+        return
+    if not PYTHON.exists():
+        print(f"dev.py: creating {VENV} ...", file=sys.stderr, flush=True)
+        venv.EnvBuilder(with_pip=True, clear=True).create(VENV)
+    print("dev.py: installing the pinned dependencies (first run only) ...", file=sys.stderr, flush=True)
+    _pip("install", "-r", str(ROOT / "requirements.lock"))
+    _pip("install", "--no-deps", "-e", str(ROOT))
+    STAMP.write_text(_fingerprint() + "\n")
+
+
+def _run(*command: str | Path) -> int:
+    return subprocess.run([str(c) for c in command], cwd=ROOT).returncode
+
+
+def main(argv: list[str]) -> int:
+    if not argv or argv[0] not in {"run", "test", "lint", "setup"}:
+        print(__doc__, file=sys.stderr)
+        return 2
+    action, rest = argv[0], argv[1:]
+    setup()
+    if action == "setup":
+        return 0
+    if action == "run":
+        out = ROOT / "out"
+        args = rest or ["--out", str(out / "world.png")]
+        return _run(BIN / "auv-mission", "world", "render", *args)
+    if action == "test":
+        return _run(PYTHON, "-m", "pytest", *rest)
+    for command in (
+        (BIN / "ruff", "check", "."),
+        (BIN / "ruff", "format", "--check", "."),
+        (BIN / "mypy",),
+    ):
+        code = _run(*command)
+        if code:
+            return code
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,1 @@
+"""The world service: the operating field (real coastline, currents, obstacles, task graph)."""
