@@ -24,6 +24,10 @@ LAMB_PEAK_FACTOR = 0.10156833757707781
 """``max_s (1 - exp(-s^2)) / (2 pi s)``: a vortex's peak speed is this times strength/radius."""
 
 
+TINY_R2 = 1e-200
+"""Squared distances below this (m^2) are taken as this: keeps eq. 5 finite at a vortex centre."""
+
+
 def lamb_peak_speed_mps(strength_m2ps: ArrayLike, radius_m: ArrayLike) -> NDArray[np.float64]:
     """The largest speed one Lamb vortex reaches (at 1.1209 radii from its centre)."""
     peak = LAMB_PEAK_FACTOR * np.abs(np.asarray(strength_m2ps, float)) / np.asarray(radius_m, float)
@@ -73,12 +77,12 @@ class LambField:
         for (x0, y0), radius, strength in zip(self.centers_m, self.radii_m, self.strengths_m2ps, strict=True):
             dx = x - x0
             dy = y - y0
-            r2 = dx * dx + dy * dy
-            inv_l2 = 1.0 / (radius * radius)
-            # (1 - exp(-r^2/l^2)) / r^2, with its limit 1/l^2 at the centre.
-            safe_r2 = np.where(r2 > 1e-12 * radius * radius, r2, 1.0)
-            bracket = np.where(r2 > 1e-12 * radius * radius, -np.expm1(-r2 * inv_l2) / safe_r2, inv_l2)
-            scale = (strength / (2.0 * np.pi)) * bracket
+            r2 = np.maximum(dx * dx + dy * dy, TINY_R2)
+            # (1 - exp(-r^2/l^2)) / r^2 with expm1, exact down to r^2 = TINY_R2 where it is 1/l^2
+            # to machine precision; at the centre itself dx = dy = 0, so the flow is still.
+            scale = np.expm1(r2 * (-1.0 / (radius * radius)))
+            scale /= r2
+            scale *= -strength / (2.0 * np.pi)
             u -= scale * dy
             v += scale * dx
         return u, v

@@ -99,6 +99,7 @@ class ObstaclesConfig:
     lateral_sigma_m: float = 100.0
     clearance_m: float = 50.0
     sudden: int = 2
+    """How many of ``count`` appear later (when not given: 2, or ``count`` if that is less)."""
     appear_time_s: Interval = (600.0, 3600.0)
     obstacles: tuple[ObstacleSpec, ...] = ()
 
@@ -344,13 +345,14 @@ def _obstacles(t: Fields) -> ObstaclesConfig:
             )
         )
         o.done()
+    count = t.integer("count", d.count, ge=0, le=1000)
     out = ObstaclesConfig(
-        count=t.integer("count", d.count, ge=0, le=1000),
+        count=count,
         radius_m=t.interval("radius_m", d.radius_m, gt=0.0),
         depth_m=t.interval("depth_m", d.depth_m),
         lateral_sigma_m=t.number("lateral_sigma_m", d.lateral_sigma_m, ge=0.0),
         clearance_m=t.number("clearance_m", d.clearance_m, ge=0.0),
-        sudden=t.integer("sudden", d.sudden, ge=0),
+        sudden=t.integer("sudden", min(d.sudden, count), ge=0),
         appear_time_s=t.interval("appear_time_s", d.appear_time_s, ge=0.0),
         obstacles=tuple(listed),
     )

@@ -24,8 +24,9 @@ class InputError(ValueError):
 
 
 def _show(value: object) -> str:
+    """The value as the user wrote it; long lists and tables are cut, strings (paths) never."""
     text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
+    return text if isinstance(value, str) or len(text) <= 80 else text[:77] + "..."
 
 
 _MISSING = object()

@@ -1,1 +1,1 @@
-"""The services of the mission system, one folder each: pure algorithm modules plus, later, a thin ``service.py``."""
+"""The services of the mission system, one folder each: pure algorithm modules and a thin ``service.py``."""

@@ -62,7 +62,7 @@ class Coastline:
 
     def land_paths(self) -> list[MplPath]:
         """Closed matplotlib paths of the land polygons (level 1), lon/lat."""
-        return [MplPath(p, closed=True) for p in self.polygons(level=1) if len(p) >= 3]
+        return [MplPath(p) for p in self.polygons(level=1) if len(p) >= 3]
 
     def is_land(self, lat_deg: NDArray[np.float64], lon_deg: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Whether each point is inside a land polygon (lakes count as land: not navigable)."""

@@ -149,6 +149,10 @@ def generate_nodes_and_edges(
     """Waypoints and edges by the rule above; the listed ones when the scenario gives them."""
     if cfg.nodes:
         nodes = np.array(cfg.nodes, dtype=float)
+        wet = seamap.is_navigable(nodes[:, 0], nodes[:, 1])
+        if not wet.all():
+            i = int(np.flatnonzero(~wet)[0])
+            raise InputError(f"graph.nodes[{i}]", cfg.nodes[i], "is not on navigable water")
         edges = np.array(cfg.edges, dtype=np.int64).reshape(-1, 2)
         graph = nx.Graph()
         graph.add_nodes_from(range(len(nodes)))

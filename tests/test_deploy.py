@@ -1,0 +1,53 @@
+"""compose.yaml and the Dockerfile, checked statically (no Docker engine runs here)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from auv_mission.cli import build_parser
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _compose() -> dict[str, Any]:
+    data = yaml.safe_load((ROOT / "compose.yaml").read_text())
+    assert isinstance(data, dict)
+    return data
+
+
+def test_every_service_runs_an_existing_command() -> None:
+    services = _compose()["services"]
+    assert services
+    parser = build_parser()
+    for name, service in services.items():
+        command = service["command"]
+        assert isinstance(command, list), name
+        args = parser.parse_args(command)  # exits (fails the test) on an unknown command or option
+        assert callable(args.func), name
+
+
+def test_services_use_the_project_image_and_mount_what_they_name() -> None:
+    for name, service in _compose()["services"].items():
+        assert service["build"] == ".", name
+        mounts = {v.split(":")[1] for v in service["volumes"]}
+        for arg in service["command"]:
+            if arg.startswith("/"):
+                assert any(arg.startswith(m + "/") for m in mounts), f"{name}: {arg} is not on a volume"
+        for volume in service["volumes"]:
+            source = volume.split(":")[0]
+            if source != "./out":
+                assert (ROOT / source).exists(), f"{name}: {source}"
+
+
+def test_dockerfile_copies_what_exists_and_runs_the_console_script() -> None:
+    text = (ROOT / "Dockerfile").read_text()
+    for line in text.splitlines():
+        if line.startswith("COPY "):
+            for source in line.split()[1:-1]:
+                assert (ROOT / source).exists(), source
+    assert re.search(r'^ENTRYPOINT \["auv-mission"\]$', text, re.M)
+    assert "requirements.lock" in text
