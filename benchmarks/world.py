@@ -30,22 +30,22 @@ from services.world.seamap import rasterise
 POINTS = 1_000_000
 
 
-def best_of(repeats: int, func: Callable[[], object]) -> float:
+def timings(repeats: int, func: Callable[[], object]) -> list[float]:
+    """Wall seconds of ``repeats`` calls of ``func``."""
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
         func()
         times.append(time.perf_counter() - start)
-    return min(times)
+    return times
+
+
+def best_of(repeats: int, func: Callable[[], object]) -> float:
+    return min(timings(repeats, func))
 
 
 def median_of(repeats: int, func: Callable[[], object]) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return statistics.median(timings(repeats, func))
 
 
 def bench_currents(repeats: int) -> None:
