@@ -58,11 +58,6 @@ class LambField:
         object.__setattr__(self, "radii_m", radii)
         object.__setattr__(self, "strengths_m2ps", strengths)
 
-    @classmethod
-    def still(cls) -> LambField:
-        """No current at all."""
-        return cls(np.zeros((0, 2)), np.zeros(0), np.zeros(0))
-
     @property
     def count(self) -> int:
         return len(self.radii_m)

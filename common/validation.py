@@ -80,9 +80,6 @@ class Fields:
         """The dotted path of ``key`` within this table."""
         return f"{self._path}.{key}" if self._path else key
 
-    def has(self, key: str) -> bool:
-        return key in self._table
-
     def raw(self, key: str, default: Any = _MISSING) -> Any:
         """The value as given; a missing field without a default is an error."""
         self._seen.add(key)
@@ -105,10 +102,6 @@ class Fields:
         value = self.raw(key, _MISSING if default is None else default)
         return check_number(self.name(key), value, gt=gt, ge=ge, lt=lt, le=le)
 
-    def optional_number(self, key: str, *, gt: float | None = None, ge: float | None = None) -> float | None:
-        value = self.raw(key, None)
-        return None if value is None else check_number(self.name(key), value, gt=gt, ge=ge)
-
     def integer(
         self, key: str, default: int | None = None, *, ge: int | None = None, le: int | None = None
     ) -> int:
@@ -129,12 +122,6 @@ class Fields:
             raise InputError(self.name(key), value, "must be a string")
         if choices and value not in choices:
             raise InputError(self.name(key), value, "must be one of " + ", ".join(choices))
-        return value
-
-    def boolean(self, key: str, default: bool) -> bool:
-        value = self.raw(key, default)
-        if not isinstance(value, bool):
-            raise InputError(self.name(key), value, "must be true or false")
         return value
 
     def vector(self, key: str, length: int, default: Sequence[float] | None = None) -> tuple[float, ...]:

@@ -75,13 +75,6 @@ class SeaMap:
         row, col, inside = self.cell_of(x_m, y_m)
         return inside & self.navigable[row, col]
 
-    def cell_centers_m(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The 1-D x and y coordinates of the cell centres."""
-        rows, cols = self.shape
-        return (np.arange(cols, dtype=np.float64) + 0.5) * self.cell_m, (
-            np.arange(rows, dtype=np.float64) + 0.5
-        ) * self.cell_m
-
     def counts(self) -> dict[str, int]:
         """How many cells are land, coastal band, water, and navigable."""
         return {
