@@ -11,14 +11,17 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
-from common.validation import InputError
+import numpy as np
+
+from common.validation import InputError, check_number
 
 if TYPE_CHECKING:
     from services.world.model import World
 
 PROG = "auv-mission"
+PLANNER_NAMES = ("de", "exact")
 
 
 def _scenario_options(parser: argparse.ArgumentParser) -> None:
@@ -56,7 +59,7 @@ def cmd_world_render(args: argparse.Namespace) -> int:
 
 
 def cmd_world_route_problem(args: argparse.Namespace) -> int:
-    text = json_lines(_world(args).route_problem())
+    text = json_lines(_world(args).route_problem().to_dict())
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text + "\n", encoding="utf-8")
@@ -88,6 +91,46 @@ def json_lines(document: dict[str, Any]) -> str:
     return "{\n" + ",\n".join(lines) + "\n}"
 
 
+def cmd_route(args: argparse.Namespace) -> int:
+    from common.route_problem import route_problem_from_dict
+    from common.scenario import load_scenario
+    from services.route_planner.planner import plan_route
+
+    problem = route_problem_from_dict(read_json(args.problem, "PROBLEM.json"))
+    if args.seed is not None and args.seed < 0:
+        raise InputError("--seed", args.seed, "must be >= 0")
+    check_number("--time-limit", args.time_limit, gt=0.0)
+    config = load_scenario(args.scenario).route_planner
+    rng = np.random.default_rng(args.seed if args.seed is not None else 0)
+    result = plan_route(problem, args.planner, rng, config, time_limit_s=args.time_limit)
+    if args.json:
+        print(json.dumps(result.to_dict()))
+        return 0
+    if not result.feasible:
+        print(f"no feasible route ({result.message}); cpu {result.cpu_s:.3f} s")
+        return 0
+    print(f"route    {' '.join(map(str, result.nodes))}")
+    plain = len(result.nodes) - 1 - result.tasks
+    left = problem.time_budget_s - result.time_s
+    print(f"weight   {result.weight:.3f} from {result.tasks} tasks and {plain} plain edges")
+    print(f"time     {result.time_s:.1f} s of {problem.time_budget_s:g} s ({left:.1f} s left)")
+    proof = "proved optimal" if result.optimal else result.message
+    print(f"planner  {result.planner}: {proof}; cpu {result.cpu_s:.3f} s")
+    return 0
+
+
+def read_json(path: Path, label: str) -> object:
+    """A JSON file, or an :class:`InputError` that names it."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise InputError(label, str(path), "no such file") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(label, str(path), f"cannot be read ({exc})") from exc
+    except json.JSONDecodeError as exc:
+        raise InputError(label, str(path), f"is not valid JSON ({exc})") from exc
+
+
 def format_summary(summary: dict[str, Any]) -> str:
     """The world summary as a few lines for people."""
     m, g, t = summary["map"], summary["graph"], summary["tasks"]
@@ -114,8 +157,15 @@ def format_summary(summary: dict[str, Any]) -> str:
     )
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr (CONTRACTS.md), exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=PROG, description="Plan and fly AUV missions (DEFO).")
+    parser = _Parser(prog=PROG, description="Plan and fly AUV missions (DEFO).")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     world = commands.add_parser("world", help="the operating field: map, currents, obstacles, task graph")
@@ -152,6 +202,15 @@ def build_parser() -> argparse.ArgumentParser:
     extract.add_argument("--max-level", type=int, default=4, choices=range(1, 7), metavar="1-6")
     extract.add_argument("--out", type=Path, required=True, help="extract file to write (.npz)")
     extract.set_defaults(func=cmd_world_extract_coastline)
+
+    route = commands.add_parser("route", help="solve one route problem (CONTRACTS.md) in-process")
+    route.add_argument("problem", type=Path, metavar="PROBLEM.json", help="the route problem")
+    route.add_argument("--planner", choices=PLANNER_NAMES, default="de", help="de (default) or exact")
+    route.add_argument("--seed", type=int, help="seed of the DE planner (default 0)")
+    route.add_argument("--scenario", type=Path, help="take the planner parameters from this scenario")
+    route.add_argument("--time-limit", type=float, default=60.0, help="exact planner: seconds (default 60)")
+    route.add_argument("--json", action="store_true", help="print one JSON document")
+    route.set_defaults(func=cmd_route)
     return parser
 
 

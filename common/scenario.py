@@ -189,14 +189,32 @@ class MissionConfig:
     time_budget_s: float = 7200.0
 
 
+ROUTE_OBJECTIVES = ("weight", "paper-cost")
+
+
 @dataclass(frozen=True)
 class RoutePlannerConfig:
-    """Differential Evolution (section 4.1), the paper's parameters."""
+    """Differential Evolution (section 4.1): the paper's parameters, then our additions.
+
+    ``greed`` adds ``greed * (edge weight per second, scaled to [0, 1])`` to a node's key when
+    the decoder chooses the next node (0: keys alone, as in the paper); ``budget_aware`` only
+    offers steps from which the goal is still reachable in time; ``polish`` runs local search on
+    the ``polish_top`` best final routes; the search stops after ``patience`` generations without
+    improvement. ``objective``: ``"weight"`` (eq. 16-17) or ``"paper-cost"`` (eq. 22-23 with
+    ``phi = [phi1, phi2]``).
+    """
 
     population: int = 100
     scale_factor: Interval = (0.2, 0.8)
     crossover_rate: float = 0.2
     generations: int = 100
+    patience: int = 25
+    greed: float = 1.0
+    budget_aware: bool = True
+    polish: bool = True
+    polish_top: int = 2
+    objective: str = "weight"
+    phi: Interval = (1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -476,7 +494,16 @@ def _route_planner(t: Fields) -> RoutePlannerConfig:
         scale_factor=t.interval("scale_factor", d.scale_factor, gt=0.0, le=2.0),
         crossover_rate=t.number("crossover_rate", d.crossover_rate, ge=0.0, le=1.0),
         generations=t.integer("generations", d.generations, ge=1),
+        patience=t.integer("patience", d.patience, ge=1),
+        greed=t.number("greed", d.greed, ge=0.0),
+        budget_aware=t.boolean("budget_aware", d.budget_aware),
+        polish=t.boolean("polish", d.polish),
+        polish_top=t.integer("polish_top", d.polish_top, ge=1),
+        objective=t.string("objective", d.objective, choices=ROUTE_OBJECTIVES),
+        phi=_point2(t.vector("phi", 2, d.phi)),
     )
+    if min(out.phi) < 0.0:
+        raise InputError(t.name("phi"), list(out.phi), "must be two numbers >= 0")
     t.done()
     return out
 

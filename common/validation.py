@@ -124,6 +124,12 @@ class Fields:
             raise InputError(self.name(key), value, "must be one of " + ", ".join(choices))
         return value
 
+    def boolean(self, key: str, default: bool) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise InputError(self.name(key), value, "must be true or false")
+        return value
+
     def vector(self, key: str, length: int, default: Sequence[float] | None = None) -> tuple[float, ...]:
         """A list of ``length`` finite numbers."""
         value = self.raw(key, _MISSING if default is None else list(default))

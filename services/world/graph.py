@@ -14,28 +14,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import Delaunay, QhullError
 
+from common.route_problem import RouteProblem, Task
 from common.scenario import GraphConfig, TasksConfig
 from common.validation import InputError
 from services.world.seamap import SeaMap
-
-
-@dataclass(frozen=True)
-class Task:
-    """Eq. 1: priority in [1, 10], risk in (0, 100] percent, duration in seconds."""
-
-    priority: float
-    risk_pct: float
-    duration_s: float
-
-    def to_dict(self) -> dict[str, float]:
-        return {"priority": self.priority, "risk": self.risk_pct, "duration_s": self.duration_s}
 
 
 def edge_weight(task: Task | None, model: str, plain_edge_weight: float = 1.0) -> float:
@@ -251,22 +238,22 @@ def route_problem(
     time_budget_s: float,
     speed_mps: float,
     plain_edge_weight: float,
-) -> dict[str, object]:
-    """The route problem of CONTRACTS.md; every edge carries the world's explicit ``weight``."""
-    return {
-        "nodes": [[round(c, 3) for c in graph.nodes[i]["pos"]] for i in range(graph.number_of_nodes())],
-        "edges": [
-            {
-                "u": u,
-                "v": v,
-                "task": data["task"].to_dict() if data["task"] else None,
-                "weight": data["weight"],
-            }
-            for u, v, data in sorted(graph.edges(data=True))
-        ],
-        "start": start,
-        "goal": goal,
-        "time_budget_s": time_budget_s,
-        "speed_mps": speed_mps,
-        "plain_edge_weight": plain_edge_weight,
-    }
+) -> RouteProblem:
+    """The route problem of CONTRACTS.md; every edge carries the world's explicit weight."""
+    nodes = np.array([graph.nodes[i]["pos"] for i in range(graph.number_of_nodes())], dtype=float)
+    edges = sorted(graph.edges(data=True))
+    tasks = [data["task"] for _, _, data in edges]
+    return RouteProblem(
+        nodes_m=nodes,
+        edges=np.array([(u, v) for u, v, _ in edges], dtype=np.int64).reshape(-1, 2),
+        weights=np.array([data["weight"] for _, _, data in edges], dtype=float),
+        has_task=np.array([t is not None for t in tasks], dtype=bool),
+        priority=np.array([t.priority if t else 0.0 for t in tasks]),
+        risk_pct=np.array([t.risk_pct if t else 0.0 for t in tasks]),
+        duration_s=np.array([t.duration_s if t else 0.0 for t in tasks]),
+        start=start,
+        goal=goal,
+        time_budget_s=time_budget_s,
+        speed_mps=speed_mps,
+        plain_edge_weight=plain_edge_weight,
+    )

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from common.currents import LambField
 from common.geo import LocalFrame
+from common.route_problem import RouteProblem
 from common.scenario import Scenario
 from common.validation import InputError
 from services.world import coastline as coast
@@ -54,7 +55,7 @@ class World:
     def task_edges(self) -> list[tuple[int, int]]:
         return sorted((u, v) for u, v, t in self.graph.edges(data="task") if t is not None)
 
-    def route_problem(self) -> dict[str, object]:
+    def route_problem(self) -> RouteProblem:
         """The route problem of CONTRACTS.md for the whole mission."""
         s = self.scenario
         return route_problem(

@@ -543,7 +543,7 @@ def test_listed_scenario_builds_exactly_that_world(listed_path: Path) -> None:
     np.testing.assert_array_equal(world.currents.strengths_m2ps, [40, -25.5])
     assert world.currents_known.count == 2
 
-    problem = world.route_problem()
+    problem = world.route_problem().to_dict()
     assert problem["start"] == 0
     assert problem["goal"] == 4
     assert problem["nodes"] == [list(p) for p in LISTED_NODES]

@@ -92,7 +92,7 @@ def test_paper_weight_model_changes_only_the_weights(world: World) -> None:
 
 
 def test_route_problem_follows_the_contract(world: World) -> None:
-    problem = json.loads(json.dumps(world.route_problem()))
+    problem = json.loads(json.dumps(world.route_problem().to_dict()))
     assert set(problem) == {
         "nodes",
         "edges",

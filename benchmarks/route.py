@@ -1,0 +1,157 @@
+"""Route planner benchmark: DE against the exact optimum on paper-size problems, and scaling.
+
+    .venv/bin/python benchmarks/route.py [--problems 100] [--scaling 5] [--time-limit 60]
+
+Problems are the paper's (section 5) on the real map: waypoints U(30, 50), 15 tasks, 7200 s,
+from the default scenario with seeds 1000, 1001, ... For each, the exact planner (MILP, HiGHS)
+gives the optimum; DE runs in several configurations, from the paper's alone to ours, so the
+table says what each addition buys. Then: tasks done under eq. 3 as printed and under the
+default weights, and under the paper's route cost (eq. 22-23). CPU seconds are process time on
+one core. Last, a scaling table for 50-500 waypoints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from dataclasses import replace
+
+import numpy as np
+from tqdm import tqdm
+
+from common.route_problem import RouteProblem
+from common.scenario import GraphConfig, RoutePlannerConfig, Scenario, TasksConfig
+from services.route_planner.planner import RouteResult, plan_route
+from services.world.model import build_world
+
+PAPER = RoutePlannerConfig(greed=0.0, budget_aware=False, polish=False, patience=10**6)
+VARIANTS = [
+    ("paper DE (keys only, no budget check, 100 generations)", PAPER),
+    ("+ budget-aware decoder", replace(PAPER, budget_aware=True)),
+    ("+ greedy bias (greed 1)", replace(PAPER, budget_aware=True, greed=1.0)),
+    ("+ local search on the 2 best", replace(PAPER, budget_aware=True, greed=1.0, polish=True)),
+    ("+ early stop (patience 25) = default", RoutePlannerConfig()),
+    ("default, population 200", replace(RoutePlannerConfig(), population=200)),
+]
+
+
+def problem_for(seed: int, waypoints: tuple[int, int] = (30, 50), model: str = "intent") -> RouteProblem:
+    scenario = replace(
+        Scenario(seed=seed),
+        graph=replace(GraphConfig(), waypoints=waypoints),
+        tasks=replace(TasksConfig(), weight_model=model),
+    )
+    return build_world(scenario).route_problem()
+
+
+def timed_exact(problem: RouteProblem, limit_s: float) -> tuple[RouteResult, float]:
+    start = time.perf_counter()
+    result = plan_route(problem, "exact", time_limit_s=limit_s)
+    return result, time.perf_counter() - start
+
+
+def describe(values: list[float]) -> str:
+    v = np.array(values)
+    return f"median {np.median(v):.4f}  p5 {np.percentile(v, 5):.4f}  worst {v.min():.4f}"
+
+
+def paper_size(count: int, limit_s: float) -> None:
+    seeds = range(1000, 1000 + count)
+    problems = [problem_for(s) for s in seeds]
+    optimum: list[RouteResult] = []
+    walls: list[float] = []
+    for p in tqdm(problems, desc="exact", leave=False):
+        result, wall = timed_exact(p, limit_s)
+        optimum.append(result)
+        walls.append(wall)
+    proved = sum(r.optimal for r in optimum)
+    print(
+        f"paper-size problems: {count} (waypoints {min(p.node_count for p in problems)}-"
+        f"{max(p.node_count for p in problems)}, 15 tasks, 7200 s); exact proved {proved}/{count}"
+    )
+    print(
+        f"  exact planner: wall s median {statistics.median(walls):.2f}  max {max(walls):.2f}; "
+        f"CPU s median {statistics.median(r.cpu_s for r in optimum):.2f}  "
+        f"max {max(r.cpu_s for r in optimum):.2f}"
+    )
+    print(
+        f"  {'DE configuration':56s} {'weight ratio to optimum':44s} {'feasible':8s} {'CPU s median/max':16s}"
+    )
+    for label, config in VARIANTS:
+        ratios, cpu, ok = [], [], 0
+        for seed, p, best in tqdm(
+            list(zip(seeds, problems, optimum, strict=True)), desc=label[:20], leave=False
+        ):
+            r = plan_route(p, "de", np.random.default_rng(seed), config)
+            ratios.append(r.weight / best.weight if best.weight > 0 else 1.0)
+            cpu.append(r.cpu_s)
+            ok += r.feasible
+        print(
+            f"  {label:56s} {describe(ratios):44s} {ok / count:8.0%} "
+            f"{statistics.median(cpu):.3f}/{max(cpu):.3f}"
+        )
+    weight_models(seeds, optimum, limit_s)
+
+
+def weight_models(seeds: range, optimum: list[RouteResult], limit_s: float) -> None:
+    """Tasks done by the optimal route (and DE's) under each weight model and objective."""
+    print("  tasks done per mission (of 15), by the weights the route maximises:")
+    rows: dict[str, list[int]] = {"intent, exact": [r.tasks for r in optimum]}
+    rows["intent, DE"] = []
+    rows["paper eq. 3, exact"] = []
+    rows["paper eq. 3, DE"] = []
+    rows["paper cost eq. 22-23, DE"] = []
+    for seed in tqdm(seeds, desc="weight models", leave=False):
+        intent, literal = problem_for(seed), problem_for(seed, model="paper")
+        rows["intent, DE"].append(plan_route(intent, "de", np.random.default_rng(seed)).tasks)
+        rows["paper eq. 3, exact"].append(timed_exact(literal, limit_s)[0].tasks)
+        rows["paper eq. 3, DE"].append(plan_route(literal, "de", np.random.default_rng(seed)).tasks)
+        cost = replace(RoutePlannerConfig(), objective="paper-cost")
+        rows["paper cost eq. 22-23, DE"].append(
+            plan_route(intent, "de", np.random.default_rng(seed), cost).tasks
+        )
+    for label, tasks in rows.items():
+        t = np.array(tasks)
+        spread = f"min {t.min():2d}  max {t.max():2d}"
+        print(f"    {label:28s} mean {t.mean():5.2f}  median {np.median(t):4.1f}  {spread}")
+
+
+def scaling(per_size: int, limit_s: float) -> None:
+    print(f"scaling ({per_size} problems per size, exact time limit {limit_s:g} s):")
+    header = ("waypoints", "edges", "DE CPU s", "exact wall s", "proved", "DE/exact")
+    print("  " + " ".join(f"{h:>{w}s}" for h, w in zip(header, (9, 6, 9, 13, 7, 9), strict=True)))
+    for n in (50, 100, 200, 500):
+        cpu, wall, ratios, proved, edges = [], [], [], 0, []
+        for seed in range(2000, 2000 + per_size):
+            p = problem_for(seed, waypoints=(n, n))
+            edges.append(p.edge_count)
+            de = plan_route(p, "de", np.random.default_rng(seed))
+            ex, w = timed_exact(p, limit_s)
+            cpu.append(de.cpu_s)
+            wall.append(w)
+            proved += ex.optimal
+            if ex.optimal and ex.weight > 0:
+                ratios.append(de.weight / ex.weight)
+        ratio = f"{min(ratios):.3f}-{max(ratios):.3f}" if ratios else "n/a"
+        print(
+            f"  {n:9d} {int(np.median(edges)):6d} {statistics.median(cpu):9.3f} "
+            f"{statistics.median(wall):13.2f} {proved:4d}/{per_size} {ratio:>9s}"
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--problems", type=int, default=100)
+    parser.add_argument("--scaling", type=int, default=5, help="problems per size in the scaling table")
+    parser.add_argument("--time-limit", type=float, default=60.0, help="exact planner limit, seconds")
+    args = parser.parse_args()
+    paper_size(args.problems, args.time_limit)
+    if args.scaling:
+        scaling(args.scaling, args.time_limit)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,192 @@
+"""The route problem of CONTRACTS.md: read, validated and held as arrays.
+
+The world writes it, the route planners solve it, the vehicle sends it again (from where it is,
+without the edges already used, with the time that is left) when it re-routes (section 4.3).
+
+Beyond CONTRACTS.md a problem may carry ``"excluded_edges": [[u, v], ...]``: edges a route must
+not use (those already flown). Edge weights are the problem's own: an edge's explicit
+``"weight"``, else eq. 3 (``priority / risk`` for a task edge, ``plain_edge_weight`` otherwise).
+Edge times are eq. 3 too: ``length / speed + duration``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from common.validation import Fields, InputError, check_vector
+
+
+@dataclass(frozen=True)
+class Task:
+    """Eq. 1: priority in [1, 10], risk in (0, 100] percent, duration in seconds."""
+
+    priority: float
+    risk_pct: float
+    duration_s: float
+
+    def to_dict(self) -> dict[str, float]:
+        return {"priority": self.priority, "risk": self.risk_pct, "duration_s": self.duration_s}
+
+
+@dataclass(frozen=True, eq=False)
+class RouteProblem:
+    """A route problem as arrays. Edge ``e`` joins ``edges[e, 0]`` and ``edges[e, 1]`` (undirected).
+
+    ``priority``/``risk_pct``/``duration_s`` are 0 on plain edges (``has_task`` False).
+    """
+
+    nodes_m: NDArray[np.float64]
+    edges: NDArray[np.int64]
+    weights: NDArray[np.float64]
+    has_task: NDArray[np.bool_]
+    priority: NDArray[np.float64]
+    risk_pct: NDArray[np.float64]
+    duration_s: NDArray[np.float64]
+    start: int
+    goal: int
+    time_budget_s: float
+    speed_mps: float
+    plain_edge_weight: float = 1.0
+    excluded: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    def __post_init__(self) -> None:
+        if self.excluded.shape != (len(self.edges),):
+            object.__setattr__(self, "excluded", np.zeros(len(self.edges), dtype=bool))
+
+    @property
+    def node_count(self) -> int:
+        return len(self.nodes_m)
+
+    @property
+    def edge_count(self) -> int:
+        return len(self.edges)
+
+    @property
+    def lengths_m(self) -> NDArray[np.float64]:
+        a, b = self.nodes_m[self.edges[:, 0]], self.nodes_m[self.edges[:, 1]]
+        return np.asarray(np.linalg.norm(a - b, axis=1), dtype=np.float64)
+
+    @property
+    def times_s(self) -> NDArray[np.float64]:
+        """Eq. 3: ``t_ij = d_ij / |v| + delta_ij``."""
+        return self.lengths_m / self.speed_mps + self.duration_s
+
+    def rerouted(self, start: int, used_edges: list[tuple[int, int]], time_left_s: float) -> RouteProblem:
+        """The problem from ``start`` with ``used_edges`` excluded and ``time_left_s`` to go (4.3)."""
+        excluded = self.excluded | self.edge_mask(used_edges)
+        return replace(self, start=start, time_budget_s=time_left_s, excluded=excluded)
+
+    def edge_mask(self, pairs: list[tuple[int, int]]) -> NDArray[np.bool_]:
+        """Which edges join one of the node ``pairs`` (either direction)."""
+        keys = {(min(u, v), max(u, v)) for u, v in pairs}
+        lo = np.minimum(self.edges[:, 0], self.edges[:, 1])
+        hi = np.maximum(self.edges[:, 0], self.edges[:, 1])
+        return np.array([(int(a), int(b)) in keys for a, b in zip(lo, hi, strict=True)], dtype=bool)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document of CONTRACTS.md (with every edge's explicit weight)."""
+        edges = []
+        for e, (u, v) in enumerate(self.edges):
+            task = (
+                Task(float(self.priority[e]), float(self.risk_pct[e]), float(self.duration_s[e])).to_dict()
+                if self.has_task[e]
+                else None
+            )
+            edges.append({"u": int(u), "v": int(v), "task": task, "weight": float(self.weights[e])})
+        out: dict[str, Any] = {
+            "nodes": [[round(float(c), 3) for c in p] for p in self.nodes_m],
+            "edges": edges,
+            "start": self.start,
+            "goal": self.goal,
+            "time_budget_s": self.time_budget_s,
+            "speed_mps": self.speed_mps,
+            "plain_edge_weight": self.plain_edge_weight,
+        }
+        if self.excluded.any():
+            out["excluded_edges"] = [[int(u), int(v)] for u, v in self.edges[self.excluded]]
+        return out
+
+
+def route_problem_from_dict(data: object) -> RouteProblem:
+    """Validate the JSON document of CONTRACTS.md; a bad field raises :class:`InputError`."""
+    root = Fields(data)
+    raw_nodes = root.raw("nodes")
+    if not isinstance(raw_nodes, list) or not raw_nodes:
+        raise InputError("nodes", raw_nodes, "must be a non-empty list of [x, y, z]")
+    nodes = np.array([check_vector(f"nodes[{i}]", p, 3) for i, p in enumerate(raw_nodes)], dtype=float)
+    n = len(nodes)
+    plain = root.number("plain_edge_weight", 1.0, ge=0.0)
+    raw_edges = root.tables("edges")
+    edges = np.zeros((len(raw_edges), 2), dtype=np.int64)
+    weights = np.zeros(len(raw_edges))
+    has_task = np.zeros(len(raw_edges), dtype=bool)
+    priority, risk, duration = (np.zeros(len(raw_edges)) for _ in range(3))
+    seen: dict[tuple[int, int], int] = {}
+    for e, item in enumerate(raw_edges):
+        u = _node_index(item, "u", n)
+        v = _node_index(item, "v", n)
+        if u == v:
+            raise InputError(item.name("v"), v, "must differ from u (no self-loops)")
+        key = (min(u, v), max(u, v))
+        if key in seen:
+            raise InputError(item.name("v"), v, f"edge {u}-{v} is already edges[{seen[key]}]")
+        seen[key] = e
+        edges[e] = (u, v)
+        task = item.raw("task", None)
+        if task is not None:
+            t = Fields(task, item.name("task"))
+            priority[e] = t.number("priority", ge=1.0, le=10.0)
+            risk[e] = t.number("risk", gt=0.0, le=100.0)
+            duration[e] = t.number("duration_s", ge=0.0)
+            t.done()
+            has_task[e] = True
+        explicit = item.raw("weight", None)
+        if explicit is not None:
+            weights[e] = item.number("weight", ge=0.0)
+        else:
+            weights[e] = priority[e] / risk[e] if has_task[e] else plain
+        item.done()
+    start = _node_index(root, "start", n)
+    goal = _node_index(root, "goal", n)
+    excluded = np.zeros(len(edges), dtype=bool)
+    raw_excluded = root.raw("excluded_edges", [])
+    if not isinstance(raw_excluded, list):
+        raise InputError("excluded_edges", raw_excluded, "must be a list of [u, v] pairs")
+    for i, pair in enumerate(raw_excluded):
+        name = f"excluded_edges[{i}]"
+        if not (isinstance(pair, list) and len(pair) == 2 and all(type(p) is int for p in pair)):
+            raise InputError(name, pair, "must be a pair of node indices [u, v]")
+        found = seen.get((min(pair), max(pair)))
+        if found is None:
+            raise InputError(name, pair, "is not an edge of the problem")
+        excluded[found] = True
+    problem = RouteProblem(
+        nodes_m=nodes,
+        edges=edges,
+        weights=weights,
+        has_task=has_task,
+        priority=priority,
+        risk_pct=risk,
+        duration_s=duration,
+        start=start,
+        goal=goal,
+        time_budget_s=root.number("time_budget_s", gt=0.0),
+        speed_mps=root.number("speed_mps", gt=0.0),
+        plain_edge_weight=plain,
+        excluded=excluded,
+    )
+    root.done()
+    return problem
+
+
+def _node_index(table: Fields, key: str, count: int) -> int:
+    value = table.raw(key)
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise InputError(table.name(key), value, "must be a node index (an integer)")
+    if not 0 <= value < count:
+        raise InputError(table.name(key), value, f"must be a node index in [0, {count - 1}]")
+    return value

@@ -1,0 +1,186 @@
+"""Differential Evolution over random keys: the paper's task-allocating route planner (4.1).
+
+An individual is a real vector of one key per node (a priority vector); :func:`routes.decode`
+turns the whole population into routes at once. One generation, all individuals at once:
+
+- **mutation (eq. 18-19):** three distinct others ``r1, r2, r3``; the donor is their random convex
+  combination ``sum(lambda_k x_rk) / sum(lambda)`` (eq. 19), and the mutant is
+  ``donor + F (x_r1 - x_r2)`` with ``F ~ U(F_min, F_max)`` per individual (eq. 18);
+- **crossover (eq. 20):** binomial, each key from the mutant with probability ``CR`` and at
+  least one (a random index per individual);
+- **selection (eq. 21):** the mutant and the trial are each compared with the parent, and the
+  best of the three goes on (the paper's Fig. 7), ties to the newcomer.
+
+Our additions, each switchable for the benchmark (:class:`common.scenario.RoutePlannerConfig`):
+the budget-aware decoder (``budget_aware``), a decoder that leans towards edges with much weight
+per second (``greed``), local improvement of the final best routes (``polish``,
+:mod:`local_search`), and an early stop after ``patience`` generations without improvement.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from common.scenario import RoutePlannerConfig
+from services.route_planner.local_search import improve
+from services.route_planner.routes import Decoded, RouteGraph, better, decode, feasible, scores
+
+
+@dataclass(frozen=True)
+class Generation:
+    """Progress after one generation: the best scores so far and the evaluations spent."""
+
+    index: int
+    best_primary: float
+    best_secondary: float
+    evaluations: int
+
+
+@dataclass(frozen=True)
+class DEResult:
+    """The best route (node list; empty if none was feasible) and how the search went."""
+
+    route: list[int]
+    generations: int
+    evaluations: int
+    polish_moves: int
+    history: list[float]
+    message: str
+
+
+class DifferentialEvolution:
+    """The solver; iterate it for per-generation progress, or call :meth:`solve`."""
+
+    def __init__(self, graph: RouteGraph, options: RoutePlannerConfig, rng: np.random.Generator) -> None:
+        if options.population < 4:
+            raise ValueError(f"population = {options.population}: DE needs at least 4 individuals")
+        self.graph = graph
+        self.options = options
+        self.rng = rng
+        self.keys = rng.random((options.population, graph.n))
+        self.decoded = decode(self.keys, graph, options.budget_aware, options.greed)
+        self.primary, self.secondary = self._score(self.decoded)
+        self.evaluations = options.population
+        self.history: list[float] = []
+
+    def _score(self, decoded: Decoded) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        return scores(decoded, self.graph, self.options.objective, self.options.phi)
+
+    def _others(self) -> NDArray[np.int64]:
+        """``(P, 3)`` distinct indices per row, none equal to the row (eq. 18)."""
+        pop = self.options.population
+        noise = self.rng.random((pop, pop))
+        np.fill_diagonal(noise, np.inf)
+        return np.argpartition(noise, 3, axis=1)[:, :3]
+
+    def _offspring(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Mutants (eq. 18-19) and trials (eq. 20) of the whole population."""
+        pop, n = self.keys.shape
+        x = self.keys
+        r = self._others()
+        lam = self.rng.random((pop, 3))
+        lam /= lam.sum(axis=1, keepdims=True)
+        donor = np.einsum("pk,pkn->pn", lam, x[r])
+        f = self.rng.uniform(*self.options.scale_factor, (pop, 1))
+        mutant = donor + f * (x[r[:, 0]] - x[r[:, 1]])
+        take = self.rng.random((pop, n)) <= self.options.crossover_rate
+        take[np.arange(pop), self.rng.integers(0, n, pop)] = True
+        return mutant, np.where(take, mutant, x)
+
+    def step(self) -> Generation:
+        """One generation (mutation, crossover, selection)."""
+        mutant, trial = self._offspring()
+        for candidate in (mutant, trial):
+            decoded = decode(candidate, self.graph, self.options.budget_aware, self.options.greed)
+            primary, secondary = self._score(decoded)
+            win = better(primary, secondary, self.primary, self.secondary)
+            self.keys[win] = candidate[win]
+            self.primary[win], self.secondary[win] = primary[win], secondary[win]
+            self.decoded = self.decoded.where(win, decoded)
+            self.evaluations += len(candidate)
+        best = self.best_index()
+        self.history.append(float(self.primary[best]))
+        return Generation(
+            len(self.history), float(self.primary[best]), float(self.secondary[best]), self.evaluations
+        )
+
+    def best_index(self) -> int:
+        order = np.lexsort((self.secondary, self.primary))
+        return int(order[-1])
+
+    def __iter__(self) -> Iterator[Generation]:
+        """Generations until the limit or ``patience`` generations without improvement."""
+        stale = 0
+        best = (-np.inf, -np.inf)
+        for _ in range(self.options.generations):
+            generation = self.step()
+            now = (generation.best_primary, generation.best_secondary)
+            improved = bool(
+                better(
+                    np.array([now[0]]),
+                    np.array([now[1]]),
+                    np.array([best[0]]),
+                    np.array([best[1]]),
+                    or_equal=False,
+                )[0]
+            )
+            stale = 0 if improved else stale + 1
+            best = now if improved else best
+            yield generation
+            if stale >= self.options.patience:
+                return
+
+    def solve(self) -> DEResult:
+        generations = sum(1 for _ in self)
+        ok = feasible(self.decoded, self.graph)
+        if not ok.any():
+            return DEResult([], generations, self.evaluations, 0, self.history, "no feasible route found")
+        route, moves = self._polished(ok)
+        stopped = "early stop" if generations < self.options.generations else "generation limit"
+        return DEResult(route, generations, self.evaluations, moves, self.history, stopped)
+
+    def _polished(self, ok: NDArray[np.bool_]) -> tuple[list[int], int]:
+        """The best route after local improvement of the ``polish_top`` best distinct routes."""
+        order = np.lexsort((self.secondary, self.primary))[::-1]
+        candidates: list[list[int]] = []
+        for i in order[ok[order]]:
+            route = self.decoded.routes[i, : self.decoded.length[i]].tolist()
+            if route not in candidates:
+                candidates.append(route)
+            if len(candidates) >= (self.options.polish_top if self.options.polish else 1):
+                break
+        if not self.options.polish:
+            return candidates[0], 0
+        best_route, best_value, total_moves = candidates[0], (-np.inf, -np.inf), 0
+        for route in candidates:
+            polished, moves = improve(route, self.graph, self.options.objective, self.options.phi)
+            total_moves += moves
+            value = _evaluate(polished, self.graph, self.options)
+            if better(
+                np.array([value[0]]),
+                np.array([value[1]]),
+                np.array([best_value[0]]),
+                np.array([best_value[1]]),
+                or_equal=False,
+            )[0]:
+                best_route, best_value = polished, value
+        return best_route, total_moves
+
+
+def _evaluate(route: list[int], graph: RouteGraph, options: RoutePlannerConfig) -> tuple[float, float]:
+    padded = np.full((1, graph.n), -1, dtype=np.int64)
+    padded[0, : len(route)] = route
+    a, b = np.array(route[:-1], dtype=np.int64), np.array(route[1:], dtype=np.int64)
+    decoded = Decoded(
+        padded,
+        np.array([len(route)]),
+        np.array([route[-1] == graph.problem.goal]),
+        np.array([graph.weight[a, b].sum()]),
+        np.array([graph.time_s[a, b].sum()]),
+    )
+    primary, secondary = scores(decoded, graph, options.objective, options.phi)
+    return float(primary[0]), float(secondary[0])

@@ -1,0 +1,184 @@
+"""The exact route planner: the route problem as a mixed-integer program (HiGHS via scipy).
+
+Variables: ``y_a in {0, 1}`` for each direction ``a = (i, j)`` of each usable edge. Constraints:
+
+- flow: ``out(v) - in(v)`` is 1 at the start, -1 at the goal, 0 elsewhere;
+- each node entered at most once (``in(v) <= 1``; none into the start), so a node is not
+  visited twice; each edge used in at most one direction;
+- budget: ``sum t_a y_a <= T_budget`` (eq. 16-17);
+- subtour elimination, added lazily: a solution may close cycles apart from the path; for every
+  such cycle's node set ``S``, ``sum_{a inside S} y_a <= |S| - 1`` is added and the program
+  solved again, until the solution is one simple path.
+
+Objective: ``max sum w_a y_a + eps sum t_a y_a`` with ``eps = 1e-4 / T_budget``, so among routes
+of equal weight the one using more of the budget wins (eq. 17's tie-break) while no weight
+difference above ``1e-4`` can be traded for time.
+
+Under a time limit the planner returns the path part of the last solution (always a feasible
+route: a subset of a solution's arcs that still joins start and goal) with ``optimal`` false.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import Bounds, LinearConstraint, milp
+from scipy.sparse import csr_matrix, vstack
+
+from services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph
+
+TIE_BREAK = 1e-4
+"""Weight the whole budget is worth in the objective: breaks ties towards using more of it."""
+MIP_REL_GAP = 1e-7
+"""HiGHS stops when its bound is within this relative gap of the route found: "proved optimal"."""
+
+
+@dataclass(frozen=True)
+class ExactResult:
+    route: list[int]
+    optimal: bool
+    rounds: int
+    cuts: int
+    message: str
+
+
+def _arcs(graph: RouteGraph) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Tails, heads and edge index of the arcs that can lie on a route within the budget.
+
+    Arc ``i -> j`` of a usable edge is kept only if ``d(start, i) + t_ij + d(j, goal) <= budget``
+    (shortest times): no route within the budget can use another. Both directions of an edge
+    are kept together (the "each edge once" rows pair them).
+    """
+    p = graph.problem
+    usable = np.flatnonzero(~p.excluded)
+    u, v = p.edges[usable, 0], p.edges[usable, 1]
+    t = p.times_s[usable]
+    from_start = graph.from_start_s
+    limit = p.time_budget_s + TIME_TOLERANCE_S
+    forward = from_start[u] + t + graph.to_goal_s[v] <= limit
+    backward = from_start[v] + t + graph.to_goal_s[u] <= limit
+    keep = forward | backward
+    u, v, usable = u[keep], v[keep], usable[keep]
+    return np.concatenate([u, v]), np.concatenate([v, u]), np.concatenate([usable, usable])
+
+
+def _base_constraints(
+    graph: RouteGraph, tail: NDArray[np.int64], head: NDArray[np.int64], edge: NDArray[np.int64]
+) -> list[LinearConstraint]:
+    p = graph.problem
+    n, arcs = p.node_count, len(tail)
+    cols = np.arange(arcs)
+    out_m = csr_matrix((np.ones(arcs), (tail, cols)), shape=(n, arcs))
+    in_m = csr_matrix((np.ones(arcs), (head, cols)), shape=(n, arcs))
+    balance = np.zeros(n)
+    balance[p.start] += 1.0
+    balance[p.goal] -= 1.0
+    in_cap = np.ones(n)
+    in_cap[p.start] = 0.0
+    out_cap = np.ones(n)
+    out_cap[p.goal] = 0.0
+    half = arcs // 2
+    once = csr_matrix((np.ones(arcs), (np.concatenate([np.arange(half)] * 2), cols)), shape=(half, arcs))
+    times = p.times_s[edge]
+    return [
+        LinearConstraint(out_m - in_m, balance, balance),
+        LinearConstraint(in_m, 0.0, in_cap),
+        LinearConstraint(out_m, 0.0, out_cap),
+        LinearConstraint(once, 0.0, 1.0),
+        LinearConstraint(times[np.newaxis, :], -np.inf, p.time_budget_s + TIME_TOLERANCE_S),
+    ]
+
+
+def _split(
+    chosen: NDArray[np.int64], tail: NDArray[np.int64], head: NDArray[np.int64], start: int, goal: int
+) -> tuple[list[int], list[list[int]]]:
+    """The start-goal path and the cycles among the chosen arcs."""
+    succ = {int(tail[a]): int(head[a]) for a in chosen}
+    path = [start]
+    while path[-1] != goal and path[-1] in succ:
+        path.append(succ.pop(path[-1]))
+    cycles = []
+    while succ:
+        first, nxt = succ.popitem()
+        cycle = [first]
+        while nxt != first:
+            cycle.append(nxt)
+            nxt = succ.pop(nxt)
+        cycles.append(cycle)
+    return path, cycles
+
+
+def _subtour_cuts(
+    nodes: list[int], tail: NDArray[np.int64], head: NDArray[np.int64], start: int
+) -> tuple[csr_matrix, NDArray[np.float64]]:
+    """Subtour elimination rows ``A y <= b`` for the node set ``S``.
+
+    Without the start: the generalised form, one row per ``k`` in ``S``,
+    ``sum_{a inside S} y_a - sum_{v in S, v != k} in(v) <= 0`` (if ``k`` is visited, an arc must
+    enter ``S`` from outside). With the start (only the triangles cut up front): the plain form
+    ``sum_{a inside S} y_a <= |S| - 1``, as a path from the start may lie wholly inside ``S``.
+    """
+    members = np.asarray(nodes)
+    inside = (np.isin(tail, members) & np.isin(head, members)).astype(float)
+    if start in nodes:
+        return csr_matrix(inside[np.newaxis, :]), np.array([len(nodes) - 1.0])
+    rows = []
+    for k in members:
+        entering_others = (np.isin(head, members) & (head != k)).astype(float)
+        rows.append(inside - entering_others)
+    return csr_matrix(np.array(rows)), np.zeros(len(rows))
+
+
+def solve_exact(
+    graph: RouteGraph,
+    time_limit_s: float = 60.0,
+    max_rounds: int = 500,
+) -> ExactResult:
+    """The optimal route (module docstring), or the best found within ``time_limit_s``."""
+    p = graph.problem
+    if p.start == p.goal:
+        return ExactResult([p.start], True, 0, 0, "start is the goal")
+    tail, head, edge = _arcs(graph)
+    if len(tail) == 0 or not np.isfinite(graph.to_goal_s[p.start]):
+        return ExactResult([], True, 0, 0, "the goal cannot be reached")
+    if graph.to_goal_s[p.start] > p.time_budget_s + TIME_TOLERANCE_S:
+        return ExactResult([], True, 0, 0, "the goal cannot be reached within the budget")
+    arcs = len(tail)
+    objective = -(p.weights[edge] + (TIE_BREAK / p.time_budget_s) * p.times_s[edge])
+    constraints = _base_constraints(graph, tail, head, edge)
+
+    cut_rows: list[tuple[csr_matrix, NDArray[np.float64]]] = []
+    deadline = time.monotonic() + time_limit_s
+    best_path: list[int] = []
+    for rounds in range(1, max_rounds + 1):
+        left = deadline - time.monotonic()
+        if left <= 0.0:
+            break
+        cuts = list(constraints)
+        if cut_rows:
+            matrix = vstack([rows for rows, _ in cut_rows]).tocsr()
+            cuts.append(LinearConstraint(matrix, -np.inf, np.concatenate([rhs for _, rhs in cut_rows])))
+        result = milp(
+            objective,
+            constraints=cuts,
+            integrality=np.ones(arcs),
+            bounds=Bounds(0.0, 1.0),
+            options={"time_limit": left, "disp": False, "mip_rel_gap": MIP_REL_GAP},
+        )
+        if result.x is None:
+            if result.status == 2:  # infeasible: no route within the budget
+                return ExactResult([], True, rounds, len(cut_rows), "no route within the budget")
+            break
+        chosen = np.flatnonzero(result.x > 0.5)
+        path, cycles = _split(chosen, tail, head, p.start, p.goal)
+        if path[-1] == p.goal:
+            best_path = path
+        if not cycles:
+            return ExactResult(path, result.status == 0, rounds, len(cut_rows), str(result.message))
+        cut_rows.extend(_subtour_cuts(cycle, tail, head, p.start) for cycle in cycles)
+    return ExactResult(
+        best_path, False, rounds, len(cut_rows), "stopped at the time or round limit: best route so far"
+    )

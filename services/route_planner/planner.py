@@ -1,0 +1,125 @@
+"""The route planners behind one call: ``plan_route(problem, "de" | "exact", ...)``.
+
+This is what the command line (``auv-mission route``) and, later, the route planner service call.
+Both planners answer the same :class:`RouteResult`, so either can stand in for the other.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from common.route_problem import RouteProblem
+from common.scenario import RoutePlannerConfig
+from services.route_planner.de import DifferentialEvolution
+from services.route_planner.exact import solve_exact
+from services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph
+
+PLANNERS = ("de", "exact")
+
+
+@dataclass(frozen=True)
+class RouteResult:
+    """A planned route and how it was found (the output of CONTRACTS.md, plus diagnostics).
+
+    ``edge_times_s`` are the expected times of the route's edges (eq. 3): the vehicle's ``T_exp``.
+    """
+
+    nodes: list[int]
+    weight: float
+    time_s: float
+    tasks: int
+    feasible: bool
+    optimal: bool
+    cpu_s: float
+    planner: str
+    edge_times_s: list[float] = field(default_factory=list)
+    generations: int = 0
+    evaluations: int = 0
+    message: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document of CONTRACTS.md (``auv-mission route --json``)."""
+        return {
+            "nodes": self.nodes,
+            "weight": self.weight,
+            "time_s": self.time_s,
+            "tasks": self.tasks,
+            "feasible": self.feasible,
+            "cpu_s": self.cpu_s,
+            "optimal": self.optimal,
+        }
+
+
+def route_result(
+    route: list[int], problem: RouteProblem, graph: RouteGraph, planner: str, cpu_s: float, **extra: Any
+) -> RouteResult:
+    """Totals of ``route`` (empty: no feasible route) as a :class:`RouteResult`."""
+    if not route:
+        return RouteResult([], 0.0, 0.0, 0, False, bool(extra.pop("optimal", False)), cpu_s, planner, **extra)
+    a, b = np.array(route[:-1], dtype=np.int64), np.array(route[1:], dtype=np.int64)
+    edges = graph.edge_of[a, b]
+    if (
+        (edges < 0).any()
+        or len(set(route)) != len(route)
+        or route[0] != problem.start
+        or route[-1] != problem.goal
+    ):
+        raise AssertionError(f"planner {planner} returned a route that is not a usable simple path: {route}")
+    times = graph.time_s[a, b]
+    total = float(times.sum())
+    return RouteResult(
+        nodes=[int(v) for v in route],
+        weight=float(graph.weight[a, b].sum()),
+        time_s=total,
+        tasks=int(problem.has_task[edges].sum()),
+        feasible=total <= problem.time_budget_s + TIME_TOLERANCE_S,
+        cpu_s=cpu_s,
+        planner=planner,
+        edge_times_s=[float(t) for t in times],
+        **extra,
+    )
+
+
+def plan_route(
+    problem: RouteProblem,
+    planner: str = "de",
+    rng: np.random.Generator | None = None,
+    options: RoutePlannerConfig | None = None,
+    time_limit_s: float = 60.0,
+) -> RouteResult:
+    """Plan one route. ``rng`` drives DE (default: seed 0); the exact planner needs none."""
+    start = time.process_time()
+    graph = RouteGraph.from_problem(problem)
+    if planner == "de":
+        solver = DifferentialEvolution(
+            graph, options or RoutePlannerConfig(), rng or np.random.default_rng(0)
+        )
+        result = solver.solve()
+        return route_result(
+            result.route,
+            problem,
+            graph,
+            "de",
+            time.process_time() - start,
+            optimal=False,
+            generations=result.generations,
+            evaluations=result.evaluations,
+            message=result.message,
+        )
+    if planner == "exact":
+        exact = solve_exact(graph, time_limit_s)
+        return route_result(
+            exact.route,
+            problem,
+            graph,
+            "exact",
+            time.process_time() - start,
+            optimal=exact.optimal,
+            generations=exact.rounds,
+            message=exact.message,
+        )
+    raise ValueError(f"unknown planner {planner!r}: use one of {', '.join(PLANNERS)}")

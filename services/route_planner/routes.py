@@ -1,0 +1,223 @@
+"""Routes on a route problem as arrays: the graph, the random-key decoder and the scores.
+
+A route (section 4, eq. 15) is a simple path from the start to the goal: no node twice, hence no
+edge twice, only existing and not-excluded edges. Routes travel as ``(P, N)`` integer arrays of
+node indices padded with -1 (``N`` nodes: no simple path is longer).
+
+The objective (eq. 16-17): the largest total weight with total time within the budget, ties
+broken by the smaller ``|T_route - T_budget|``. The paper's route cost (eq. 22-23) can be chosen
+instead: ``C = phi1 * |T_route - T_budget| + phi2 * sum(risk / priority)`` over the route's task
+edges, minimised (its ``sum T_compute`` term is the same for every candidate route and drops out).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from common.route_problem import RouteProblem
+
+TIME_TOLERANCE_S = 1e-6
+"""Route times within this of the budget count as within it (float sums)."""
+
+OBJECTIVES = ("weight", "paper-cost")
+
+
+@dataclass(frozen=True, eq=False)
+class RouteGraph:
+    """Dense ``(N, N)`` views of a problem's usable (not excluded) edges.
+
+    ``edge_of[i, j]`` is the edge index or -1; ``time_s``/``weight``/``risk_per_priority`` hold
+    the edge's values (``inf``/0/0 where there is no edge); ``to_goal_s[v]`` and
+    ``from_start_s[v]`` are the shortest times from ``v`` to the goal and from the start to ``v``
+    (``inf`` where there is no way).
+    """
+
+    problem: RouteProblem
+    edge_of: NDArray[np.int64]
+    time_s: NDArray[np.float64]
+    weight: NDArray[np.float64]
+    risk_per_priority: NDArray[np.float64]
+    to_goal_s: NDArray[np.float64]
+    from_start_s: NDArray[np.float64]
+    rate: NDArray[np.float64]
+    """Weight per second of each edge, scaled to [0, 1] (0 where there is no edge)."""
+
+    @classmethod
+    def from_problem(cls, problem: RouteProblem) -> RouteGraph:
+        n = problem.node_count
+        usable = np.flatnonzero(~problem.excluded)
+        u, v = problem.edges[usable, 0], problem.edges[usable, 1]
+        edge_of = np.full((n, n), -1, dtype=np.int64)
+        edge_of[u, v] = usable
+        edge_of[v, u] = usable
+        times = problem.times_s
+        time_s = np.full((n, n), np.inf)
+        time_s[u, v] = time_s[v, u] = times[usable]
+        weight = np.zeros((n, n))
+        weight[u, v] = weight[v, u] = problem.weights[usable]
+        rp = np.where(
+            problem.has_task, problem.risk_pct / np.where(problem.has_task, problem.priority, 1.0), 0.0
+        )
+        risk_per_priority = np.zeros((n, n))
+        risk_per_priority[u, v] = risk_per_priority[v, u] = rp[usable]
+        # Dijkstra wants explicit zero-time edges kept: shift by a tiny epsilon, then remove it.
+        graph = csr_matrix(
+            (
+                np.concatenate([times[usable], times[usable]]) + 1e-12,
+                (np.concatenate([u, v]), np.concatenate([v, u])),
+            ),
+            shape=(n, n),
+        )
+        to_goal = np.asarray(dijkstra(graph, directed=False, indices=problem.goal), dtype=float)
+        from_start = np.asarray(dijkstra(graph, directed=False, indices=problem.start), dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rate = np.where(np.isfinite(time_s), weight / np.maximum(time_s, 1e-9), 0.0)
+        top = rate.max(initial=0.0)
+        rate = rate / top if top > 0 else rate
+        return cls(problem, edge_of, time_s, weight, risk_per_priority, to_goal, from_start, rate)
+
+    @property
+    def n(self) -> int:
+        return self.problem.node_count
+
+    @property
+    def budget_s(self) -> float:
+        return self.problem.time_budget_s
+
+    def neighbours(self, node: int) -> NDArray[np.int64]:
+        return np.flatnonzero(self.edge_of[node] >= 0)
+
+
+@dataclass(frozen=True, eq=False)
+class Decoded:
+    """A decoded population: ``routes (P, N)`` padded with -1, and per route its ``length``
+    (nodes), whether it ends at the goal (``reached``), ``weight_sum`` and ``time_s``."""
+
+    routes: NDArray[np.int64]
+    length: NDArray[np.int64]
+    reached: NDArray[np.bool_]
+    weight_sum: NDArray[np.float64]
+    time_s: NDArray[np.float64]
+
+    def where(self, take: NDArray[np.bool_], other: Decoded) -> Decoded:
+        """Row by row: ``other``'s route where ``take``, else this one's."""
+        return Decoded(
+            np.where(take[:, np.newaxis], other.routes, self.routes),
+            np.where(take, other.length, self.length),
+            np.where(take, other.reached, self.reached),
+            np.where(take, other.weight_sum, self.weight_sum),
+            np.where(take, other.time_s, self.time_s),
+        )
+
+
+def decode(
+    keys: NDArray[np.float64], graph: RouteGraph, budget_aware: bool = True, greed: float = 0.0
+) -> Decoded:
+    """Random keys ``(P, N)`` to routes, the whole population at once (section 4.1 i).
+
+    From the start, each route steps to the not yet visited neighbour with the highest key, until
+    it steps onto the goal. ``budget_aware`` (the default, our decoder) only offers neighbours
+    ``v`` with ``time + t(cur, v) + shortest_time(v, goal) <= budget``, so every route that
+    reaches the goal is within the budget. Without it (the paper's decoder, for comparison) a
+    route may overrun the budget and is then infeasible. A route that runs into a dead end (no
+    neighbour left) does not reach the goal and is infeasible. ``greed`` adds that much of each
+    edge's scaled weight per second (:attr:`RouteGraph.rate`) to the keys when choosing.
+    """
+    pop, n = keys.shape
+    rows = np.arange(pop)
+    start, goal, budget = graph.problem.start, graph.problem.goal, graph.budget_s
+    routes = np.full((pop, n), -1, dtype=np.int64)
+    routes[:, 0] = start
+    cur = np.full(pop, start, dtype=np.int64)
+    visited = np.zeros((pop, n), dtype=bool)
+    visited[:, start] = True
+    time_s = np.zeros(pop)
+    weight_sum = np.zeros(pop)
+    length = np.ones(pop, dtype=np.int64)
+    active = np.full(pop, start != goal)
+    slack = budget + TIME_TOLERANCE_S - graph.to_goal_s
+    for step in range(1, n):
+        if not active.any():
+            break
+        idx = rows[active]
+        c = cur[idx]
+        step_time = graph.time_s[c]
+        allowed = np.isfinite(step_time) & ~visited[idx]
+        if budget_aware:
+            allowed &= time_s[idx, np.newaxis] + step_time <= slack[np.newaxis, :]
+        preference = keys[idx] if greed == 0.0 else keys[idx] + greed * graph.rate[c]
+        choice = np.argmax(np.where(allowed, preference, -np.inf), axis=1)
+        moves = allowed[np.arange(len(idx)), choice]
+        active[idx[~moves]] = False  # dead end: stays short of the goal
+        idx, c, choice = idx[moves], c[moves], choice[moves]
+        time_s[idx] += graph.time_s[c, choice]
+        weight_sum[idx] += graph.weight[c, choice]
+        cur[idx] = choice
+        visited[idx, choice] = True
+        routes[idx, step] = choice
+        length[idx] += 1
+        active[idx[choice == goal]] = False
+    reached = cur == goal
+    return Decoded(routes, length, reached, weight_sum, time_s)
+
+
+def feasible(decoded: Decoded, graph: RouteGraph) -> NDArray[np.bool_]:
+    """Routes that end at the goal within the budget."""
+    return decoded.reached & (decoded.time_s <= graph.budget_s + TIME_TOLERANCE_S)
+
+
+def route_totals(
+    routes: NDArray[np.int64], graph: RouteGraph
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(weight, time_s)`` sums of padded routes ``(P, L)``."""
+    a, b = routes[:, :-1], routes[:, 1:]
+    step = (a >= 0) & (b >= 0)
+    a, b = np.where(step, a, 0), np.where(step, b, 0)
+    weight = np.where(step, graph.weight[a, b], 0.0).sum(axis=1)
+    time_s = np.where(step, graph.time_s[a, b], 0.0).sum(axis=1)
+    return weight, time_s
+
+
+def scores(
+    decoded: Decoded, graph: RouteGraph, objective: str = "weight", phi: tuple[float, float] = (1.0, 1.0)
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(primary, secondary)`` to maximise lexicographically; infeasible routes get ``-inf``.
+
+    ``"weight"``: (total weight, total time): the weight, then the time closest to the budget.
+    ``"paper-cost"``: (-C of eq. 23, total time).
+    """
+    ok = feasible(decoded, graph)
+    if objective == "weight":
+        primary = decoded.weight_sum.copy()
+    elif objective == "paper-cost":
+        a, b = decoded.routes[:, :-1], decoded.routes[:, 1:]
+        step = (a >= 0) & (b >= 0)
+        rp = np.where(step, graph.risk_per_priority[np.where(step, a, 0), np.where(step, b, 0)], 0.0)
+        cost = phi[0] * np.abs(decoded.time_s - graph.budget_s) + phi[1] * rp.sum(axis=1)
+        primary = -cost
+    else:
+        raise ValueError(f"unknown objective {objective!r}: use one of {', '.join(OBJECTIVES)}")
+    return np.where(ok, primary, -np.inf), np.where(ok, decoded.time_s, -np.inf)
+
+
+def better(
+    primary: NDArray[np.float64],
+    secondary: NDArray[np.float64],
+    than_primary: NDArray[np.float64],
+    than_secondary: NDArray[np.float64],
+    or_equal: bool = True,
+) -> NDArray[np.bool_]:
+    """Lexicographic comparison with a relative tolerance on the primary score."""
+    tol = 1e-9 * np.maximum(np.abs(than_primary), 1.0)
+    tol = np.where(np.isfinite(tol), tol, 0.0)
+    up = primary > than_primary + tol
+    with np.errstate(invalid="ignore"):  # -inf - -inf: two infeasible routes, not a tie
+        tie = np.abs(primary - than_primary) <= tol
+    if or_equal:
+        return np.asarray(up | (tie & (secondary >= than_secondary)) | (primary == than_primary), dtype=bool)
+    return np.asarray(up | (tie & (secondary > than_secondary)), dtype=bool)
