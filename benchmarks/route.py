@@ -25,13 +25,14 @@ from common.scenario import GraphConfig, RoutePlannerConfig, Scenario, TasksConf
 from services.route_planner.planner import RouteResult, plan_route
 from services.world.model import build_world
 
-PAPER = RoutePlannerConfig(greed=0.0, budget_aware=False, polish=False, patience=10**6)
+PAPER = RoutePlannerConfig(greed=0.0, budget_aware=False, polish=False, patience=10**6, restarts=0)
 VARIANTS = [
-    ("paper DE (keys only, no budget check, 100 generations)", PAPER),
+    ("paper DE (keys only, no budget check, 200 generations)", PAPER),
     ("+ budget-aware decoder", replace(PAPER, budget_aware=True)),
     ("+ greedy bias (greed 1)", replace(PAPER, budget_aware=True, greed=1.0)),
     ("+ local search on the 2 best", replace(PAPER, budget_aware=True, greed=1.0, polish=True)),
-    ("+ early stop (patience 25) = default", RoutePlannerConfig()),
+    ("+ early stop (patience 15)", replace(RoutePlannerConfig(), restarts=0)),
+    ("+ 3 restarts on stagnation = default", RoutePlannerConfig()),
     ("default, population 200", replace(RoutePlannerConfig(), population=200)),
 ]
 

@@ -199,16 +199,18 @@ class RoutePlannerConfig:
     ``greed`` adds ``greed * (edge weight per second, scaled to [0, 1])`` to a node's key when
     the decoder chooses the next node (0: keys alone, as in the paper); ``budget_aware`` only
     offers steps from which the goal is still reachable in time; ``polish`` runs local search on
-    the ``polish_top`` best final routes; the search stops after ``patience`` generations without
-    improvement. ``objective``: ``"weight"`` (eq. 16-17) or ``"paper-cost"`` (eq. 22-23 with
+    the ``polish_top`` best final routes; after ``patience`` generations without improvement the
+    population is drawn anew but for its best, up to ``restarts`` times, then the search stops.
+    The paper gives no generation limit; ``generations`` caps them all. ``objective``: ``"weight"`` (eq. 16-17) or ``"paper-cost"`` (eq. 22-23 with
     ``phi = [phi1, phi2]``).
     """
 
     population: int = 100
     scale_factor: Interval = (0.2, 0.8)
     crossover_rate: float = 0.2
-    generations: int = 100
-    patience: int = 25
+    generations: int = 200
+    patience: int = 15
+    restarts: int = 3
     greed: float = 1.0
     budget_aware: bool = True
     polish: bool = True
@@ -495,6 +497,7 @@ def _route_planner(t: Fields) -> RoutePlannerConfig:
         crossover_rate=t.number("crossover_rate", d.crossover_rate, ge=0.0, le=1.0),
         generations=t.integer("generations", d.generations, ge=1),
         patience=t.integer("patience", d.patience, ge=1),
+        restarts=t.integer("restarts", d.restarts, ge=0),
         greed=t.number("greed", d.greed, ge=0.0),
         budget_aware=t.boolean("budget_aware", d.budget_aware),
         polish=t.boolean("polish", d.polish),

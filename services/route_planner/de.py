@@ -14,7 +14,8 @@ turns the whole population into routes at once. One generation, all individuals 
 Our additions, each switchable for the benchmark (:class:`common.scenario.RoutePlannerConfig`):
 the budget-aware decoder (``budget_aware``), a decoder that leans towards edges with much weight
 per second (``greed``), local improvement of the final best routes (``polish``,
-:mod:`local_search`), and an early stop after ``patience`` generations without improvement.
+:mod:`local_search`), and after ``patience`` generations without improvement a restart that keeps
+only the best individual (``restarts`` times), then a stop.
 """
 
 from __future__ import annotations
@@ -113,8 +114,10 @@ class DifferentialEvolution:
         return int(order[-1])
 
     def __iter__(self) -> Iterator[Generation]:
-        """Generations until the limit or ``patience`` generations without improvement."""
+        """Generations until the limit, or until ``patience`` generations pass without improvement
+        and no restart is left."""
         stale = 0
+        restarts_left = self.options.restarts
         best = (-np.inf, -np.inf)
         for _ in range(self.options.generations):
             generation = self.step()
@@ -132,7 +135,22 @@ class DifferentialEvolution:
             best = now if improved else best
             yield generation
             if stale >= self.options.patience:
-                return
+                if restarts_left == 0:
+                    return
+                restarts_left -= 1
+                stale = 0
+                self._restart()
+
+    def _restart(self) -> None:
+        """Draw a new population but for the best individual (kept: elitism)."""
+        keep = self.best_index()
+        fresh = self.rng.random(self.keys.shape)
+        fresh[keep] = self.keys[keep]
+        decoded = decode(fresh, self.graph, self.options.budget_aware, self.options.greed)
+        self.keys = fresh
+        self.decoded = decoded
+        self.primary, self.secondary = self._score(decoded)
+        self.evaluations += len(fresh) - 1
 
     def solve(self) -> DEResult:
         generations = sum(1 for _ in self)
