@@ -201,8 +201,8 @@ class RoutePlannerConfig:
     offers steps from which the goal is still reachable in time; ``polish`` runs local search on
     the ``polish_top`` best final routes; after ``patience`` generations without improvement the
     population is drawn anew but for its best, up to ``restarts`` times, then the search stops.
-    The paper gives no generation limit; ``generations`` caps them all. ``objective``: ``"weight"`` (eq. 16-17) or ``"paper-cost"`` (eq. 22-23 with
-    ``phi = [phi1, phi2]``).
+    The paper gives no generation limit; ``generations`` caps them all. ``objective``:
+    ``"weight"`` (eq. 16-17) or ``"paper-cost"`` (eq. 22-23 with ``phi = [phi1, phi2]``).
     """
 
     population: int = 100

@@ -28,7 +28,15 @@ from numpy.typing import NDArray
 
 from common.scenario import RoutePlannerConfig
 from services.route_planner.local_search import improve
-from services.route_planner.routes import Decoded, RouteGraph, better, decode, feasible, scores
+from services.route_planner.routes import (
+    Decoded,
+    RouteGraph,
+    better,
+    decode,
+    feasible,
+    scores,
+    strictly_better,
+)
 
 
 @dataclass(frozen=True)
@@ -122,15 +130,7 @@ class DifferentialEvolution:
         for _ in range(self.options.generations):
             generation = self.step()
             now = (generation.best_primary, generation.best_secondary)
-            improved = bool(
-                better(
-                    np.array([now[0]]),
-                    np.array([now[1]]),
-                    np.array([best[0]]),
-                    np.array([best[1]]),
-                    or_equal=False,
-                )[0]
-            )
+            improved = strictly_better(now, best)
             stale = 0 if improved else stale + 1
             best = now if improved else best
             yield generation
@@ -178,13 +178,7 @@ class DifferentialEvolution:
             polished, moves = improve(route, self.graph, self.options.objective, self.options.phi)
             total_moves += moves
             value = _evaluate(polished, self.graph, self.options)
-            if better(
-                np.array([value[0]]),
-                np.array([value[1]]),
-                np.array([best_value[0]]),
-                np.array([best_value[1]]),
-                or_equal=False,
-            )[0]:
+            if strictly_better(value, best_value):
                 best_route, best_value = polished, value
         return best_route, total_moves
 

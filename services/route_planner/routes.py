@@ -221,3 +221,10 @@ def better(
     if or_equal:
         return np.asarray(up | (tie & (secondary >= than_secondary)) | (primary == than_primary), dtype=bool)
     return np.asarray(up | (tie & (secondary > than_secondary)), dtype=bool)
+
+
+def strictly_better(a: tuple[float, float], b: tuple[float, float]) -> bool:
+    """``(primary, secondary)`` pair ``a`` beats ``b`` (the scalar form of :func:`better`)."""
+    return bool(
+        better(np.array([a[0]]), np.array([a[1]]), np.array([b[0]]), np.array([b[1]]), or_equal=False)[0]
+    )
