@@ -120,10 +120,13 @@ def weight_models(seeds: range, optimum: list[RouteResult], limit_s: float) -> N
 
 def scaling(per_size: int, limit_s: float) -> None:
     print(f"scaling ({per_size} problems per size, exact time limit {limit_s:g} s):")
-    header = ("waypoints", "edges", "DE CPU s", "exact wall s", "proved", "DE/exact")
-    print("  " + " ".join(f"{h:>{w}s}" for h, w in zip(header, (9, 6, 9, 13, 7, 9), strict=True)))
+    header = ("waypoints", "edges", "DE CPU s", "exact wall s", "proved", "DE/optimum", "DE/exact best")
+    widths = (9, 6, 9, 13, 7, 11, 14)
+    print("  " + " ".join(f"{h:>{w}s}" for h, w in zip(header, widths, strict=True)))
     for n in (50, 100, 200, 500):
-        cpu, wall, ratios, proved, edges = [], [], [], 0, []
+        cpu, wall, edges = [], [], []
+        proved: list[float] = []  # DE / optimum where the exact planner proved it
+        unproved: list[float] = []  # DE / the exact planner's best route where it did not
         for seed in range(2000, 2000 + per_size):
             p = problem_for(seed, waypoints=(n, n))
             edges.append(p.edge_count)
@@ -131,13 +134,12 @@ def scaling(per_size: int, limit_s: float) -> None:
             ex, w = timed_exact(p, limit_s)
             cpu.append(de.cpu_s)
             wall.append(w)
-            proved += ex.optimal
-            if ex.optimal and ex.weight > 0:
-                ratios.append(de.weight / ex.weight)
-        ratio = f"{min(ratios):.3f}-{max(ratios):.3f}" if ratios else "n/a"
+            if ex.weight > 0:
+                (proved if ex.optimal else unproved).append(de.weight / ex.weight)
+        spans = [f"{min(r):.3f}-{max(r):.3f}" if r else "n/a" for r in (proved, unproved)]
         print(
             f"  {n:9d} {int(np.median(edges)):6d} {statistics.median(cpu):9.3f} "
-            f"{statistics.median(wall):13.2f} {proved:4d}/{per_size} {ratio:>9s}"
+            f"{statistics.median(wall):13.2f} {len(proved):4d}/{per_size} {spans[0]:>11s} {spans[1]:>14s}"
         )
 
 
@@ -149,7 +151,8 @@ def main() -> None:
     parser.add_argument("--scaling", type=int, default=5, help="problems per size in the scaling table")
     parser.add_argument("--time-limit", type=float, default=60.0, help="exact planner limit, seconds")
     args = parser.parse_args()
-    paper_size(args.problems, args.time_limit)
+    if args.problems:
+        paper_size(args.problems, args.time_limit)
     if args.scaling:
         scaling(args.scaling, args.time_limit)
 

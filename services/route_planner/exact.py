@@ -20,7 +20,11 @@ route: a subset of a solution's arcs that still joins start and goal) with ``opt
 
 from __future__ import annotations
 
+import os
+import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -132,6 +136,21 @@ def _subtour_cuts(
     return csr_matrix(np.array(rows)), np.zeros(len(rows))
 
 
+@contextmanager
+def _native_stdout_silenced() -> Iterator[None]:
+    """HiGHS sometimes writes debug lines straight to file descriptor 1 even with ``disp`` off;
+    that would break ``--json`` (one document on stdout). Point fd 1 at /dev/null meanwhile."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def solve_exact(
     graph: RouteGraph,
     time_limit_s: float = 60.0,
@@ -161,13 +180,14 @@ def solve_exact(
         if cut_rows:
             matrix = vstack([rows for rows, _ in cut_rows]).tocsr()
             cuts.append(LinearConstraint(matrix, -np.inf, np.concatenate([rhs for _, rhs in cut_rows])))
-        result = milp(
-            objective,
-            constraints=cuts,
-            integrality=np.ones(arcs),
-            bounds=Bounds(0.0, 1.0),
-            options={"time_limit": left, "disp": False, "mip_rel_gap": MIP_REL_GAP},
-        )
+        with _native_stdout_silenced():
+            result = milp(
+                objective,
+                constraints=cuts,
+                integrality=np.ones(arcs),
+                bounds=Bounds(0.0, 1.0),
+                options={"time_limit": left, "disp": False, "mip_rel_gap": MIP_REL_GAP},
+            )
         if result.x is None:
             if result.status == 2:  # infeasible: no route within the budget
                 return ExactResult([], True, rounds, len(cut_rows), "no route within the budget")

@@ -8,7 +8,9 @@ paid for by shortening the route somewhere else. The neighbourhood of a route
   ``k`` nodes not on the route (``k`` = 0, 1 or 2): inserting a detour (r=0), dropping one (k=0),
   swapping nodes (r, k >= 1);
 - **pair**: two exchanges at non-overlapping places at once, one that frees time and one that
-  spends it, so the route can give up a little here to gain more there.
+  spends it, so the route can give up a little here to gain more there;
+- **deep exchange**: a stretch of up to 6 steps replaced by any simple path of up to 5 inner
+  nodes (every such path expanded at once, level by level), tried when nothing above improves.
 
 Each round evaluates every move as arrays, applies the best that keeps the route a simple path
 within the budget and improves the objective (or, at equal objective, uses more of the budget:
@@ -22,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph
+from services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph, objective_value
 
 MAX_PAIR_SIDE = 300
 """Moves per side (time-freeing, gaining) considered for pairs: at most 300 x 300 pairs a round."""
@@ -140,21 +142,6 @@ def _apply(route: list[int], lo: int, hi: int, x: int, y: int) -> list[int]:
     return [*route[: lo + 1], *middle, *route[hi:]]
 
 
-def _value(
-    weight: NDArray[np.float64] | float,
-    time_s: NDArray[np.float64] | float,
-    risk: NDArray[np.float64] | float,
-    graph: RouteGraph,
-    objective: str,
-    phi: tuple[float, float],
-) -> NDArray[np.float64]:
-    if objective == "weight":
-        return np.asarray(weight, dtype=float)
-    return np.asarray(
-        -(phi[0] * np.abs(np.asarray(time_s) - graph.budget_s) + phi[1] * np.asarray(risk)), dtype=float
-    )
-
-
 def _choose(gain: NDArray[np.float64], dt: NDArray[np.float64], ok: NDArray[np.bool_], tol: float) -> int:
     """The best improving move, else the tie that uses the most extra time; -1 if none."""
     improving = ok & (gain > tol)
@@ -189,7 +176,7 @@ def _best_pair(
     fx, fy, gx, gy = f.x[:, None], f.y[:, None], g.x[None, :], g.y[None, :]
     distinct = ((fx < 0) | ((fx != gx) & (fx != gy))) & ((fy < 0) | ((fy != gx) & (fy != gy)))
     dt = f.dt[:, None] + g.dt[None, :]
-    value = _value(
+    value = objective_value(
         weight + f.dw[:, None] + g.dw[None, :],
         time_s + dt,
         risk + f.dr[:, None] + g.dr[None, :],
@@ -247,7 +234,9 @@ def _deep_exchange(
                 new_t = total_t - (prefix[1, hi] - prefix[1, lo]) + pt + t[last, b]
                 new_r = total_r - (prefix[2, hi] - prefix[2, lo]) + pr + rp[last, b]
                 value = np.where(
-                    ok & (new_t <= budget), _value(new_w, new_t, new_r, graph, objective, phi), -np.inf
+                    ok & (new_t <= budget),
+                    objective_value(new_w, new_t, new_r, graph, objective, phi),
+                    -np.inf,
                 )
                 k = int(np.argmax(value))
                 if value[k] > best_value:
@@ -298,9 +287,9 @@ def improve(
             float(graph.risk_per_priority[a, b].sum()),
         )
         weight, time_s, risk = totals
-        now = float(_value(weight, time_s, risk, graph, objective, phi))
+        now = float(objective_value(weight, time_s, risk, graph, objective, phi))
         tol = 1e-9 * max(abs(now), 1.0)
-        value = _value(weight + moves.dw, time_s + moves.dt, risk + moves.dr, graph, objective, phi)
+        value = objective_value(weight + moves.dw, time_s + moves.dt, risk + moves.dr, graph, objective, phi)
         best = _choose(value - now, moves.dt, time_s + moves.dt <= budget, tol)
         if best >= 0:
             route = _apply(

@@ -192,17 +192,28 @@ def scores(
     ``"paper-cost"``: (-C of eq. 23, total time).
     """
     ok = feasible(decoded, graph)
-    if objective == "weight":
-        primary = decoded.weight_sum.copy()
-    elif objective == "paper-cost":
-        a, b = decoded.routes[:, :-1], decoded.routes[:, 1:]
-        step = (a >= 0) & (b >= 0)
-        rp = np.where(step, graph.risk_per_priority[np.where(step, a, 0), np.where(step, b, 0)], 0.0)
-        cost = phi[0] * np.abs(decoded.time_s - graph.budget_s) + phi[1] * rp.sum(axis=1)
-        primary = -cost
-    else:
-        raise ValueError(f"unknown objective {objective!r}: use one of {', '.join(OBJECTIVES)}")
+    a, b = decoded.routes[:, :-1], decoded.routes[:, 1:]
+    step = (a >= 0) & (b >= 0)
+    risk = np.where(step, graph.risk_per_priority[np.where(step, a, 0), np.where(step, b, 0)], 0.0)
+    primary = objective_value(decoded.weight_sum, decoded.time_s, risk.sum(axis=1), graph, objective, phi)
     return np.where(ok, primary, -np.inf), np.where(ok, decoded.time_s, -np.inf)
+
+
+def objective_value(
+    weight: NDArray[np.float64] | float,
+    time_s: NDArray[np.float64] | float,
+    risk_per_priority: NDArray[np.float64] | float,
+    graph: RouteGraph,
+    objective: str,
+    phi: tuple[float, float],
+) -> NDArray[np.float64]:
+    """The primary score of routes with these totals: the weight (eq. 17), or -C (eq. 23)."""
+    if objective == "weight":
+        return np.array(weight, dtype=float)
+    if objective == "paper-cost":
+        cost = phi[0] * np.abs(np.asarray(time_s) - graph.budget_s) + phi[1] * np.asarray(risk_per_priority)
+        return np.asarray(-cost, dtype=float)
+    raise ValueError(f"unknown objective {objective!r}: use one of {', '.join(OBJECTIVES)}")
 
 
 def better(
