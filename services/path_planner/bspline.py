@@ -1,0 +1,54 @@
+"""B-spline paths between two waypoints (eq. 8), for whole populations of control points.
+
+A path is a clamped B-spline (degree 3, or less with few points) whose first and last control
+points are the start and goal waypoints and whose ``n`` inner control points are what the
+optimiser moves (``X = sum_i theta_x(i) B_i,K``, the same for ``Y`` and ``Z``: eq. 8). The curve is
+sampled at ``M`` uniformly spaced parameter values; the basis matrix ``B (M, n + 2)`` comes from
+``scipy.interpolate.BSpline.design_matrix`` once, so a population of ``P`` paths is one product:
+``points (P, M, 3) = B @ control (P, n + 2, 3)``.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import BSpline
+
+
+def clamped_knots(count: int, degree: int) -> NDArray[np.float64]:
+    """Knots on [0, 1] of a clamped spline with ``count`` control points: ends repeated."""
+    inner = np.linspace(0.0, 1.0, count - degree + 1)
+    return np.concatenate([np.zeros(degree), inner, np.ones(degree)])
+
+
+@lru_cache(maxsize=64)
+def basis_matrix(count: int, samples: int, degree: int = 3) -> NDArray[np.float64]:
+    """``(samples, count)``: the B-spline basis at ``samples`` parameters in [0, 1].
+
+    Each row sums to 1, the first is ``(1, 0, ...)`` and the last ``(..., 0, 1)``: the curve
+    starts at the first control point and ends at the last. Cached: it depends only on sizes.
+    """
+    if count < 2 or samples < 2:
+        raise ValueError(f"need at least 2 control points and 2 samples, got {count} and {samples}")
+    k = min(degree, count - 1)
+    u = np.linspace(0.0, 1.0, samples)
+    matrix = np.asarray(BSpline.design_matrix(u, clamped_knots(count, k), k).toarray(), dtype=np.float64)
+    matrix.setflags(write=False)
+    return matrix
+
+
+def curves(
+    inner_m: ArrayLike, start_m: ArrayLike, goal_m: ArrayLike, samples: int, degree: int = 3
+) -> NDArray[np.float64]:
+    """Sampled paths ``(P, samples, 3)`` from inner control points ``(P, n, 3)`` (eq. 8)."""
+    inner = np.asarray(inner_m, dtype=float)
+    if inner.ndim == 2:
+        inner = inner[np.newaxis]
+    pop = inner.shape[0]
+    start = np.broadcast_to(np.asarray(start_m, dtype=float), (pop, 1, 3))
+    goal = np.broadcast_to(np.asarray(goal_m, dtype=float), (pop, 1, 3))
+    control = np.concatenate([start, inner, goal], axis=1)
+    basis = basis_matrix(control.shape[1], samples, degree)
+    return np.asarray(np.einsum("mk,pkd->pmd", basis, control), dtype=np.float64)
