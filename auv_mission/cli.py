@@ -119,6 +119,27 @@ def cmd_route(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_path(args: argparse.Namespace) -> int:
+    from common.path_problem import path_problem_from_dict
+    from common.scenario import load_scenario
+    from services.path_planner.planner import plan_path
+
+    problem = path_problem_from_dict(read_json(args.problem, "PROBLEM.json"))
+    if args.seed is not None and args.seed < 0:
+        raise InputError("--seed", args.seed, "must be >= 0")
+    config = load_scenario(args.scenario).path_planner
+    result = plan_path(problem, np.random.default_rng(args.seed if args.seed is not None else 0), config)
+    if args.json:
+        print(json.dumps(result.to_dict()))
+        return 0
+    size = f"{len(result.points)} samples, {result.length_m:.1f} m"
+    print(f"path     {size}, {result.time_s:.1f} s through the current")
+    verdict = "safe and within limits" if result.violation == 0.0 else result.reason
+    print(f"safety   {'safe' if result.safe else 'NOT SAFE'}; violation {result.violation:.4g} ({verdict})")
+    print(f"planner  {result.planner}; cpu {result.cpu_s:.3f} s")
+    return 0
+
+
 def read_json(path: Path, label: str) -> object:
     """A JSON file, or an :class:`InputError` that names it."""
     try:
@@ -211,6 +232,14 @@ def build_parser() -> argparse.ArgumentParser:
     route.add_argument("--time-limit", type=float, default=60.0, help="exact planner: seconds (default 60)")
     route.add_argument("--json", action="store_true", help="print one JSON document")
     route.set_defaults(func=cmd_route)
+
+    path = commands.add_parser("path", help="solve one path problem (CONTRACTS.md) in-process")
+    path.add_argument("problem", type=Path, metavar="PROBLEM.json", help="the path problem")
+    path.add_argument("--planner", choices=("firefly",), default="firefly", help="firefly (default)")
+    path.add_argument("--seed", type=int, help="seed of the planner (default 0)")
+    path.add_argument("--scenario", type=Path, help="take the planner parameters from this scenario")
+    path.add_argument("--json", action="store_true", help="print one JSON document")
+    path.set_defaults(func=cmd_path)
     return parser
 
 

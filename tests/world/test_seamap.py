@@ -147,7 +147,7 @@ def test_builtin_extract_covers_the_default_box(shore: coastline.Coastline) -> N
 def test_scanline_fill_matches_matplotlib_point_in_polygon(shore: coastline.Coastline) -> None:
     from matplotlib.path import Path as MplPath
 
-    from services.world.seamap import land_mask
+    from common.geometry import land_mask
 
     rings = [ring for level, ring in shore.to_local(FRAME) if level == 1]
     x = (np.arange(137, dtype=np.float64) + 0.5) * 73.0  # a cell size that lines up with nothing

@@ -1,0 +1,136 @@
+"""The path problem of CONTRACTS.md: read, validated and held as arrays.
+
+Start and goal waypoints, the vehicle's speed through the water, the bounds of the search box,
+the current (Lamb vortices of eq. 5, optionally a uniform stream), spherical obstacles (already
+grown by their uncertainty, if the caller wants them avoided with a margin) and optional land
+polygons. Beyond CONTRACTS.md a problem may carry ``"cell_m"`` (the land raster's cell, default
+25 m) and ``"limits"`` (the vehicle limits of section 3.3, as in a scenario's ``[vehicle]``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from common.currents import LambField
+from common.geometry import land_mask
+from common.scenario import VehicleConfig
+from common.validation import Fields, InputError, check_vector
+
+
+@dataclass(frozen=True, eq=False)
+class PathProblem:
+    start_m: NDArray[np.float64]
+    goal_m: NDArray[np.float64]
+    speed_mps: float
+    bounds_m: NDArray[np.float64]
+    """``(3, 2)``: [low, high] of x, y and z."""
+    currents: LambField
+    obstacle_centers_m: NDArray[np.float64]
+    obstacle_radii_m: NDArray[np.float64]
+    land: tuple[NDArray[np.float64], ...] = ()
+    cell_m: float = 25.0
+    limits: VehicleConfig = field(default_factory=VehicleConfig)
+
+    def land_grid(self) -> tuple[NDArray[np.bool_], float, float]:
+        """The land polygons filled on a grid over the bounds: ``(mask (rows, cols), x0, y0)``."""
+        (x0, x1), (y0, y1) = self.bounds_m[0], self.bounds_m[1]
+        cols = max(int(np.ceil((x1 - x0) / self.cell_m)), 1)
+        rows = max(int(np.ceil((y1 - y0) / self.cell_m)), 1)
+        xs = x0 + (np.arange(cols, dtype=np.float64) + 0.5) * self.cell_m
+        ys = y0 + (np.arange(rows, dtype=np.float64) + 0.5) * self.cell_m
+        return land_mask(list(self.land), xs, ys), float(x0), float(y0)
+
+
+def path_problem_from_dict(data: object) -> PathProblem:
+    """Validate the JSON document of CONTRACTS.md; a bad field raises :class:`InputError`."""
+    root = Fields(data)
+    start = np.array(root.vector("start", 3))
+    goal = np.array(root.vector("goal", 3))
+    speed = root.number("speed_mps", gt=0.0)
+    b = root.table("bounds")
+    bounds = np.array([b.interval(k, (0.0, 0.0)) for k in ("x_m", "y_m", "z_m")])
+    b.done()
+    for axis, (lo, hi) in zip(("x_m", "y_m"), bounds[:2], strict=True):
+        if not hi > lo:
+            raise InputError(f"bounds.{axis}", [lo, hi], "must be [low, high] with low < high")
+    currents = _currents(root.table("currents"))
+    centers, radii = [], []
+    for o in root.tables("obstacles"):
+        centers.append(o.vector("center", 3))
+        radii.append(o.number("radius_m", gt=0.0))
+        o.done()
+    land = []
+    for i, ring in enumerate(root.raw("land", [])):
+        if not isinstance(ring, list) or len(ring) < 3:
+            raise InputError(f"land[{i}]", ring, "must be a polygon of at least 3 [x, y] points")
+        land.append(np.array([check_vector(f"land[{i}][{j}]", p, 2) for j, p in enumerate(ring)]))
+    cell = root.number("cell_m", 25.0, gt=0.0)
+    limits = _limits(root.table("limits"))
+    root.done()
+    problem = PathProblem(
+        start_m=start,
+        goal_m=goal,
+        speed_mps=speed,
+        bounds_m=bounds,
+        currents=currents,
+        obstacle_centers_m=np.array(centers, dtype=float).reshape(-1, 3),
+        obstacle_radii_m=np.array(radii, dtype=float),
+        land=tuple(land),
+        cell_m=cell,
+        limits=limits,
+    )
+    _check_ends(problem)
+    return problem
+
+
+def _currents(t: Fields) -> LambField:
+    centers, radii, strengths = [], [], []
+    for v in t.tables("lamb_vortices"):
+        centers.append(v.vector("center", 2))
+        radii.append(v.number("radius_m", gt=0.0))
+        strengths.append(v.number("strength"))
+        v.done()
+    uniform = t.vector("uniform_mps", 2, (0.0, 0.0))
+    t.done()
+    return LambField(
+        np.array(centers, dtype=float).reshape(-1, 2),
+        np.array(radii, dtype=float),
+        np.array(strengths, dtype=float),
+        (uniform[0], uniform[1]),
+    )
+
+
+def _limits(t: Fields) -> VehicleConfig:
+    d = VehicleConfig()
+    out = VehicleConfig(
+        speed_mps=d.speed_mps,
+        z_min_m=t.number("z_min_m", d.z_min_m),
+        z_max_m=t.number("z_max_m", d.z_max_m),
+        u_max_mps=t.number("u_max_mps", d.u_max_mps, gt=0.0),
+        v_min_mps=t.number("v_min_mps", d.v_min_mps, le=0.0),
+        v_max_mps=t.number("v_max_mps", d.v_max_mps, ge=0.0),
+        theta_max_deg=t.number("theta_max_deg", d.theta_max_deg, gt=0.0, le=90.0),
+        yaw_rate_max_dps=t.number("yaw_rate_max_dps", d.yaw_rate_max_dps, gt=0.0),
+    )
+    t.done()
+    return out
+
+
+def _check_ends(p: PathProblem) -> None:
+    """Start and goal must be inside the bounds, off land and outside every obstacle."""
+    mask, x0, y0 = p.land_grid() if p.land else (None, 0.0, 0.0)
+    for name, point in (("start", p.start_m), ("goal", p.goal_m)):
+        lo, hi = p.bounds_m[:, 0], p.bounds_m[:, 1]
+        if np.any(point < lo) or np.any(point > hi):
+            raise InputError(name, point.tolist(), "must lie within the bounds")
+        inside = np.linalg.norm(p.obstacle_centers_m - point, axis=1) < p.obstacle_radii_m
+        if inside.any():
+            raise InputError(name, point.tolist(), f"is inside obstacles[{int(np.flatnonzero(inside)[0])}]")
+        if mask is not None:
+            col = min(int((point[0] - x0) // p.cell_m), mask.shape[1] - 1)
+            row = min(int((point[1] - y0) // p.cell_m), mask.shape[0] - 1)
+            if mask[row, col]:
+                raise InputError(name, point.tolist(), "is on land")

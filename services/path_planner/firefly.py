@@ -1,0 +1,121 @@
+"""Firefly optimisation of B-spline control points (section 3.1, Fig. 3, eq. 12).
+
+A firefly is the ``n`` inner control points of a path (``n * 3`` numbers), held normalised to the
+unit box of the problem's bounds: in metres ``exp(-gamma L^2)`` would vanish for any two
+fireflies and the attraction with it. Brightness is the negative cost of eq. 14. One iteration,
+the whole swarm at once:
+
+    x_i <- x_i + mean_j [beta0 exp(-gamma L_ij^2) (x_j - x_i)] + alpha_t N(0, 1)      (eq. 12)
+
+over the fireflies ``j`` brighter than ``i`` (the paper moves ``i`` towards each brighter ``j`` in
+turn; the mean is the simultaneous form of those moves and keeps ``beta0 = 2`` from flinging a
+firefly past the whole swarm), with ``alpha_t = alpha0 kappa^t`` and ``kappa ~ U(0.95, 0.97)``.
+The brightest firefly only takes the random step, and is kept if that makes it worse (elitism).
+
+The start swarm holds the straight line, gentle detours to either side and random paths, so
+both sides of an obstacle are tried from the first iteration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from common.scenario import PathPlannerConfig
+from services.path_planner.bspline import curves
+from services.path_planner.cost import PathCosts, PathEvaluator
+
+SEARCH_SAMPLES = 48
+"""Samples per path while optimising (the result is resampled finer)."""
+
+
+@dataclass(frozen=True, eq=False)
+class FireflyResult:
+    """The swarm at the end, brightest first: inner control points ``(P, n, 3)`` in metres."""
+
+    control_m: NDArray[np.float64]
+    costs: PathCosts
+    history: list[float]
+    iterations: int
+
+
+def _to_metres(
+    x: NDArray[np.float64], low: NDArray[np.float64], span: NDArray[np.float64], n: int
+) -> NDArray[np.float64]:
+    return low + x.reshape(len(x), n, 3) * span
+
+
+def initial_swarm(
+    start: NDArray[np.float64],
+    goal: NDArray[np.float64],
+    low: NDArray[np.float64],
+    span: NDArray[np.float64],
+    n: int,
+    population: int,
+    rng: np.random.Generator,
+) -> NDArray[np.float64]:
+    """``(P, n * 3)`` in the unit box: the straight line, detours to both sides, random paths."""
+    frac = np.linspace(0.0, 1.0, n + 2)[1:-1, np.newaxis]
+    line = start + frac * (goal - start)  # (n, 3)
+    direction = (goal - start)[:2]
+    normal = np.array([-direction[1], direction[0]]) / max(float(np.linalg.norm(direction)), 1e-9)
+    bulge = np.sin(np.pi * frac)  # 0 at the ends, 1 in the middle
+    swarm = np.empty((population, n, 3))
+    distance = float(np.linalg.norm(direction))
+    for i in range(population):
+        if i == 0:
+            swarm[i] = line
+        elif i < population // 2:
+            offset = rng.uniform(-0.6, 0.6) * distance
+            swarm[i] = line
+            swarm[i, :, :2] += bulge * offset * normal
+            swarm[i] += rng.normal(0.0, 0.02, (n, 3)) * span
+        else:
+            swarm[i] = low + rng.random((n, 3)) * span
+    return np.clip((swarm - low) / span, 0.0, 1.0).reshape(population, n * 3)
+
+
+def optimise(evaluator: PathEvaluator, config: PathPlannerConfig, rng: np.random.Generator) -> FireflyResult:
+    """Run the Firefly algorithm (module docstring) on ``evaluator``'s problem."""
+    p = evaluator.problem
+    low, span = p.bounds_m[:, 0], np.maximum(p.bounds_m[:, 1] - p.bounds_m[:, 0], 1e-9)
+    n, pop = config.control_points, config.population
+    x = initial_swarm(p.start_m, p.goal_m, low, span, n, pop, rng)
+
+    def cost_of(swarm: NDArray[np.float64]) -> PathCosts:
+        return evaluator.evaluate(
+            curves(_to_metres(swarm, low, span, n), p.start_m, p.goal_m, SEARCH_SAMPLES)
+        )
+
+    costs = cost_of(x)
+    kappa = rng.uniform(*config.damping)
+    history = [float(costs.cost.min())]
+    for t in range(config.iterations):
+        brighter = costs.cost[np.newaxis, :] < costs.cost[:, np.newaxis]  # [i, j]: j brighter than i
+        diff = x[np.newaxis, :, :] - x[:, np.newaxis, :]  # x_j - x_i
+        beta = config.beta0 * np.exp(-config.gamma * np.einsum("ijd,ijd->ij", diff, diff)) * brighter
+        pull = np.einsum("ij,ijd->id", beta, diff) / np.maximum(brighter.sum(axis=1, keepdims=True), 1)
+        alpha = config.alpha0 * kappa**t
+        moved = np.clip(x + pull + alpha * rng.normal(0.0, 1.0, x.shape) / np.sqrt(x.shape[1]), 0.0, 1.0)
+        best = int(np.argmin(costs.cost))
+        moved_costs = cost_of(moved)
+        if moved_costs.cost[best] > costs.cost[best]:  # elitism: the brightest never gets worse
+            moved[best] = x[best]
+            moved_costs = _replace_row(moved_costs, best, costs)
+        x, costs = moved, moved_costs
+        history.append(float(costs.cost.min()))
+    order = np.argsort(costs.cost, kind="stable")
+    return FireflyResult(_to_metres(x[order], low, span, n), _take(costs, order), history, config.iterations)
+
+
+def _take(costs: PathCosts, index: NDArray[np.intp]) -> PathCosts:
+    return PathCosts(costs.time_s[index], costs.length_m[index], costs.violations[index], costs.cost[index])
+
+
+def _replace_row(costs: PathCosts, row: int, source: PathCosts) -> PathCosts:
+    out = PathCosts(costs.time_s.copy(), costs.length_m.copy(), costs.violations.copy(), costs.cost.copy())
+    out.time_s[row], out.length_m[row] = source.time_s[row], source.length_m[row]
+    out.violations[row], out.cost[row] = source.violations[row], source.cost[row]
+    return out
