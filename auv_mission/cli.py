@@ -128,7 +128,8 @@ def cmd_path(args: argparse.Namespace) -> int:
     if args.seed is not None and args.seed < 0:
         raise InputError("--seed", args.seed, "must be >= 0")
     config = load_scenario(args.scenario).path_planner
-    result = plan_path(problem, np.random.default_rng(args.seed if args.seed is not None else 0), config)
+    rng = np.random.default_rng(args.seed if args.seed is not None else 0)
+    result = plan_path(problem, rng, config, planner=args.planner)
     if args.json:
         print(json.dumps(result.to_dict()))
         return 0
@@ -235,7 +236,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     path = commands.add_parser("path", help="solve one path problem (CONTRACTS.md) in-process")
     path.add_argument("problem", type=Path, metavar="PROBLEM.json", help="the path problem")
-    path.add_argument("--planner", choices=("firefly",), default="firefly", help="firefly (default)")
+    path.add_argument(
+        "--planner", choices=("firefly", "grid"), default="firefly", help="firefly (default) or grid"
+    )
     path.add_argument("--seed", type=int, help="seed of the planner (default 0)")
     path.add_argument("--scenario", type=Path, help="take the planner parameters from this scenario")
     path.add_argument("--json", action="store_true", help="print one JSON document")

@@ -5,8 +5,9 @@ through the current, its violation terms (eq. 14) and the next-best alternatives
 
 from __future__ import annotations
 
+import itertools
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,7 @@ from common.scenario import PathPlannerConfig
 from services.path_planner.bspline import curves
 from services.path_planner.cost import TERMS, PathEvaluator
 from services.path_planner.firefly import optimise
+from services.path_planner.grid import grid_path
 
 MAX_SPACING_M = 10.0
 """CONTRACTS.md: the returned path is sampled at most this far apart."""
@@ -55,31 +57,73 @@ def fine_samples(control: NDArray[np.float64], problem: PathProblem) -> NDArray[
     return np.asarray(curves(control, problem.start_m, problem.goal_m, samples)[0], dtype=np.float64)
 
 
+PLANNERS = ("firefly", "grid")
+
+
 def plan_path(
     problem: PathProblem,
     rng: np.random.Generator | None = None,
     config: PathPlannerConfig | None = None,
     alternatives: int = 4,
+    planner: str = "firefly",
 ) -> PathResult:
-    """Plan one path with the Firefly planner (module docstring)."""
+    """Plan one path with the Firefly planner (module docstring) or the grid planner."""
+    if planner == "grid":
+        return _grid(problem)
+    if planner != "firefly":
+        raise ValueError(f"unknown planner {planner!r}: use one of {', '.join(PLANNERS)}")
     started = time.process_time()
     evaluator = PathEvaluator(problem)
     result = optimise(evaluator, config or PathPlannerConfig(), rng or np.random.default_rng(0))
-    best = fine_samples(result.control_m[0], problem)
-    costs = evaluator.evaluate(best[np.newaxis])
+    return _result(
+        fine_samples(result.control_m[0], problem),
+        evaluator,
+        started,
+        "firefly",
+        control_points=result.control_m[0],
+        alternatives=[fine_samples(c, problem) for c in result.control_m[1 : 1 + alternatives]],
+    )
+
+
+def _grid(problem: PathProblem) -> PathResult:
+    started = time.process_time()
+    points = grid_path(problem)
+    evaluator = PathEvaluator(problem)
+    if points is None:
+        straight = _densify(np.linspace(problem.start_m, problem.goal_m, 2))
+        out = _result(straight, evaluator, started, "grid")
+        return replace(
+            out,
+            safe=False,
+            reason="no grid path joins start and goal" + (f"; {out.reason}" if out.reason else ""),
+        )
+    return _result(_densify(points), evaluator, started, "grid")
+
+
+def _densify(points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The polyline with extra points so that no step exceeds :data:`MAX_SPACING_M`."""
+    out = [points[:1]]
+    for a, b in itertools.pairwise(points):
+        steps = max(int(np.ceil(np.linalg.norm(b - a) / MAX_SPACING_M)), 1)
+        out.append(a + (b - a) * (np.arange(1, steps + 1) / steps)[:, None])
+    return np.concatenate(out)
+
+
+def _result(
+    points: NDArray[np.float64], evaluator: PathEvaluator, started: float, planner: str, **extra: Any
+) -> PathResult:
+    costs = evaluator.evaluate(points[np.newaxis])
     terms = {name: float(v) for name, v in zip(TERMS, costs.violations[0], strict=True)}
-    safe = bool(costs.safe[0])
     broken = [name for name, v in terms.items() if v > 0.0]
     return PathResult(
-        points=best,
+        points=points,
         time_s=float(costs.time_s[0]),
         length_m=float(costs.length_m[0]),
         violation=float(costs.violation[0]),
         violations=terms,
-        safe=safe,
+        safe=bool(costs.safe[0]),
         cpu_s=time.process_time() - started,
-        planner="firefly",
+        planner=planner,
         reason="" if not broken else "violates " + ", ".join(broken),
-        control_points=result.control_m[0],
-        alternatives=[fine_samples(c, problem) for c in result.control_m[1 : 1 + alternatives]],
+        **extra,
     )

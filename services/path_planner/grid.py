@@ -1,0 +1,118 @@
+"""A time-optimal grid planner with the same kinematics: the Firefly planner's yardstick.
+
+The bounds are covered by square cells (``cell_m``, default 25 m); the vehicle may move from a
+cell centre to any of its 16 neighbours (the 8 adjacent and the 8 a knight's move away). A move
+costs the time to fly it through the current at its midpoint (:func:`common.kinematics.ground_speed_mps`,
+the vehicle holding its water speed and steering along the move) and does not exist where the
+current beats the vehicle, or where the move's cells or midpoint are on land or within an
+obstacle (obstacles taken as vertical cylinders of their radius plus half a cell: the grid plans in
+the horizontal plane, depth running linearly from start to goal). Dijkstra (scipy) gives the
+fastest chain of moves from the start's cell to the goal's; the path is that chain, from the exact
+start to the exact goal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from common.kinematics import ground_speed_mps
+from common.path_problem import PathProblem
+from services.path_planner.cost import PathEvaluator
+
+MOVES = np.array(
+    [
+        (1, 0),
+        (-1, 0),
+        (0, 1),
+        (0, -1),
+        (1, 1),
+        (1, -1),
+        (-1, 1),
+        (-1, -1),
+        (1, 2),
+        (2, 1),
+        (-1, 2),
+        (-2, 1),
+        (1, -2),
+        (2, -1),
+        (-1, -2),
+        (-2, -1),
+    ]
+)
+
+
+def grid_path(problem: PathProblem, cell_m: float = 25.0) -> NDArray[np.float64] | None:
+    """The fastest grid path ``(M, 3)`` from start to goal, or ``None`` if there is none."""
+    (x0, x1), (y0, y1) = problem.bounds_m[0], problem.bounds_m[1]
+    cols = max(int(np.floor((x1 - x0) / cell_m)), 1)
+    rows = max(int(np.floor((y1 - y0) / cell_m)), 1)
+    cx = x0 + (np.arange(cols) + 0.5) * (x1 - x0) / cols
+    cy = y0 + (np.arange(rows) + 0.5) * (y1 - y0) / rows
+    gx, gy = np.meshgrid(cx, cy)
+    evaluator = PathEvaluator(problem)
+    blocked = _blocked(problem, evaluator, gx, gy, cell_m)
+    s_cell = _cell(problem.start_m, x0, y0, x1, y1, rows, cols)
+    g_cell = _cell(problem.goal_m, x0, y0, x1, y1, rows, cols)
+    blocked.ravel()[[s_cell, g_cell]] = False  # the waypoints are valid (checked on input)
+    r, c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+    tails, heads, times = [], [], []
+    for dc, dr in MOVES:
+        r2, c2 = r + dr, c + dc
+        ok = (r2 >= 0) & (r2 < rows) & (c2 >= 0) & (c2 < cols)
+        ok[ok] &= ~blocked[r[ok], c[ok]] & ~blocked[r2[ok], c2[ok]]
+        a, b = (r[ok], c[ok]), (r2[ok], c2[ok])
+        start = np.column_stack([gx[a], gy[a]])
+        end = np.column_stack([gx[b], gy[b]])
+        mid = 0.5 * (start + end)
+        ok_mid = ~_blocked(problem, evaluator, mid[:, 0], mid[:, 1], cell_m)
+        step = end - start
+        length = np.linalg.norm(step, axis=1)
+        tangent = step / length[:, None]
+        cu, cv = problem.currents.velocity(mid[:, 0], mid[:, 1])
+        speed = ground_speed_mps(
+            cu * tangent[:, 0] + cv * tangent[:, 1], cu * cu + cv * cv, problem.speed_mps
+        )
+        good = ok_mid & np.isfinite(speed)
+        tails.append(a[0][good] * cols + a[1][good])
+        heads.append(b[0][good] * cols + b[1][good])
+        times.append(length[good] / speed[good])
+    n = rows * cols
+    graph = csr_matrix((np.concatenate(times), (np.concatenate(tails), np.concatenate(heads))), shape=(n, n))
+    dist, pred = dijkstra(graph, directed=True, indices=s_cell, return_predecessors=True)
+    if not np.isfinite(dist[g_cell]):
+        return None
+    chain = [g_cell]
+    while chain[-1] != s_cell:
+        chain.append(int(pred[chain[-1]]))
+    cells = np.array(chain[::-1])
+    xy = np.column_stack([gx.ravel()[cells], gy.ravel()[cells]])
+    xy[0], xy[-1] = problem.start_m[:2], problem.goal_m[:2]
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    z = problem.start_m[2] + (problem.goal_m[2] - problem.start_m[2]) * along / max(along[-1], 1e-9)
+    return np.column_stack([xy, z])
+
+
+def _cell(
+    point: NDArray[np.float64], x0: float, y0: float, x1: float, y1: float, rows: int, cols: int
+) -> int:
+    col = min(int((point[0] - x0) / (x1 - x0) * cols), cols - 1)
+    row = min(int((point[1] - y0) / (y1 - y0) * rows), rows - 1)
+    return row * cols + col
+
+
+def _blocked(
+    problem: PathProblem,
+    evaluator: PathEvaluator,
+    x: NDArray[np.float64],
+    y: NDArray[np.float64],
+    cell_m: float,
+) -> NDArray[np.bool_]:
+    """Land, or within an obstacle's radius plus half a cell (horizontally)."""
+    points = np.stack([x, y, np.zeros_like(x)], axis=-1)
+    out = evaluator.on_land(points) if problem.land else np.zeros(np.shape(x), dtype=bool)
+    for center, radius in zip(problem.obstacle_centers_m, problem.obstacle_radii_m, strict=True):
+        out |= np.hypot(x - center[0], y - center[1]) < radius + 0.5 * cell_m
+    return np.asarray(out, dtype=bool)

@@ -1,0 +1,63 @@
+"""The grid planner: the Firefly planner's time-optimal yardstick."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from common.path_problem import path_problem_from_dict
+from services.path_planner.cost import PathEvaluator
+from services.path_planner.planner import MAX_SPACING_M, plan_path
+
+BASE: dict[str, Any] = {
+    "start": [200.0, 200.0, 10.0],
+    "goal": [3200.0, 3000.0, 20.0],
+    "speed_mps": 2.0,
+    "bounds": {"x_m": [0.0, 3500.0], "y_m": [0.0, 3500.0], "z_m": [0.0, 100.0]},
+}
+
+
+def test_still_water_is_within_the_16_connected_metrication_error() -> None:
+    problem = path_problem_from_dict(BASE)
+    result = plan_path(problem, planner="grid")
+    straight = float(np.linalg.norm(problem.goal_m - problem.start_m)) / 2.0
+    assert straight <= result.time_s <= straight * 1.03  # 16 directions: at most ~2.7% longer
+    assert result.safe
+    assert np.linalg.norm(np.diff(result.points, axis=0), axis=1).max() <= MAX_SPACING_M + 1e-9
+
+
+def test_grid_goes_around_obstacles_and_land() -> None:
+    document = {
+        **BASE,
+        "obstacles": [{"center": [1700.0, 1600.0, 15.0], "radius_m": 300.0}],
+        "land": [[[2300.0, 0.0], [3500.0, 0.0], [3500.0, 1500.0], [2600.0, 1200.0]]],
+    }
+    problem = path_problem_from_dict(document)
+    result = plan_path(problem, planner="grid")
+    assert result.safe, result.reason
+    d = np.linalg.norm(result.points[:, None, :2] - problem.obstacle_centers_m[None, :, :2], axis=2)
+    assert (d >= problem.obstacle_radii_m[None]).all()
+    assert not PathEvaluator(problem).on_land(result.points).any()
+
+
+def test_grid_uses_a_favourable_current() -> None:
+    still = plan_path(path_problem_from_dict(BASE), planner="grid")
+    helped = plan_path(
+        path_problem_from_dict({**BASE, "currents": {"uniform_mps": [0.3, 0.28]}}), planner="grid"
+    )
+    assert helped.time_s < 0.9 * still.time_s
+
+
+def test_no_grid_path_is_reported() -> None:
+    document = {**BASE, "land": [[[0.0, 1500.0], [3500.0, 1500.0], [3500.0, 1700.0], [0.0, 1700.0]]]}
+    result = plan_path(path_problem_from_dict(document), planner="grid")
+    assert not result.safe
+    assert "no grid path" in result.reason
+    assert result.violation > 0.0
+
+
+def test_unknown_planner() -> None:
+    with pytest.raises(ValueError, match="unknown planner"):
+        plan_path(path_problem_from_dict(BASE), planner="nope")
