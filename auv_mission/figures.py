@@ -17,6 +17,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
 from numpy.typing import NDArray
 
+from common.path_problem import PathProblem
+from services.path_planner.planner import PathResult
 from services.world.model import World
 from services.world.seamap import SeaMap
 
@@ -170,6 +172,55 @@ def render_world(world: World, out: Path) -> Path:
         framealpha=0.9,
     )
     fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, bbox_inches="tight")
+    return out
+
+
+def render_path(problem: PathProblem, best: PathResult, grid: PathResult | None, out: Path) -> Path:
+    """The paper's Fig. 4: the best path and its alternatives over the current and obstacles."""
+    fig = Figure(figsize=(8.5, 8), dpi=110)
+    ax = fig.subplots()
+    (x0, x1), (y0, y1) = problem.bounds_m[0], problem.bounds_m[1]
+    xs = np.linspace(x0, x1, 30)
+    ys = np.linspace(y0, y1, 30)
+    u, v = problem.currents.on_grid(xs, ys)
+    gx, gy = np.meshgrid(xs, ys)
+    ax.quiver(gx, gy, u, v, np.hypot(u, v), cmap="Blues", scale=14.0, width=0.003, zorder=1)
+    for ring in problem.land:
+        ax.fill(ring[:, 0], ring[:, 1], color=LAND_RGB, zorder=2)
+    for center, radius in zip(problem.obstacle_centers_m, problem.obstacle_radii_m, strict=True):
+        ax.add_patch(Circle((center[0], center[1]), radius, color="#c0392b", alpha=0.6, zorder=3))
+    for alternative in best.alternatives:
+        ax.plot(alternative[:, 0], alternative[:, 1], color="#8e44ad", lw=0.9, alpha=0.6, zorder=4)
+    if grid is not None and grid.safe:
+        ax.plot(
+            grid.points[:, 0],
+            grid.points[:, 1],
+            color="0.2",
+            lw=1.2,
+            ls="--",
+            zorder=5,
+            label=f"grid planner: {grid.time_s:.0f} s",
+        )
+    ax.plot(
+        best.points[:, 0],
+        best.points[:, 1],
+        color="#e67e22",
+        lw=2.8,
+        zorder=6,
+        label=f"Firefly best: {best.time_s:.0f} s",
+    )
+    ax.plot([], [], color="#8e44ad", lw=0.9, label="Firefly alternatives")
+    ax.plot(*problem.start_m[:2], "s", ms=10, color="#e74c3c", mec="black", zorder=7)
+    ax.plot(*problem.goal_m[:2], "s", ms=10, color="#27ae60", mec="black", zorder=7)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.set_title("Path through the current: best and alternatives (paper Fig. 4)")
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, bbox_inches="tight")
     return out
