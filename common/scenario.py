@@ -230,6 +230,8 @@ class PathPlannerConfig:
     damping: Interval = (0.95, 0.97)
     alpha0: float = 0.4
     iterations: int = 100
+    grid_seed_cell_m: float = 50.0
+    """Our addition: seed the swarm with a fit of a coarse grid path of this cell (0: off)."""
 
 
 @dataclass(frozen=True)
@@ -521,6 +523,7 @@ def _path_planner(t: Fields) -> PathPlannerConfig:
         damping=t.interval("damping", d.damping, gt=0.0, le=1.0),
         alpha0=t.number("alpha0", d.alpha0, ge=0.0),
         iterations=t.integer("iterations", d.iterations, ge=1),
+        grid_seed_cell_m=t.number("grid_seed_cell_m", d.grid_seed_cell_m, ge=0.0),
     )
     t.done()
     return out

@@ -52,3 +52,18 @@ def curves(
     control = np.concatenate([start, inner, goal], axis=1)
     basis = basis_matrix(control.shape[1], samples, degree)
     return np.asarray(np.einsum("mk,pkd->pmd", basis, control), dtype=np.float64)
+
+
+def fit_inner(polyline_m: ArrayLike, inner: int, samples: int = 200, degree: int = 3) -> NDArray[np.float64]:
+    """Inner control points ``(inner, 3)`` whose curve best fits a polyline (least squares).
+
+    The polyline is resampled uniformly by arc length; its ends stay the curve's ends.
+    """
+    line = np.asarray(polyline_m, dtype=float)
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
+    u = np.linspace(0.0, along[-1], samples)
+    target = np.column_stack([np.interp(u, along, line[:, d]) for d in range(3)])
+    basis = basis_matrix(inner + 2, samples, degree)
+    rhs = target - np.outer(basis[:, 0], line[0]) - np.outer(basis[:, -1], line[-1])
+    solution, *_ = np.linalg.lstsq(basis[:, 1:-1], rhs, rcond=None)
+    return np.asarray(solution, dtype=np.float64)

@@ -77,12 +77,28 @@ def initial_swarm(
     return np.clip((swarm - low) / span, 0.0, 1.0).reshape(population, n * 3)
 
 
-def optimise(evaluator: PathEvaluator, config: PathPlannerConfig, rng: np.random.Generator) -> FireflyResult:
-    """Run the Firefly algorithm (module docstring) on ``evaluator``'s problem."""
+def optimise(
+    evaluator: PathEvaluator,
+    config: PathPlannerConfig,
+    rng: np.random.Generator,
+    seeds_m: list[NDArray[np.float64]] | None = None,
+) -> FireflyResult:
+    """Run the Firefly algorithm (module docstring) on ``evaluator``'s problem.
+
+    ``seeds_m``: inner control points ``(n, 3)`` of paths to put into the start swarm (each with
+    a few jittered copies), e.g. a fit of a coarse grid path.
+    """
     p = evaluator.problem
     low, span = p.bounds_m[:, 0], np.maximum(p.bounds_m[:, 1] - p.bounds_m[:, 0], 1e-9)
     n, pop = config.control_points, config.population
     x = initial_swarm(p.start_m, p.goal_m, low, span, n, pop, rng)
+    row = 1
+    for seed in seeds_m or []:
+        unit = np.clip((seed - low) / span, 0.0, 1.0).ravel()
+        for copy in range(4):
+            if row < pop:
+                x[row] = np.clip(unit + (rng.normal(0.0, 0.01, unit.shape) if copy else 0.0), 0.0, 1.0)
+                row += 1
 
     def cost_of(swarm: NDArray[np.float64]) -> PathCosts:
         return evaluator.evaluate(

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from common.path_problem import PathProblem
 from common.scenario import PathPlannerConfig
-from services.path_planner.bspline import curves
+from services.path_planner.bspline import curves, fit_inner
 from services.path_planner.cost import TERMS, PathEvaluator
 from services.path_planner.firefly import optimise
 from services.path_planner.grid import grid_path
@@ -74,7 +74,13 @@ def plan_path(
         raise ValueError(f"unknown planner {planner!r}: use one of {', '.join(PLANNERS)}")
     started = time.process_time()
     evaluator = PathEvaluator(problem)
-    result = optimise(evaluator, config or PathPlannerConfig(), rng or np.random.default_rng(0))
+    config = config or PathPlannerConfig()
+    seeds = []
+    if config.grid_seed_cell_m > 0.0:
+        coarse = grid_path(problem, config.grid_seed_cell_m)
+        if coarse is not None:
+            seeds.append(fit_inner(coarse, config.control_points))
+    result = optimise(evaluator, config, rng or np.random.default_rng(0), seeds)
     return _result(
         fine_samples(result.control_m[0], problem),
         evaluator,
