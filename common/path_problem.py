@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from common.currents import LambField
 from common.geometry import land_mask
-from common.scenario import VehicleConfig
+from common.scenario import VehicleConfig, vehicle_config
 from common.validation import Fields, InputError, check_vector
 
 
@@ -68,7 +68,7 @@ def path_problem_from_dict(data: object) -> PathProblem:
             raise InputError(f"land[{i}]", ring, "must be a polygon of at least 3 [x, y] points")
         land.append(np.array([check_vector(f"land[{i}][{j}]", p, 2) for j, p in enumerate(ring)]))
     cell = root.number("cell_m", 25.0, gt=0.0)
-    limits = _limits(root.table("limits"))
+    limits = vehicle_config(root.table("limits"), speed)
     root.done()
     problem = PathProblem(
         start_m=start,
@@ -101,22 +101,6 @@ def _currents(t: Fields) -> LambField:
         np.array(strengths, dtype=float),
         (uniform[0], uniform[1]),
     )
-
-
-def _limits(t: Fields) -> VehicleConfig:
-    d = VehicleConfig()
-    out = VehicleConfig(
-        speed_mps=d.speed_mps,
-        z_min_m=t.number("z_min_m", d.z_min_m),
-        z_max_m=t.number("z_max_m", d.z_max_m),
-        u_max_mps=t.number("u_max_mps", d.u_max_mps, gt=0.0),
-        v_min_mps=t.number("v_min_mps", d.v_min_mps, le=0.0),
-        v_max_mps=t.number("v_max_mps", d.v_max_mps, ge=0.0),
-        theta_max_deg=t.number("theta_max_deg", d.theta_max_deg, gt=0.0, le=90.0),
-        yaw_rate_max_dps=t.number("yaw_rate_max_dps", d.yaw_rate_max_dps, gt=0.0),
-    )
-    t.done()
-    return out
 
 
 def _check_ends(p: PathProblem) -> None:

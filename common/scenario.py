@@ -468,9 +468,17 @@ def _tasks(t: Fields) -> TasksConfig:
 
 
 def _vehicle(t: Fields) -> VehicleConfig:
+    return vehicle_config(t)
+
+
+def vehicle_config(t: Fields, speed_mps: float | None = None) -> VehicleConfig:
+    """A vehicle table (scenario ``[vehicle]``, path problem ``limits``), validated.
+
+    ``speed_mps`` given: the speed comes from elsewhere and the table may not hold one.
+    """
     d = VehicleConfig()
     out = VehicleConfig(
-        speed_mps=t.number("speed_mps", d.speed_mps, gt=0.0),
+        speed_mps=t.number("speed_mps", d.speed_mps, gt=0.0) if speed_mps is None else speed_mps,
         z_min_m=t.number("z_min_m", d.z_min_m, ge=0.0),
         z_max_m=t.number("z_max_m", d.z_max_m, gt=0.0),
         u_max_mps=t.number("u_max_mps", d.u_max_mps, gt=0.0),
@@ -480,7 +488,7 @@ def _vehicle(t: Fields) -> VehicleConfig:
         yaw_rate_max_dps=t.number("yaw_rate_max_dps", d.yaw_rate_max_dps, gt=0.0),
     )
     if out.z_min_m >= out.z_max_m:
-        raise InputError(t.name("z_max_m"), out.z_max_m, f"must be > vehicle.z_min_m ({out.z_min_m:g})")
+        raise InputError(t.name("z_max_m"), out.z_max_m, f"must be > z_min_m ({out.z_min_m:g})")
     t.done()
     return out
 
