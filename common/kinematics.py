@@ -37,7 +37,7 @@ class PathKinematics:
 
     ``yaw_rate_rps`` is ``(P, M-2)``: the change of yaw between consecutive pieces over the time
     between their midpoints. ``time_s`` ``(P,)`` is the travel time (``inf`` if any piece is
-    infeasible); ``length_m`` ``(P,)`` the 3-D length.
+    infeasible); ``length_m`` ``(P,)`` the 3-D length, ``piece_length_m`` ``(P, M-1)`` per piece.
     """
 
     ground_speed_mps: NDArray[np.float64]
@@ -51,6 +51,7 @@ class PathKinematics:
     feasible: NDArray[np.bool_]
     time_s: NDArray[np.float64]
     length_m: NDArray[np.float64]
+    piece_length_m: NDArray[np.float64]
 
 
 def ground_speed_mps(
@@ -110,4 +111,5 @@ def along_path(points_m: ArrayLike, field: LambField, speed_mps: float) -> PathK
         feasible=feasible,
         time_s=piece_time.sum(axis=1),
         length_m=length.sum(axis=1),
+        piece_length_m=length,
     )

@@ -81,12 +81,14 @@ class PathEvaluator:
         cannot slip through an obstacle between its samples.
         """
         p = self.problem
-        depth = np.zeros(points.shape[:-1])
-        half_step = 0.5 * np.linalg.norm(np.diff(points, axis=-2), axis=-1).max(axis=-1, keepdims=True)
-        for center, radius in zip(p.obstacle_centers_m, p.obstacle_radii_m, strict=True):
-            d = np.linalg.norm(points - center, axis=-1)
-            np.maximum(depth, (radius + half_step - d) / radius, out=depth)
-        return depth
+        if len(p.obstacle_radii_m) == 0:
+            return np.zeros(points.shape[:-1])
+        step = np.diff(points, axis=-2)
+        half_step = 0.5 * np.sqrt(np.einsum("...d,...d->...", step, step).max(axis=-1))[..., None, None]
+        offset = points[..., np.newaxis, :] - p.obstacle_centers_m  # (..., M, K, 3)
+        d = np.sqrt(np.einsum("...d,...d->...", offset, offset))
+        depth = (p.obstacle_radii_m + half_step - d) / p.obstacle_radii_m
+        return np.maximum(depth.max(axis=-1), 0.0)
 
     def evaluate(self, points: NDArray[np.float64]) -> PathCosts:
         """Costs of the sampled paths ``(P, M, 3)`` (module docstring)."""
@@ -109,8 +111,7 @@ class PathEvaluator:
         v[:, 6] = self.on_land(points).mean(axis=1)
         v[:, 7] = self.penetration(points).mean(axis=1)
         # Travel time; a piece the current makes impossible counts at a tenth of the speed.
-        lengths = np.linalg.norm(np.diff(points, axis=1), axis=2)
-        slow = lengths / (0.1 * p.speed_mps)
+        slow = k.piece_length_m / (0.1 * p.speed_mps)
         time_s = np.where(ok, k.piece_time_s, slow).sum(axis=1)
         cost = time_s + v @ WEIGHTS
         return PathCosts(time_s=time_s, length_m=k.length_m, violations=v, cost=cost)

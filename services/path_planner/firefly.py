@@ -110,9 +110,13 @@ def optimise(
     history = [float(costs.cost.min())]
     for t in range(config.iterations):
         brighter = costs.cost[np.newaxis, :] < costs.cost[:, np.newaxis]  # [i, j]: j brighter than i
-        diff = x[np.newaxis, :, :] - x[:, np.newaxis, :]  # x_j - x_i
-        beta = config.beta0 * np.exp(-config.gamma * np.einsum("ijd,ijd->ij", diff, diff)) * brighter
-        pull = np.einsum("ij,ijd->id", beta, diff) / np.maximum(brighter.sum(axis=1, keepdims=True), 1)
+        sq = np.einsum("id,id->i", x, x)
+        distance_sq = np.maximum(sq[:, None] + sq[None, :] - 2.0 * (x @ x.T), 0.0)  # L_ij^2
+        beta = config.beta0 * np.exp(-config.gamma * distance_sq) * brighter
+        # sum_j beta_ij (x_j - x_i), over the brighter j, as matrix products.
+        pull = (beta @ x - beta.sum(axis=1, keepdims=True) * x) / np.maximum(
+            brighter.sum(axis=1, keepdims=True), 1
+        )
         alpha = config.alpha0 * kappa**t
         moved = np.clip(x + pull + alpha * rng.normal(0.0, 1.0, x.shape) / np.sqrt(x.shape[1]), 0.0, 1.0)
         best = int(np.argmin(costs.cost))
