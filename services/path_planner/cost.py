@@ -88,7 +88,7 @@ class PathEvaluator:
         offset = points[..., np.newaxis, :] - p.obstacle_centers_m  # (..., M, K, 3)
         d = np.sqrt(np.einsum("...d,...d->...", offset, offset))
         depth = (p.obstacle_radii_m + half_step - d) / p.obstacle_radii_m
-        return np.maximum(depth.max(axis=-1), 0.0)
+        return np.asarray(np.maximum(depth.max(axis=-1), 0.0), dtype=np.float64)
 
     def evaluate(self, points: NDArray[np.float64]) -> PathCosts:
         """Costs of the sampled paths ``(P, M, 3)`` (module docstring)."""
