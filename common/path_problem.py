@@ -10,6 +10,7 @@ polygons. Beyond CONTRACTS.md a problem may carry ``"cell_m"`` (the land raster'
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,8 +35,12 @@ class PathProblem:
     cell_m: float = 25.0
     limits: VehicleConfig = field(default_factory=VehicleConfig)
 
+    @cached_property
     def land_grid(self) -> tuple[NDArray[np.bool_], float, float]:
-        """The land polygons filled on a grid over the bounds: ``(mask (rows, cols), x0, y0)``."""
+        """The land polygons filled on a grid over the bounds: ``(mask (rows, cols), x0, y0)``.
+
+        Filled once per problem (the input check, the cost and the grid planner all use it).
+        """
         (x0, x1), (y0, y1) = self.bounds_m[0], self.bounds_m[1]
         cols = max(int(np.ceil((x1 - x0) / self.cell_m)), 1)
         rows = max(int(np.ceil((y1 - y0) / self.cell_m)), 1)
@@ -105,7 +110,7 @@ def _currents(t: Fields) -> LambField:
 
 def _check_ends(p: PathProblem) -> None:
     """Start and goal must be inside the bounds, off land and outside every obstacle."""
-    mask, x0, y0 = p.land_grid() if p.land else (None, 0.0, 0.0)
+    mask, x0, y0 = p.land_grid if p.land else (None, 0.0, 0.0)
     for name, point in (("start", p.start_m), ("goal", p.goal_m)):
         lo, hi = p.bounds_m[:, 0], p.bounds_m[:, 1]
         if np.any(point < lo) or np.any(point > hi):

@@ -54,8 +54,10 @@ class RouteProblem:
     excluded: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     def __post_init__(self) -> None:
-        if self.excluded.shape != (len(self.edges),):
+        if self.excluded.size == 0:  # the default: nothing excluded
             object.__setattr__(self, "excluded", np.zeros(len(self.edges), dtype=bool))
+        elif self.excluded.shape != (len(self.edges),):
+            raise ValueError(f"excluded has shape {self.excluded.shape}, the problem {len(self.edges)} edges")
 
     @property
     def node_count(self) -> int:

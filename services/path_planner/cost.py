@@ -60,7 +60,7 @@ class PathEvaluator:
 
     def __init__(self, problem: PathProblem) -> None:
         self.problem = problem
-        self.land, self.x0, self.y0 = problem.land_grid()
+        self.land, self.x0, self.y0 = problem.land_grid
 
     def on_land(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Whether each sample ``(..., 3)`` is on land or outside the horizontal bounds."""

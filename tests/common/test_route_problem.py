@@ -6,6 +6,7 @@ import copy
 import json
 import math
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -409,3 +410,9 @@ def test_parsing_does_not_change_the_document() -> None:
     before = copy.deepcopy(doc)
     route_problem_from_dict(doc)
     assert doc == before
+
+
+def test_a_mis_shaped_exclusion_mask_is_an_error_not_ignored() -> None:
+    problem = route_problem_from_dict(valid_doc())
+    with pytest.raises(ValueError, match="excluded has shape"):
+        replace(problem, excluded=np.zeros(problem.edge_count + 1, dtype=bool))
