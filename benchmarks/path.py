@@ -81,7 +81,7 @@ def main() -> None:
     ratios = [f.time_s / g.time_s for f, g in both]
     print(f"path problems: {args.problems} (3.5 km box, 12 vortices, 0-8 obstacles, 2-3.5 km legs)")
     print(f"  Firefly / grid travel time ({len(both)} problems with a grid path): {describe(ratios)}")
-    # The grid planner ignores the kinodynamic limits; Firefly pays for breaking them.
+    # The grid planner keeps surge and sway but does not see pitch or yaw rate.
     clean = [f.time_s / g.time_s for f, g in both if g.violation == 0.0]
     print(f"  ... where the grid path is within all limits too ({len(clean)}): {describe(clean)}")
     for name, results in (("Firefly", firefly), ("grid", grid)):

@@ -72,7 +72,7 @@ def along_path(points_m: ArrayLike, field: LambField, speed_mps: float) -> PathK
     if points.ndim == 2:
         points = points[np.newaxis]
     piece = np.diff(points, axis=1)  # (P, M-1, 3)
-    length = np.linalg.norm(piece, axis=2)
+    length = np.sqrt(np.einsum("pmd,pmd->pm", piece, piece))
     safe = np.where(length > 0.0, length, 1.0)
     tangent = piece / safe[..., np.newaxis]
     mid = 0.5 * (points[:, 1:] + points[:, :-1])
@@ -94,7 +94,7 @@ def along_path(points_m: ArrayLike, field: LambField, speed_mps: float) -> PathK
     heave = cu * sy * sp + cv * cy * sp
     piece_time = np.where(length > 0.0, length / np.where(np.isfinite(s), s, np.nan), 0.0)
     piece_time = np.where(feasible, piece_time, np.inf)
-    turn = np.angle(np.exp(1j * np.diff(yaw, axis=1)))
+    turn = (np.diff(yaw, axis=1) + np.pi) % (2.0 * np.pi) - np.pi  # wrapped to [-pi, pi)
     between = 0.5 * (piece_time[:, 1:] + piece_time[:, :-1])
     with np.errstate(invalid="ignore", divide="ignore"):
         yaw_rate = np.where(between > 0.0, turn / between, 0.0)

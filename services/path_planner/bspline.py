@@ -51,7 +51,7 @@ def curves(
     goal = np.broadcast_to(np.asarray(goal_m, dtype=float), (pop, 1, 3))
     control = np.concatenate([start, inner, goal], axis=1)
     basis = basis_matrix(control.shape[1], samples, degree)
-    return np.asarray(np.einsum("mk,pkd->pmd", basis, control), dtype=np.float64)
+    return np.asarray(basis @ control, dtype=np.float64)  # (M, K) @ (P, K, 3), broadcast over P
 
 
 def fit_inner(polyline_m: ArrayLike, inner: int, samples: int = 200, degree: int = 3) -> NDArray[np.float64]:

@@ -85,8 +85,10 @@ class PathEvaluator:
             return np.zeros(points.shape[:-1])
         step = np.diff(points, axis=-2)
         half_step = 0.5 * np.sqrt(np.einsum("...d,...d->...", step, step).max(axis=-1))[..., None, None]
-        offset = points[..., np.newaxis, :] - p.obstacle_centers_m  # (..., M, K, 3)
-        d = np.sqrt(np.einsum("...d,...d->...", offset, offset))
+        centers = p.obstacle_centers_m
+        # |x - c|^2 = |x|^2 + |c|^2 - 2 x.c, one matrix product for all samples and obstacles.
+        d_sq = np.einsum("...d,...d->...", points, points)[..., np.newaxis] + (centers * centers).sum(axis=1)
+        d = np.sqrt(np.maximum(d_sq - 2.0 * (points @ centers.T), 0.0))  # (..., M, K)
         depth = (p.obstacle_radii_m + half_step - d) / p.obstacle_radii_m
         return np.asarray(np.maximum(depth.max(axis=-1), 0.0), dtype=np.float64)
 

@@ -2,11 +2,13 @@
 
 The bounds are covered by square cells (``cell_m``, default 25 m); the vehicle may move from a
 cell centre to any of its 16 neighbours (the 8 adjacent and the 8 a knight's move away). A move
-costs the time to fly it through the current at its midpoint (:func:`common.kinematics.ground_speed_mps`,
+costs the time to fly it through the current at its midpoint (:func:`common.kinematics.along_path`,
 the vehicle holding its water speed and steering along the move) and does not exist where the
-current beats the vehicle, or where the move's cells or midpoint are on land or within an
-obstacle (obstacles taken as vertical cylinders of their radius plus half a cell: the grid plans in
-the horizontal plane, depth running linearly from start to goal). Dijkstra (scipy) gives the
+current beats the vehicle, where the current along or across it pushes surge or sway past the
+vehicle's limits (the limits the Firefly planner pays for; dropped if no path keeps them), or
+where the move's cells or midpoint are on land or within an obstacle (obstacles taken as vertical
+cylinders of their radius plus half a cell: the grid plans in the horizontal plane, depth running
+linearly from start to goal). Dijkstra (scipy) gives the
 fastest chain of moves from the start's cell to the goal's; the path is that chain, from the exact
 start to the exact goal.
 """
@@ -18,7 +20,7 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from common.kinematics import ground_speed_mps
+from common.kinematics import along_path
 from common.path_problem import PathProblem
 from services.path_planner.cost import PathEvaluator
 
@@ -44,8 +46,14 @@ MOVES = np.array(
 )
 
 
-def grid_path(problem: PathProblem, cell_m: float = 25.0) -> NDArray[np.float64] | None:
-    """The fastest grid path ``(M, 3)`` from start to goal, or ``None`` if there is none."""
+def grid_path(
+    problem: PathProblem, cell_m: float = 25.0, keep_limits: bool = True
+) -> NDArray[np.float64] | None:
+    """The fastest grid path ``(M, 3)`` from start to goal, or ``None`` if there is none.
+
+    ``keep_limits``: only moves within the surge and sway limits (if that leaves no path, the
+    fastest path that breaks them is returned).
+    """
     (x0, x1), (y0, y1) = problem.bounds_m[0], problem.bounds_m[1]
     cols = max(int(np.floor((x1 - x0) / cell_m)), 1)
     rows = max(int(np.floor((y1 - y0) / cell_m)), 1)
@@ -68,22 +76,23 @@ def grid_path(problem: PathProblem, cell_m: float = 25.0) -> NDArray[np.float64]
         end = np.column_stack([gx[b], gy[b]])
         mid = 0.5 * (start + end)
         ok_mid = ~_blocked(problem, evaluator, mid[:, 0], mid[:, 1], cell_m)
-        step = end - start
-        length = np.linalg.norm(step, axis=1)
-        tangent = step / length[:, None]
-        cu, cv = problem.currents.velocity(mid[:, 0], mid[:, 1])
-        speed = ground_speed_mps(
-            cu * tangent[:, 0] + cv * tangent[:, 1], cu * cu + cv * cv, problem.speed_mps
-        )
-        good = ok_mid & np.isfinite(speed)
+        moves = np.zeros((len(start), 2, 3))
+        moves[:, 0, :2], moves[:, 1, :2] = start, end
+        k = along_path(moves, problem.currents, problem.speed_mps)
+        good = ok_mid & k.feasible[:, 0]
+        if keep_limits:
+            lim = problem.limits
+            good &= (k.surge_mps[:, 0] <= lim.u_max_mps) & (k.sway_mps[:, 0] >= lim.v_min_mps)
+            good &= k.sway_mps[:, 0] <= lim.v_max_mps
+        time = k.piece_time_s[:, 0]
         tails.append(a[0][good] * cols + a[1][good])
         heads.append(b[0][good] * cols + b[1][good])
-        times.append(length[good] / speed[good])
+        times.append(time[good])
     n = rows * cols
     graph = csr_matrix((np.concatenate(times), (np.concatenate(tails), np.concatenate(heads))), shape=(n, n))
     dist, pred = dijkstra(graph, directed=True, indices=s_cell, return_predecessors=True)
     if not np.isfinite(dist[g_cell]):
-        return None
+        return grid_path(problem, cell_m, keep_limits=False) if keep_limits else None
     chain = [g_cell]
     while chain[-1] != s_cell:
         chain.append(int(pred[chain[-1]]))

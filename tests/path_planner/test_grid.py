@@ -9,6 +9,7 @@ import pytest
 
 from common.path_problem import path_problem_from_dict
 from services.path_planner.cost import PathEvaluator
+from services.path_planner.grid import grid_path
 from services.path_planner.planner import MAX_SPACING_M, plan_path
 
 BASE: dict[str, Any] = {
@@ -61,3 +62,27 @@ def test_no_grid_path_is_reported() -> None:
 def test_unknown_planner() -> None:
     with pytest.raises(ValueError, match="unknown planner"):
         plan_path(path_problem_from_dict(BASE), planner="nope")
+
+
+def test_grid_keeps_the_sway_limit_by_tacking_across_a_strong_current() -> None:
+    # 0.7 m/s east across a north-east leg: the straight line needs 0.6 m/s of sway (limit 0.5),
+    # so the limit-keeping grid path tacks; in a uniform current each move's sway is exact.
+    problem = path_problem_from_dict({**BASE, "currents": {"uniform_mps": [0.7, 0.0]}})
+    straight = plan_path(problem, planner="grid")
+    assert straight.violations["sway"] == 0.0
+    assert straight.violations["surge"] == 0.0
+    free = grid_path(problem, keep_limits=False)
+    assert free is not None
+    ignoring = PathEvaluator(problem).evaluate(free[np.newaxis])
+    assert ignoring.violations[0, 2] > 0.0  # the fastest path without limits breaks the sway limit
+    assert ignoring.time_s[0] < straight.time_s
+
+
+def test_grid_falls_back_to_breaking_the_limits_when_no_path_keeps_them() -> None:
+    # 0.8 m/s east with the goal due north: every northward track needs more than 0.5 m/s of sway.
+    problem = path_problem_from_dict(
+        {**BASE, "goal": [200.0, 3000.0, 20.0], "currents": {"uniform_mps": [0.8, 0.0]}}
+    )
+    result = plan_path(problem, planner="grid")
+    assert result.safe
+    assert result.violations["sway"] > 0.0
