@@ -1,4 +1,5 @@
-"""Figures: the world as in the paper's Fig. 1 and 4 (map, currents, obstacles, task graph).
+"""Figures: the world as in the paper's Fig. 1 and 4 (map, currents, obstacles, task graph), the
+path of Fig. 4 and the mission flown of Fig. 12.
 
 Drawn with matplotlib's object API (``Figure``, no pyplot), so no global backend state is touched.
 """
@@ -221,6 +222,88 @@ def render_path(problem: PathProblem, best: PathResult, grid: PathResult | None,
     ax.set_ylabel("north (m)")
     ax.set_title("Path through the current: best and alternatives (paper Fig. 4)")
     ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, bbox_inches="tight")
+    return out
+
+
+def _mission_axes(ax: Axes, world: World) -> None:
+    """Limits, kilometre ticks and labels of the whole map (as :func:`render_world` sets them)."""
+    x0, x1, y0, y1 = world.seamap.extent_m
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ticks = np.arange(0, max(x1, y1) + 1, 1000)
+    ax.set_xticks(ticks[ticks <= x1], [f"{t / 1000:g}" for t in ticks[ticks <= x1]])
+    ax.set_yticks(ticks[ticks <= y1], [f"{t / 1000:g}" for t in ticks[ticks <= y1]])
+    west, _, south, _ = world.frame.bounds_deg()
+    ax.set_xlabel(f"east (km) from {abs(west):.4f}° {'E' if west >= 0 else 'W'}")
+    ax.set_ylabel(f"north (km) from {abs(south):.4f}° {'S' if south < 0 else 'N'}")
+
+
+def render_mission(
+    world: World,
+    flown_m: NDArray[np.float64],
+    routes: list[tuple[list[int], bool]],
+    out: Path,
+    title: str | None = None,
+) -> Path:
+    """The paper's Fig. 12: the routes planned during the mission and the path the vehicle flew.
+
+    Over the map, the true current, the obstacles and the waypoint graph with its task edges:
+    each planned route as a polyline over the world's node positions (``routes``: node indices
+    and whether the route was discarded by a re-plan: discarded ones dashed grey, the others, the
+    final route, solid), the flown track ``flown_m (N, 3)`` as a thick line, its start and end
+    marked. Written as a PNG to ``out`` (parent folders created); returns ``out``.
+    """
+    fig = Figure(figsize=(11, 10), dpi=110)
+    ax = fig.subplots()
+    draw_map(ax, world.seamap)
+    draw_currents(ax, world)
+    draw_obstacles(ax, world)
+    draw_graph(ax, world)
+    pos = world.nodes_m[:, :2]
+    discarded = 0
+    for nodes, dropped in routes:
+        if len(nodes) < 2:
+            continue
+        xy = pos[np.asarray(nodes, dtype=np.intp)]
+        if dropped:
+            discarded += 1
+            ax.plot(xy[:, 0], xy[:, 1], ls="--", lw=1.6, color="0.45", alpha=0.9, zorder=9)
+        else:
+            ax.plot(xy[:, 0], xy[:, 1], ls="-", lw=2.2, color="#17becf", alpha=0.95, zorder=10)
+    flown = np.asarray(flown_m, dtype=float).reshape(-1, 3)
+    if len(flown):
+        ax.plot(flown[:, 0], flown[:, 1], lw=3.2, color="#0b3d91", solid_capstyle="round", zorder=11)
+        ax.plot(*flown[0, :2], "o", ms=8, color="white", mec="#0b3d91", mew=2.0, zorder=12)
+        ax.plot(*flown[-1, :2], "X", ms=11, color="#0b3d91", mec="white", zorder=12)
+    _mission_axes(ax, world)
+    s = world.scenario
+    if title is None:
+        planned = f"{len(routes)} routes planned ({discarded} discarded)"
+        title = f"{s.name} (seed {s.seed}): mission flown, {planned}"
+    ax.set_title(title)
+    ax.legend(
+        handles=[
+            Patch(color=LAND_RGB, label="land"),
+            Patch(color="#c0392b", alpha=0.7, label="obstacle (faint: appears later)"),
+            Line2D([], [], ls="--", color="#c0392b", label="sonar uncertainty"),
+            Line2D([], [], color="0.35", label="edge"),
+            Line2D([], [], ls="--", lw=1.6, color="0.45", label="discarded route"),
+            Line2D([], [], lw=2.2, color="#17becf", label="final route"),
+            Line2D([], [], lw=3.2, color="#0b3d91", label="flown path"),
+            Line2D([], [], marker="o", ls="", color="white", mec="#0b3d91", mew=2.0, label="flight start"),
+            Line2D([], [], marker="X", ls="", color="#0b3d91", mec="white", ms=10, label="flight end"),
+            Line2D([], [], marker="s", ls="", color="#e74c3c", mec="black", label="start"),
+            Line2D([], [], marker="s", ls="", color="#27ae60", mec="black", label="goal"),
+        ],
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize=8,
+        framealpha=0.9,
+    )
+    fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, bbox_inches="tight")
     return out

@@ -7,10 +7,8 @@ what the sonar reported:
 - :func:`sonar_contacts`: every present obstacle whose surface is within the sonar range of the
   vehicle gives a contact with its centre and radius blurred by Gaussian noise. Data association
   is taken as solved: a contact carries the id of the obstacle it came from.
-- :class:`ObstacleTracks`: the running estimate per obstacle (the mean of its contacts) and its
-  uncertainty radius, ``sigmas * position_sigma_m / sqrt(n)`` just after ``n`` contacts, growing by
-  ``uncertainty_growth_mps`` for every second since it was last seen (the paper's uncertainty that
-  "grows by time in a circular format"). Planners avoid ``radius + uncertainty``.
+- :class:`common.tracks.ObstacleTracks` (the vehicle's knowledge, so in ``common``): the running
+  estimate per obstacle and its uncertainty radius, which planners avoid.
 """
 
 from __future__ import annotations
@@ -21,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from common.scenario import ObstaclesConfig, SonarConfig
+from common.tracks import Contacts, ObstacleTracks
 from common.validation import InputError
 from services.world.seamap import SeaMap
 
@@ -55,16 +54,6 @@ class Obstacles:
         return np.asarray(np.any(d < self.radii_m[here] + margin_m, axis=1), dtype=bool)
 
 
-@dataclass(frozen=True, eq=False)
-class Contacts:
-    """One sonar ping: ``ids (M,)``, noisy ``centers_m (M, 3)`` and ``radii_m (M,)`` at ``time_s``."""
-
-    time_s: float
-    ids: NDArray[np.int64]
-    centers_m: NDArray[np.float64]
-    radii_m: NDArray[np.float64]
-
-
 def sonar_contacts(
     obstacles: Obstacles,
     vehicle_m: ArrayLike,
@@ -84,55 +73,6 @@ def sonar_contacts(
         centers_m=obstacles.centers_m[seen] + noise,
         radii_m=np.maximum(radii, 1.0),
     )
-
-
-@dataclass(frozen=True, eq=False)
-class ObstacleTracks:
-    """The vehicle's knowledge of the obstacles, one row per obstacle ever seen.
-
-    ``sums_m (T, 4)`` holds the sums of the contacts' centre (x, y, z) and radius, ``counts (T,)``
-    their number, ``last_seen_s (T,)`` the time of the latest.
-    """
-
-    ids: NDArray[np.int64]
-    sums_m: NDArray[np.float64]
-    counts: NDArray[np.int64]
-    last_seen_s: NDArray[np.float64]
-
-    @classmethod
-    def empty(cls) -> ObstacleTracks:
-        return cls(np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros(0, np.int64), np.zeros(0))
-
-    @property
-    def centers_m(self) -> NDArray[np.float64]:
-        return self.sums_m[:, :3] / self.counts[:, np.newaxis]
-
-    @property
-    def radii_m(self) -> NDArray[np.float64]:
-        return self.sums_m[:, 3] / self.counts
-
-    def update(self, contacts: Contacts) -> ObstacleTracks:
-        """The tracks with one more ping folded in (a new row for a first-seen obstacle)."""
-        ids = np.union1d(self.ids, contacts.ids).astype(np.int64)
-        sums = np.zeros((len(ids), 4))
-        counts = np.zeros(len(ids), np.int64)
-        last = np.full(len(ids), -np.inf)
-        old = np.searchsorted(ids, self.ids)
-        sums[old], counts[old], last[old] = self.sums_m, self.counts, self.last_seen_s
-        new = np.searchsorted(ids, contacts.ids)
-        sums[new] += np.column_stack([contacts.centers_m, contacts.radii_m])
-        counts[new] += 1
-        last[new] = contacts.time_s
-        return ObstacleTracks(ids, sums, counts, last)
-
-    def uncertainty_m(self, time_s: float, cfg: SonarConfig) -> NDArray[np.float64]:
-        """The uncertainty radius of each track at ``time_s`` (module docstring)."""
-        fresh = cfg.sigmas * cfg.position_sigma_m / np.sqrt(self.counts)
-        return fresh + cfg.uncertainty_growth_mps * np.maximum(time_s - self.last_seen_s, 0.0)
-
-    def avoid_radii_m(self, time_s: float, cfg: SonarConfig) -> NDArray[np.float64]:
-        """Radius plus uncertainty: what a planner must keep out of."""
-        return self.radii_m + self.uncertainty_m(time_s, cfg)
 
 
 def random_obstacles(
@@ -190,3 +130,6 @@ def random_obstacles(
     sudden = rng.choice(cfg.count, size=cfg.sudden, replace=False)
     appear[sudden] = rng.uniform(*cfg.appear_time_s, cfg.sudden)
     return Obstacles(centers, radii, appear)
+
+
+__all__ = ["Contacts", "ObstacleTracks", "Obstacles", "random_obstacles", "sonar_contacts"]

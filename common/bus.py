@@ -1,0 +1,257 @@
+"""The bus: the table of Zenoh keys, session options, and the two things every service does.
+
+Keys are ``auv/<vehicle>/<service>/<topic>`` (:func:`key`); planners and the world serve
+``auv/*/<service>/<topic>``, so one process serves a fleet and two processes can share a load.
+:class:`Bus` wraps a Zenoh session:
+
+- :meth:`Bus.serve` declares a queryable whose handler takes a decoded :class:`Message` and returns
+  one. A payload that does not decode, a field a domain decoder rejects, or any exception in the
+  handler becomes an ``error`` reply that names the problem: the service keeps serving. Each
+  request and reply is also published on ``<key>/request`` and ``<key>/reply``, so the recorder,
+  which subscribes to ``auv/**``, sees every query crossing the bus.
+- :meth:`Bus.query` sends a request with a timeout and retries when nobody answers (a planner being
+  restarted); an ``error`` reply raises :class:`RemoteError`, no answer at all :class:`BusError`.
+
+Sessions are clients of a router by default (the supervisor hosts it on ``tcp/127.0.0.1:7447``);
+multicast scouting is off, so nothing leaves the configured endpoints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import zenoh
+
+from common.messages import Message, MessageError, decode, encode, error_reply
+from common.validation import InputError
+
+PREFIX = "auv"
+DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
+
+# The table of keys: (service, topic) -> what travels there.
+QUERIES: dict[tuple[str, str], tuple[str, str]] = {
+    ("world", "load"): ("world.load", "world.loaded"),
+    ("world", "map"): ("empty", "world.map"),
+    ("world", "currents"): ("empty", "world.currents"),
+    ("world", "graph"): ("empty", "world.graph"),
+    ("world", "truth"): ("empty", "world.truth"),
+    ("world", "sonar"): ("sonar.ping", "sonar.contacts"),
+    ("route_planner", "plan"): ("route.request", "route.reply"),
+    ("path_planner", "plan"): ("path.request", "path.reply"),
+    ("vehicle", "start"): ("mission.start", "mission.started"),
+}
+"""Queryables: request type and reply type (an ``error`` reply is always possible)."""
+PUBLICATIONS: dict[tuple[str, str], str] = {
+    ("world", "contacts"): "sonar.contacts",
+    ("vehicle", "state"): "vehicle.state",
+    ("vehicle", "events"): "mission.event",
+    ("vehicle", "summary"): "mission.summary",
+}
+SERVICES = ("world", "route_planner", "path_planner", "vehicle")
+
+
+def key(vehicle: str, service: str, topic: str) -> str:
+    """``auv/<vehicle>/<service>/<topic>`` (``vehicle="*"``: what a server declares)."""
+    if (service, topic) not in QUERIES and (service, topic) not in PUBLICATIONS:
+        raise KeyError(f"no key {service}/{topic} in the table")
+    return f"{PREFIX}/{vehicle}/{service}/{topic}"
+
+
+def alive_key(service: str, instance: str = "*") -> str:
+    """The liveliness token of a running service process."""
+    return f"{PREFIX}/@alive/{service}/{instance}"
+
+
+class BusError(RuntimeError):
+    """No usable answer from the bus (nobody serves the key, or it timed out)."""
+
+
+class RemoteError(RuntimeError):
+    """The service answered with an ``error`` reply."""
+
+    def __init__(self, key_expr: str, body: dict[str, Any]) -> None:
+        super().__init__(f"{key_expr}: {body.get('error', body)}")
+        self.body = body
+
+
+@dataclass(frozen=True)
+class BusOptions:
+    """Where a session connects or listens; the same options for every service."""
+
+    mode: str = "client"
+    connect: tuple[str, ...] = (DEFAULT_ROUTER,)
+    listen: tuple[str, ...] = ()
+    vehicle: str = "auv1"
+
+    def config(self) -> zenoh.Config:
+        """The Zenoh configuration (multicast scouting off, patient connect, no shared memory)."""
+        cfg = zenoh.Config()
+        cfg.insert_json5("mode", json.dumps(self.mode))
+        cfg.insert_json5("scouting/multicast/enabled", "false")
+        cfg.insert_json5("scouting/delay", "0")
+        cfg.insert_json5("transport/shared_memory/enabled", "false")
+        if self.connect:
+            cfg.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+            cfg.insert_json5("connect/timeout_ms", "-1")
+            cfg.insert_json5("connect/exit_on_failure", "false")
+        if self.listen:
+            cfg.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        return cfg
+
+
+def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+    """The shared Zenoh options of every ``auv-mission`` command that opens a session."""
+    parser.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help=f"Zenoh endpoint to connect to (repeatable; default {DEFAULT_ROUTER}, or $AUV_ZENOH_CONNECT)",
+    )
+    parser.add_argument("--listen", action="append", metavar="ENDPOINT", help="Zenoh endpoint to listen on")
+    parser.add_argument("--mode", choices=("client", "peer", "router"), default="client")
+    parser.add_argument("--vehicle", default="auv1", help="the vehicle's name in the keys (default auv1)")
+
+
+def options_from_args(args: argparse.Namespace) -> BusOptions:
+    connect = args.connect or os.environ.get("AUV_ZENOH_CONNECT", DEFAULT_ROUTER).split(",")
+    if args.vehicle in ("", "*", "**") or "/" in args.vehicle:
+        raise InputError("--vehicle", args.vehicle, "must be a plain name (no '/', not a wildcard)")
+    return BusOptions(args.mode, tuple(c for c in connect if c), tuple(args.listen or ()), args.vehicle)
+
+
+Handler = Callable[[Message, str], Message]
+"""``handler(request, key)``: ``key`` is the concrete key queried (its second chunk names the vehicle)."""
+
+
+@dataclass
+class Bus:
+    """A Zenoh session with the project's conventions (module docstring)."""
+
+    options: BusOptions = field(default_factory=BusOptions)
+    session: Any = None
+    _publishers: dict[str, Any] = field(default_factory=dict)
+    _keep: list[Any] = field(default_factory=list)
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def __post_init__(self) -> None:
+        if self.session is None:
+            self.session = zenoh.open(self.options.config())
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self.session is not None and not self.session.is_closed():
+            self.session.close()
+
+    def key(self, service: str, topic: str) -> str:
+        return key(self.options.vehicle, service, topic)
+
+    def publish_bytes(self, key_expr: str, payload: bytes) -> None:
+        with self._lock:
+            publisher = self._publishers.get(key_expr)
+            if publisher is None:
+                publisher = self.session.declare_publisher(
+                    key_expr, congestion_control=zenoh.CongestionControl.BLOCK
+                )
+                self._publishers[key_expr] = publisher
+        publisher.put(payload)
+
+    def publish(self, key_expr: str, message: Message) -> None:
+        self.publish_bytes(key_expr, encode(message))
+
+    def subscribe(self, key_expr: str, callback: Callable[[str, bytes], None]) -> None:
+        """Call ``callback(key, payload)`` for every publication on ``key_expr``."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                callback(str(sample.key_expr), sample.payload.to_bytes())
+            except Exception:  # a bad sample must not kill the session's callback thread
+                traceback.print_exc(file=sys.stderr)
+
+        self._keep.append(self.session.declare_subscriber(key_expr, on_sample))
+
+    def announce(self, service: str) -> None:
+        """Declare this process alive (a liveliness token the supervisor watches)."""
+        token = self.session.liveliness().declare_token(alive_key(service, f"{service}-{os.getpid()}"))
+        self._keep.append(token)
+
+    def alive(self, service: str = "*", timeout_s: float = 1.0) -> list[str]:
+        """The live instances of ``service`` (their token keys' last chunk)."""
+        replies = self.session.liveliness().get(alive_key(service), timeout=timeout_s)
+        return sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok is not None)
+
+    def serve(self, key_expr: str, handler: Handler, expect: tuple[str, ...] = ()) -> None:
+        """Answer queries on ``key_expr`` with ``handler`` (module docstring)."""
+
+        def on_query(query: zenoh.Query) -> None:
+            request = query.payload.to_bytes() if query.payload is not None else b""
+            concrete = str(query.key_expr)
+            try:
+                self.publish_bytes(f"{concrete}/request", request)
+            except Exception:
+                traceback.print_exc(file=sys.stderr)
+            payload = encode(self.answer(request, handler, expect, concrete))
+            try:
+                query.reply(query.key_expr, payload)
+            except Exception:
+                traceback.print_exc(file=sys.stderr)
+            try:
+                self.publish_bytes(f"{concrete}/reply", payload)
+            except Exception:
+                traceback.print_exc(file=sys.stderr)
+
+        self._keep.append(self.session.declare_queryable(key_expr, on_query))
+
+    def answer(
+        self, payload: bytes, handler: Handler, expect: tuple[str, ...] = (), key_expr: str = ""
+    ) -> Message:
+        """The reply to one request payload: never raises (module docstring)."""
+        request_id = ""
+        try:
+            request = decode(payload, expect)
+            request_id = request.id
+            return handler(request, key_expr)
+        except (MessageError, InputError) as exc:
+            return error_reply(request_id, str(exc), exc.field, exc.value)
+        except Exception as exc:
+            traceback.print_exc(file=sys.stderr)
+            return error_reply(request_id, f"internal error: {type(exc).__name__}: {exc}")
+
+    def query(
+        self,
+        key_expr: str,
+        message: Message,
+        timeout_s: float = 30.0,
+        retries: int = 3,
+        expect: tuple[str, ...] = (),
+    ) -> Message:
+        """Send ``message`` to ``key_expr`` and return the decoded reply (module docstring)."""
+        payload = encode(message)
+        last = "no service answered"
+        for attempt in range(retries + 1):
+            if attempt:
+                time.sleep(min(0.25 * 2**attempt, 2.0))
+            for reply in self.session.get(key_expr, payload=payload, timeout=timeout_s):
+                if reply.ok is None:
+                    last = f"error reply: {reply.err.payload.to_string()}"
+                    continue
+                answer = decode(reply.ok.payload.to_bytes())
+                if answer.type == "error":
+                    raise RemoteError(key_expr, answer.body)
+                if expect and answer.type not in expect:
+                    raise BusError(f"{key_expr}: expected {' or '.join(expect)}, got {answer.type}")
+                return answer
+        raise BusError(f"{key_expr}: {last} after {retries + 1} attempts of {timeout_s:g} s")
