@@ -322,11 +322,11 @@ def _check_body(kind: MessageType, body: dict[str, Any]) -> None:
             if not optional:
                 raise MessageError(f"body.{field_name}", None, f"missing ({base} required by {kind.name})")
             continue
-        value: Any = body[field_name]
+        value = body[field_name]
         wrong_bool = isinstance(value, bool) and base in ("int", "number")
         if wrong_bool or not isinstance(value, KINDS[base]):
             raise MessageError(f"body.{field_name}", value, f"must be a {base}")
-        if base == "number" and not np.isfinite(float(value)):
+        if base == "number" and not np.isfinite(float(body[field_name])):
             raise MessageError(f"body.{field_name}", value, "must be finite")
 
 
