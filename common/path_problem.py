@@ -91,6 +91,11 @@ def path_problem_from_dict(data: object) -> PathProblem:
     return problem
 
 
+def currents_from_dict(data: object, name: str = "currents") -> LambField:
+    """The ``currents`` object of CONTRACTS.md's path problem, validated."""
+    return _currents(Fields(data, name))
+
+
 def _currents(t: Fields) -> LambField:
     centers, radii, strengths = [], [], []
     for v in t.tables("lamb_vortices"):

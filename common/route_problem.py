@@ -52,6 +52,8 @@ class RouteProblem:
     speed_mps: float
     plain_edge_weight: float = 1.0
     excluded: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    travel_s: NDArray[np.float64] | None = None
+    """Optional travel time of each edge (without the task); default: length over speed (eq. 3)."""
 
     def __post_init__(self) -> None:
         if self.excluded.size == 0:  # the default: nothing excluded
@@ -74,8 +76,9 @@ class RouteProblem:
 
     @property
     def times_s(self) -> NDArray[np.float64]:
-        """Eq. 3: ``t_ij = d_ij / |v| + delta_ij``."""
-        return self.lengths_m / self.speed_mps + self.duration_s
+        """Eq. 3: ``t_ij = d_ij / |v| + delta_ij`` (``travel_s`` in place of ``d_ij / |v|`` if given)."""
+        travel = self.lengths_m / self.speed_mps if self.travel_s is None else self.travel_s
+        return np.asarray(travel + self.duration_s, dtype=np.float64)
 
     def rerouted(self, start: int, used_edges: list[tuple[int, int]], time_left_s: float) -> RouteProblem:
         """The problem from ``start`` with ``used_edges`` excluded and ``time_left_s`` to go (4.3)."""
@@ -99,6 +102,8 @@ class RouteProblem:
                 else None
             )
             edges.append({"u": int(u), "v": int(v), "task": task, "weight": float(self.weights[e])})
+            if self.travel_s is not None:
+                edges[-1]["travel_s"] = float(self.travel_s[e])
         out: dict[str, Any] = {
             "nodes": [[round(float(c), 3) for c in p] for p in self.nodes_m],
             "edges": edges,
@@ -126,7 +131,8 @@ def route_problem_from_dict(data: object) -> RouteProblem:
     edges = np.zeros((len(raw_edges), 2), dtype=np.int64)
     weights = np.zeros(len(raw_edges))
     has_task = np.zeros(len(raw_edges), dtype=bool)
-    priority, risk, duration = (np.zeros(len(raw_edges)) for _ in range(3))
+    priority, risk, duration, travel = (np.zeros(len(raw_edges)) for _ in range(4))
+    explicit_travel = np.zeros(len(raw_edges), dtype=bool)
     seen: dict[tuple[int, int], int] = {}
     for e, item in enumerate(raw_edges):
         u = _node_index(item, "u", n)
@@ -151,21 +157,16 @@ def route_problem_from_dict(data: object) -> RouteProblem:
             weights[e] = item.number("weight", ge=0.0)
         else:
             weights[e] = priority[e] / risk[e] if has_task[e] else plain
+        if item.raw("travel_s", None) is not None:
+            travel[e] = item.number("travel_s", gt=0.0)
+            explicit_travel[e] = True
         item.done()
+    if explicit_travel.any() and not explicit_travel.all():
+        missing = int(np.flatnonzero(~explicit_travel)[0])
+        raise InputError(f"edges[{missing}].travel_s", None, "give travel_s on every edge or on none")
     start = _node_index(root, "start", n)
     goal = _node_index(root, "goal", n)
-    excluded = np.zeros(len(edges), dtype=bool)
-    raw_excluded = root.raw("excluded_edges", [])
-    if not isinstance(raw_excluded, list):
-        raise InputError("excluded_edges", raw_excluded, "must be a list of [u, v] pairs")
-    for i, pair in enumerate(raw_excluded):
-        name = f"excluded_edges[{i}]"
-        if not (isinstance(pair, list) and len(pair) == 2 and all(type(p) is int for p in pair)):
-            raise InputError(name, pair, "must be a pair of node indices [u, v]")
-        found = seen.get((min(pair), max(pair)))
-        if found is None:
-            raise InputError(name, pair, "is not an edge of the problem")
-        excluded[found] = True
+    excluded = _excluded(root, seen, len(edges))
     problem = RouteProblem(
         nodes_m=nodes,
         edges=edges,
@@ -180,9 +181,27 @@ def route_problem_from_dict(data: object) -> RouteProblem:
         speed_mps=root.number("speed_mps", gt=0.0),
         plain_edge_weight=plain,
         excluded=excluded,
+        travel_s=travel if explicit_travel.any() else None,
     )
     root.done()
     return problem
+
+
+def _excluded(root: Fields, seen: dict[tuple[int, int], int], count: int) -> NDArray[np.bool_]:
+    """The optional ``excluded_edges`` (the edges already flown, for re-routing) as a mask."""
+    excluded = np.zeros(count, dtype=bool)
+    raw_excluded = root.raw("excluded_edges", [])
+    if not isinstance(raw_excluded, list):
+        raise InputError("excluded_edges", raw_excluded, "must be a list of [u, v] pairs")
+    for i, pair in enumerate(raw_excluded):
+        name = f"excluded_edges[{i}]"
+        if not (isinstance(pair, list) and len(pair) == 2 and all(type(p) is int for p in pair)):
+            raise InputError(name, pair, "must be a pair of node indices [u, v]")
+        found = seen.get((min(pair), max(pair)))
+        if found is None:
+            raise InputError(name, pair, "is not an edge of the problem")
+        excluded[found] = True
+    return excluded
 
 
 def _node_index(table: Fields, key: str, count: int) -> int:

@@ -186,7 +186,30 @@ class VehicleConfig:
 
 @dataclass(frozen=True)
 class MissionConfig:
+    """The mission logic of section 4.3 (the vehicle service).
+
+    Before an edge the vehicle compares the path's time ``T_path`` with the route's expected time
+    ``T_exp`` and re-routes when ``T_path > T_exp * (1 + reroute_tolerance)`` (at most once per
+    waypoint); after an edge it re-routes when the rest of the route no longer fits the time
+    left. Routes are planned for the time left less ``time_reserve`` of it (the paper: 0; its
+    expected times are still-water times). With ``current_aware_times`` the expected time of an
+    edge is its straight leg through the known current (the slower direction) instead of the
+    still-water ``d / V`` of eq. 3. ``state_period_s``/``sonar_period_s``: how often (in mission
+    time) it publishes its state and pings the sonar while flying. A path is planned in the box
+    around its two waypoints grown by ``path_margin_m``; obstacles are avoided at their radius
+    plus uncertainty plus ``obstacle_margin_m``. Planner queries time out after
+    ``planner_timeout_s`` and are retried.
+    """
+
     time_budget_s: float = 7200.0
+    time_reserve: float = 0.1
+    current_aware_times: bool = True
+    reroute_tolerance: float = 0.0
+    state_period_s: float = 10.0
+    sonar_period_s: float = 20.0
+    path_margin_m: float = 800.0
+    obstacle_margin_m: float = 10.0
+    planner_timeout_s: float = 30.0
 
 
 ROUTE_OBJECTIVES = ("weight", "paper-cost")
@@ -494,7 +517,18 @@ def vehicle_config(t: Fields, speed_mps: float | None = None) -> VehicleConfig:
 
 
 def _mission(t: Fields) -> MissionConfig:
-    out = MissionConfig(time_budget_s=t.number("time_budget_s", MissionConfig().time_budget_s, gt=0.0))
+    d = MissionConfig()
+    out = MissionConfig(
+        time_budget_s=t.number("time_budget_s", d.time_budget_s, gt=0.0),
+        time_reserve=t.number("time_reserve", d.time_reserve, ge=0.0, lt=1.0),
+        current_aware_times=t.boolean("current_aware_times", d.current_aware_times),
+        reroute_tolerance=t.number("reroute_tolerance", d.reroute_tolerance, ge=0.0),
+        state_period_s=t.number("state_period_s", d.state_period_s, gt=0.0),
+        sonar_period_s=t.number("sonar_period_s", d.sonar_period_s, gt=0.0),
+        path_margin_m=t.number("path_margin_m", d.path_margin_m, ge=0.0),
+        obstacle_margin_m=t.number("obstacle_margin_m", d.obstacle_margin_m, ge=0.0),
+        planner_timeout_s=t.number("planner_timeout_s", d.planner_timeout_s, gt=0.0),
+    )
     t.done()
     return out
 

@@ -1,0 +1,93 @@
+"""The path planner on the bus: ``auv/*/path_planner/plan``, stateless.
+
+A ``path.request`` carries the path problem of CONTRACTS.md, and optionally the planner
+(``"firefly"`` or ``"grid"``), a seed, a ``[path_planner]`` config table and how many next-best
+alternatives to return (default 2); the ``path.reply`` carries the path sampled at most 10 m apart,
+its time through the current, its violation terms and the alternatives. A bad field is an error
+reply naming it under ``body.`` (a start on land: ``body.problem.start``).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from common.bus import QUERIES, Bus, key
+from common.messages import Message
+from common.path_problem import path_problem_from_dict
+from common.scenario import PathPlannerConfig, scenario_from_dict
+from common.validation import InputError
+from services.path_planner.planner import PLANNERS, plan_path
+
+SERVICE = "path_planner"
+DEFAULT_ALTERNATIVES = 2
+
+Handler = Callable[[Message, str], Message]
+
+
+class PathPlannerService:
+    """The path planner's handlers (no state: any instance answers any vehicle)."""
+
+    def plan(self, request: Message, key_expr: str) -> Message:
+        """path.request -> path.reply."""
+        body = request.body
+        problem = _within("body.problem", "", path_problem_from_dict, body["problem"])
+        config: PathPlannerConfig = _within(
+            "body.config",
+            "path_planner.",
+            lambda c: scenario_from_dict({"path_planner": c}).path_planner,
+            body.get("config") or {},
+        )
+        planner = body.get("planner") or "firefly"
+        if planner not in PLANNERS:
+            raise InputError("body.planner", planner, f"must be one of {', '.join(PLANNERS)}")
+        seed = body.get("seed")
+        seed = 0 if seed is None else seed
+        if seed < 0:
+            raise InputError("body.seed", seed, "must be >= 0")
+        alternatives = body.get("alternatives")
+        alternatives = DEFAULT_ALTERNATIVES if alternatives is None else alternatives
+        if alternatives < 0:
+            raise InputError("body.alternatives", alternatives, "must be >= 0")
+        result = plan_path(problem, np.random.default_rng(seed), config, alternatives, planner)
+        return request.reply(
+            "path.reply",
+            {
+                "points": np.asarray(result.points, dtype=np.float64),
+                "time_s": float(result.time_s),
+                "length_m": float(result.length_m),
+                "violation": float(result.violation),
+                "violations": {name: float(v) for name, v in result.violations.items()},
+                "safe": bool(result.safe),
+                "cpu_s": float(result.cpu_s),
+                "reason": result.reason,
+                "alternatives": [np.asarray(a, dtype=np.float64) for a in result.alternatives],
+            },
+        )
+
+
+def _within(prefix: str, strip: str, read: Callable[[Any], Any], data: object) -> Any:
+    """``read(data)``, with the field of an :class:`InputError` named from the message's root."""
+    try:
+        return read(data)
+    except InputError as exc:
+        inner = "" if strip and exc.field == strip.rstrip(".") else exc.field.removeprefix(strip)
+        name = prefix if inner in ("", "<root>") else f"{prefix}.{inner}"
+        raise InputError(name, exc.value, exc.expected) from exc
+
+
+def handlers(service: PathPlannerService | None = None) -> dict[str, tuple[Handler, tuple[str, ...]]]:
+    """Each topic's handler and the request types it accepts (from :data:`common.bus.QUERIES`)."""
+    s = service if service is not None else PathPlannerService()
+    return {"plan": (s.plan, (QUERIES[(SERVICE, "plan")][0],))}
+
+
+def run(bus: Bus, stop: threading.Event) -> None:
+    """Serve ``auv/*/path_planner/plan``, announce the service, block until ``stop`` is set."""
+    for topic, (handler, expect) in handlers().items():
+        bus.serve(key("*", SERVICE, topic), handler, expect)
+    bus.announce(SERVICE)
+    stop.wait()

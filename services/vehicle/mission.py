@@ -1,0 +1,529 @@
+"""The mission logic of section 4.3 and Fig. 8: route, paths, flight, re-routing.
+
+The vehicle owns the mission clock. It asks the route planner for a route from the start to the
+goal within the time budget, then, edge by edge:
+
+1. it takes the edge's path (planned while it flew the previous edge, with what it knew then; if
+   an obstacle it has seen since blocks that path, or the route changed, it is planned again);
+2. it compares the path's time ``T_path`` (plus the task's duration) with the route's expected
+   time ``T_exp`` of the edge (eq. 3). Late (``T_path > T_exp (1 + tolerance)``): it drops the edges
+   already used, takes the remaining time, and asks for a new route from the waypoint it is at
+   (at most once per waypoint; the paper's re-routing);
+3. it asks for the next edge's path and flies this one through the *true* world
+   (:func:`services.vehicle.flight.fly`), pinging the sonar as it goes: a ping that shows an
+   obstacle across the rest of the path stops it there and the rest is planned again from where
+   it is;
+4. after the edge (and its task) it re-routes if the rest of the route no longer fits the time.
+
+The mission ends at the goal (success if within the budget), on land or in a true obstacle
+(failure), or when no route to the goal is left. Planner CPU time is charged to the clock when the
+vehicle waits for it: all of a route plan and of a path it must plan on the spot, the part of a
+path planned ahead that exceeds the flight of the edge before it. The paper's eq. 25 adds the
+path's CPU time always; both figures are reported per edge.
+
+Everything here is pure: the planners and the sonar come in as a :class:`Planners` object, events
+and states go out through callbacks; the service binds them to the bus, tests call the planners
+in-process.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import networkx as nx
+import numpy as np
+from numpy.typing import NDArray
+
+from common.currents import LambField
+from common.kinematics import along_path
+from common.path_problem import currents_from_dict
+from common.route_problem import RouteProblem
+from common.scenario import Scenario
+from common.tracks import Contacts, ObstacleTracks
+from services.vehicle.flight import Flight, Terrain, fly, positions_at
+
+
+class Planners(Protocol):
+    """What the mission needs from the other services (request and reply bodies of common.messages)."""
+
+    def route(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]: ...
+
+    def path(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]: ...
+
+    def sonar(self, position_m: list[float], time_s: float) -> dict[str, Any]: ...
+
+
+Emit = Callable[[str, float, dict[str, Any]], None]
+"""``emit(kind, time_s, detail)``: a mission event."""
+State = Callable[[float, NDArray[np.float64], tuple[int, int], float], None]
+"""``state(time_s, position_m, edge, remaining_s)``: where the vehicle is."""
+
+
+@dataclass(frozen=True, eq=False)
+class MissionSetup:
+    """What the vehicle knows before it starts (from the world service), and the truth it flies."""
+
+    scenario: Scenario
+    problem: RouteProblem
+    land: list[NDArray[np.float64]]
+    size_m: tuple[float, float]
+    currents_known: dict[str, Any]
+    terrain: Terrain
+
+
+def travel_through_current_s(
+    problem: RouteProblem, currents: LambField, samples: int = 24
+) -> NDArray[np.float64]:
+    """Each edge's straight leg through ``currents``, the slower of its two directions (s).
+
+    All edges at once, as paths of ``samples`` points (:func:`common.kinematics.along_path`); a
+    leg the current makes impossible counts at a tenth of the speed, as the path cost prices it.
+    """
+    a, b = problem.nodes_m[problem.edges[:, 0]], problem.nodes_m[problem.edges[:, 1]]
+    frac = np.linspace(0.0, 1.0, samples)[None, :, None]
+    worst = np.zeros(len(problem.edges))
+    for p0, p1 in ((a, b), (b, a)):
+        k = along_path(p0[:, None, :] + frac * (p1 - p0)[:, None, :], currents, problem.speed_mps)
+        slow = k.piece_length_m / (0.1 * problem.speed_mps)
+        worst = np.maximum(worst, np.where(k.feasible, k.piece_time_s, slow).sum(axis=1))
+    return np.maximum(worst, 1e-6)
+
+
+class PlannerError(RuntimeError):
+    """A planner did not answer (after the bus's retries) or answered with an error."""
+
+
+@dataclass(frozen=True)
+class _Ahead:
+    """A path asked for ahead of time: edge ``(u, v)``, the reply to come, when it was asked."""
+
+    u: int
+    v: int
+    future: Future[dict[str, Any]]
+    asked_s: float
+
+
+@dataclass
+class Mission:
+    """One mission (module docstring). :meth:`run` flies it and returns the summary."""
+
+    setup: MissionSetup
+    planners: Planners
+    emit: Emit = lambda kind, t, detail: None
+    state: State = lambda t, p, e, r: None
+    clock_s: float = 0.0
+    tracks: ObstacleTracks = field(default_factory=ObstacleTracks.empty)
+    used: list[tuple[int, int]] = field(default_factory=list)
+    edges: list[dict[str, Any]] = field(default_factory=list)
+    routes: list[dict[str, Any]] = field(default_factory=list)
+    calls: list[dict[str, Any]] = field(default_factory=list)
+    track: list[list[float]] = field(default_factory=list)
+    weight: float = 0.0
+    tasks_done: int = 0
+    _requests: int = 0
+    _next_ping_s: float = 0.0
+    _next_state_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        s = self.setup
+        if s.scenario.mission.current_aware_times and s.problem.travel_s is None:
+            known = currents_from_dict(s.currents_known)
+            travel = travel_through_current_s(s.problem, known)
+            self.setup = dataclasses.replace(s, problem=dataclasses.replace(s.problem, travel_s=travel))
+
+    # -- helpers ----------------------------------------------------------------------------
+    @property
+    def budget_s(self) -> float:
+        return self.setup.problem.time_budget_s
+
+    @property
+    def remaining_s(self) -> float:
+        return self.budget_s - self.clock_s
+
+    @property
+    def plannable_s(self) -> float:
+        """The time a route may take: what is left less the reserve (``mission.time_reserve``)."""
+        return self.remaining_s * (1.0 - self.setup.scenario.mission.time_reserve)
+
+    def _seed(self) -> int:
+        self._requests += 1
+        state = np.random.SeedSequence([self.setup.scenario.seed, self._requests]).generate_state(1)
+        return int(state[0])
+
+    def _node(self, n: int) -> NDArray[np.float64]:
+        return np.asarray(self.setup.problem.nodes_m[n], dtype=np.float64)
+
+    def _edge_index(self, u: int, v: int) -> int:
+        e = self.setup.problem.edges
+        hit = np.flatnonzero(((e[:, 0] == u) & (e[:, 1] == v)) | ((e[:, 0] == v) & (e[:, 1] == u)))
+        return int(hit[0])
+
+    def _ping(self, position: NDArray[np.float64], time_s: float) -> None:
+        body = self.planners.sonar([float(x) for x in position], time_s)
+        contacts = Contacts(
+            time_s,
+            np.asarray(body["ids"], dtype=np.int64).reshape(-1),
+            np.asarray(body["centers_m"], dtype=np.float64).reshape(-1, 3),
+            np.asarray(body["radii_m"], dtype=np.float64).reshape(-1),
+        )
+        if len(contacts.ids):
+            new = np.setdiff1d(contacts.ids, self.tracks.ids)
+            self.tracks = self.tracks.update(contacts)
+            if len(new):
+                self.emit("contact", time_s, {"obstacles": new.tolist(), "position_m": position.tolist()})
+
+    def _known_obstacles(self, time_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        if not len(self.tracks.ids):
+            return np.zeros((0, 3)), np.zeros(0)
+        s = self.setup.scenario
+        radii = self.tracks.avoid_radii_m(time_s, s.sonar) + s.mission.obstacle_margin_m
+        return self.tracks.centers_m, radii
+
+    def _blocked(self, points: NDArray[np.float64], time_s: float) -> bool:
+        """Whether the known obstacles (grown) now cut across ``points`` (N, 3)."""
+        centers, radii = self._known_obstacles(time_s)
+        if not len(radii) or len(points) < 2:
+            return False
+        # The ends are where the vehicle is or must go: an obstacle around them is not a block.
+        d = np.linalg.norm(points[:, None, :] - centers[None], axis=2)
+        ends = np.minimum(d[0], d[-1])
+        inside = (d < radii * 0.999) & (ends > radii)
+        return bool(inside.any())
+
+    # -- requests ---------------------------------------------------------------------------
+    def path_request(
+        self, start: NDArray[np.float64], goal: NDArray[np.float64], time_s: float
+    ) -> dict[str, Any]:
+        """The path problem of CONTRACTS.md for one leg, with what the vehicle knows at ``time_s``."""
+        s = self.setup.scenario
+        width, height = self.setup.size_m
+        margin = s.mission.path_margin_m
+        lo = np.maximum(np.minimum(start[:2], goal[:2]) - margin, 0.0)
+        hi = np.minimum(np.maximum(start[:2], goal[:2]) + margin, [width, height])
+        centers, radii = self._known_obstacles(time_s)
+        obstacles = []
+        for c, r in zip(centers, radii, strict=True):
+            ends = min(float(np.linalg.norm(c - start)), float(np.linalg.norm(c - goal)))
+            if ends <= 1.0:
+                continue
+            obstacles.append({"center": c.tolist(), "radius_m": float(min(r, 0.95 * ends))})
+        land = [
+            ring.tolist()
+            for ring in self.setup.land
+            if ring[:, 0].max() >= lo[0]
+            and ring[:, 0].min() <= hi[0]
+            and ring[:, 1].max() >= lo[1]
+            and ring[:, 1].min() <= hi[1]
+        ]
+        v = s.vehicle
+        limits = {k: val for k, val in dataclasses.asdict(v).items() if k != "speed_mps"}
+        problem = {
+            "start": start.tolist(),
+            "goal": goal.tolist(),
+            "speed_mps": v.speed_mps,
+            "bounds": {"x_m": [lo[0], hi[0]], "y_m": [lo[1], hi[1]], "z_m": [v.z_min_m, v.z_max_m]},
+            "currents": self.setup.currents_known,
+            "obstacles": obstacles,
+            "land": land,
+            "limits": limits,
+        }
+        config = {
+            k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(s.path_planner).items()
+        }
+        return {"problem": problem, "seed": self._seed(), "config": config}
+
+    def _route_request(self, node: int) -> dict[str, Any]:
+        problem = self.setup.problem.rerouted(node, self.used, max(self.plannable_s, 0.0))
+        body = problem.to_dict()
+        rp = self.setup.scenario.route_planner
+        config = {k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(rp).items()}
+        return {"problem": body, "planner": "de", "seed": self._seed(), "config": config}
+
+    def _call(self, service: str, future: Future[dict[str, Any]], time_s: float) -> dict[str, Any]:
+        try:
+            reply = future.result()
+        except Exception as exc:
+            self.emit("fault", time_s, {"service": service, "error": str(exc)})
+            raise PlannerError(f"{service}: {exc}") from exc
+        self.calls.append({"service": service, "time_s": time_s, "cpu_s": float(reply_cpu(reply))})
+        return reply
+
+    # -- route ------------------------------------------------------------------------------
+    def plan_route(self, node: int, reason: str) -> list[int]:
+        """A route from ``node`` (empty if there is none within the time left)."""
+        try:
+            reply = self._call(
+                "route_planner", self.planners.route(self._route_request(node), self.clock_s), self.clock_s
+            )
+        except PlannerError:
+            return []
+        result = reply["result"]
+        self.clock_s += float(result["cpu_s"])  # the vehicle waits for its route
+        nodes = [int(n) for n in result["nodes"]] if result["feasible"] else []
+        for r in self.routes:
+            r["discarded"] = True
+        self.routes.append(
+            {
+                "time_s": self.clock_s,
+                "nodes": nodes,
+                "reason": reason,
+                "weight": float(result["weight"]),
+                "expected_s": float(result["time_s"]),
+                "edge_times_s": [float(t) for t in reply["edge_times_s"]],
+                "discarded": False,
+            }
+        )
+        self.emit(
+            "route", self.clock_s, {"nodes": nodes, "reason": reason, "feasible": bool(result["feasible"])}
+        )
+        return nodes
+
+    def fastest_way_home(self, node: int) -> list[int]:
+        """The quickest route to the goal over unused edges (no tasks): when no route fits."""
+        p = self.setup.problem
+        graph = nx.Graph()
+        for e, (a, b) in enumerate(p.edges):
+            if (int(a), int(b)) in self.used or (int(b), int(a)) in self.used:
+                continue
+            graph.add_edge(int(a), int(b), time=float(p.times_s[e] - p.duration_s[e]))
+        try:
+            return [int(n) for n in nx.shortest_path(graph, node, p.goal, weight="time")]
+        except (nx.NetworkXNoPath, nx.NodeNotFound):
+            return []
+
+    def expected_s(self, u: int, v: int) -> float:
+        """``T_exp`` of an edge (eq. 3): its travel time plus the task's duration."""
+        return float(self.setup.problem.times_s[self._edge_index(u, v)])
+
+    # -- paths ------------------------------------------------------------------------------
+    def _plan_path(self, start: NDArray[np.float64], goal: NDArray[np.float64]) -> dict[str, Any]:
+        """Plan now (the vehicle waits): Firefly, then the grid planner if Firefly found no safe path."""
+        request = self.path_request(start, goal, self.clock_s)
+        reply = self._call("path_planner", self.planners.path(request, self.clock_s), self.clock_s)
+        self.clock_s += float(reply["cpu_s"])
+        if not reply["safe"]:
+            self.emit("path-unsafe", self.clock_s, {"reason": reply["reason"], "planner": "firefly"})
+            request["planner"] = "grid"
+            reply = self._call("path_planner", self.planners.path(request, self.clock_s), self.clock_s)
+            self.clock_s += float(reply["cpu_s"])
+        return reply
+
+    def _straight(self, start: NDArray[np.float64], goal: NDArray[np.float64]) -> dict[str, Any]:
+        """The straight leg (graph edges are clear of land): the fallback when no planner answers."""
+        length = float(np.linalg.norm(goal - start))
+        return {
+            "points": np.linspace(start, goal, max(int(np.ceil(length / 10.0)) + 1, 2)),
+            "time_s": length / self.setup.scenario.vehicle.speed_mps,
+            "cpu_s": 0.0,
+            "safe": True,
+            "violation": 0.0,
+            "reason": "no path planner answered: straight leg",
+        }
+
+    # -- flight -----------------------------------------------------------------------------
+    def _publish_states(self, flight: Flight, edge: tuple[int, int]) -> None:
+        period = self.setup.scenario.mission.state_period_s
+        times = np.arange(self._next_state_s, flight.end_time_s + 1e-9, period)
+        times = times[times >= flight.start_time_s]
+        if len(times):
+            for t, p in zip(times, positions_at(flight, times), strict=True):
+                self.state(float(t), p, edge, self.budget_s - float(t))
+                self.track.append([round(float(x), 2) for x in p])
+            self._next_state_s = float(times[-1]) + period
+
+    def fly_leg(self, u: int, v: int, path: dict[str, Any]) -> Flight:
+        """Fly the path of edge ``(u, v)`` through the truth, reacting to sonar contacts."""
+        s = self.setup.scenario
+        points = np.asarray(path["points"], dtype=np.float64)
+        while True:
+            flight = fly(points, self.setup.terrain, s.vehicle.speed_mps, self.clock_s)
+            stop_at = None
+            while self._next_ping_s <= flight.end_time_s:
+                t = max(self._next_ping_s, flight.start_time_s)
+                self._next_ping_s = t + s.mission.sonar_period_s
+                here = positions_at(flight, [t])[0]
+                self._ping(here, t)
+                # The rest of the planned path (the flight itself may end early, at a collision).
+                nearest = int(np.argmin(np.linalg.norm(points - here, axis=1)))
+                if self._blocked(np.vstack([here, points[nearest + 1 :]]), t):
+                    stop_at = (t, here)
+                    break
+            if stop_at is None:
+                self._publish_states(flight, (u, v))
+                self.clock_s = flight.end_time_s
+                return flight
+            t, here = stop_at
+            cut = flight.times_s <= t
+            flown = Flight(
+                np.vstack([flight.points_m[cut], here]),
+                np.append(flight.times_s[cut], t),
+                "arrived",
+                flight.infeasible_pieces,
+                flight.max_sway_mps,
+                flight.max_surge_mps,
+                flight.max_pitch_deg,
+                flight.max_yaw_rate_dps,
+                flight.depth_range_m,
+            )
+            self._publish_states(flown, (u, v))
+            self.clock_s = t
+            self.emit("obstacle-ahead", t, {"edge": [u, v], "position_m": here.tolist()})
+            try:
+                path = self._plan_path(here, self._node(v))
+            except PlannerError:
+                path = self._straight(here, self._node(v))
+            points = np.asarray(path["points"], dtype=np.float64)
+            self.edges[-1]["replans"] += 1
+
+    # -- the mission ------------------------------------------------------------------------
+    def _edge_path(self, u: int, v: int, ahead: _Ahead | None) -> dict[str, Any]:
+        """Step 1: the edge's path, planned ahead if it is still valid, else planned now."""
+        if ahead is not None and (ahead.u, ahead.v) == (u, v):
+            try:
+                path = self._call("path_planner", ahead.future, ahead.asked_s)
+                # The vehicle waits only for what the plan took beyond the flight before it.
+                self.clock_s += max(0.0, float(path["cpu_s"]) - (self.clock_s - ahead.asked_s))
+                if path["safe"] and not self._blocked(np.asarray(path["points"]), self.clock_s):
+                    return path
+            except PlannerError:
+                pass
+        try:
+            return self._plan_path(self._node(u), self._node(v))
+        except PlannerError:
+            return self._straight(self._node(u), self._node(v))
+
+    def _plan_ahead(self, route: list[int]) -> _Ahead | None:
+        """Step 3: ask for the next edge's path now, to fly this one meanwhile."""
+        if len(route) <= 2:
+            return None
+        u, v = route[1], route[2]
+        request = self.path_request(self._node(u), self._node(v), self.clock_s)
+        return _Ahead(u, v, self.planners.path(request, self.clock_s), self.clock_s)
+
+    def _record_edge(self, u: int, v: int, path: dict[str, Any], t_exp: float, t_path: float) -> None:
+        e = self._edge_index(u, v)
+        self.edges.append(
+            {
+                "u": u,
+                "v": v,
+                "task": bool(self.setup.problem.has_task[e]),
+                "t_exp_s": t_exp,
+                "t_path_s": t_path,
+                "t_path_eq25_s": t_path + float(path["cpu_s"]),
+                "path_cpu_s": float(path["cpu_s"]),
+                "start_s": self.clock_s,
+                "replans": 0,
+            }
+        )
+
+    def run(self) -> dict[str, Any]:
+        """Fly the mission (module docstring) and return its summary."""
+        p = self.setup.problem
+        node = p.start
+        self._ping(self._node(node), 0.0)
+        self._next_ping_s = self.setup.scenario.mission.sonar_period_s
+        self.emit("start", 0.0, {"start": p.start, "goal": p.goal, "budget_s": self.budget_s})
+        route = self.plan_route(node, "start") or self._home(node)
+        outcome = "stranded"
+        ahead: _Ahead | None = None
+        rerouted_at: set[int] = set()
+        tolerance = self.setup.scenario.mission.reroute_tolerance
+        while route and node != p.goal:
+            u, v = route[0], route[1]
+            path = self._edge_path(u, v, ahead)
+            e = self._edge_index(u, v)
+            t_exp, t_path = self.expected_s(u, v), float(path["time_s"]) + float(p.duration_s[e])
+            # 2. late: re-route from here (once per waypoint); a new first edge starts over.
+            if t_path > t_exp * (1.0 + tolerance) and node not in rerouted_at:
+                rerouted_at.add(node)
+                self.emit("late", self.clock_s, {"edge": [u, v], "t_path_s": t_path, "t_exp_s": t_exp})
+                new = self.plan_route(node, "late")
+                if new:
+                    changed, route = new[:2] != route[:2], new
+                    if changed:
+                        ahead = None
+                        continue
+            ahead = self._plan_ahead(route)
+            self._record_edge(u, v, path, t_exp, t_path)
+            flight = self.fly_leg(u, v, path)
+            self.edges[-1].update(flight.to_dict())
+            if not flight.arrived:
+                outcome = flight.outcome
+                self.emit("collision", self.clock_s, {"edge": [u, v], "outcome": flight.outcome})
+                break
+            self._edge_done(u, v, e)
+            node, route = v, route[1:]
+            # 4. does the rest still fit?
+            rest = sum(self.expected_s(a, b) for a, b in itertools.pairwise(route))
+            if node != p.goal and rest > self.plannable_s:
+                self.emit("behind", self.clock_s, {"rest_s": rest, "remaining_s": self.remaining_s})
+                route, ahead = self.plan_route(node, "behind") or self._home(node), None
+        if node == p.goal:
+            outcome = "goal" if self.clock_s <= self.budget_s else "late"
+        summary = self.summary(outcome)
+        self.emit("end", self.clock_s, {"outcome": outcome, "success": summary["success"]})
+        return summary
+
+    def _edge_done(self, u: int, v: int, e: int) -> None:
+        p = self.setup.problem
+        self.clock_s += float(p.duration_s[e])  # the task is done on the edge
+        record = self.edges[-1]
+        record["t_flown_s"] = self.clock_s - record["start_s"]
+        self.used.append((u, v))
+        self.tasks_done += int(p.has_task[e])
+        self.weight += float(p.weights[e])
+        detail = {"edge": [u, v], "t_flown_s": record["t_flown_s"], "task": bool(p.has_task[e])}
+        self.emit("edge", self.clock_s, detail)
+
+    def _home(self, node: int) -> list[int]:
+        route = self.fastest_way_home(node)
+        self.emit("heading-home", self.clock_s, {"nodes": route})
+        if route:
+            self.routes.append(
+                {
+                    "time_s": self.clock_s,
+                    "nodes": route,
+                    "reason": "home",
+                    "weight": 0.0,
+                    "expected_s": 0.0,
+                    "edge_times_s": [],
+                    "discarded": False,
+                }
+            )
+        return route
+
+    def summary(self, outcome: str) -> dict[str, Any]:
+        """The mission's outcome (``summary.json``)."""
+        route_cpu = [c["cpu_s"] for c in self.calls if c["service"] == "route_planner"]
+        path_cpu = [c["cpu_s"] for c in self.calls if c["service"] == "path_planner"]
+        return {
+            "success": outcome == "goal",
+            "outcome": outcome,
+            "scenario": self.setup.scenario.name,
+            "seed": self.setup.scenario.seed,
+            "end_time_s": self.clock_s,
+            "time_budget_s": self.budget_s,
+            "remaining_s": self.remaining_s,
+            "tasks_done": self.tasks_done,
+            "weight": self.weight,
+            "reroutes": sum(r["reason"] in ("late", "behind") for r in self.routes),
+            "route_cpu_s": float(sum(route_cpu)),
+            "path_cpu_s": float(sum(path_cpu)),
+            "planner_calls": self.calls,
+            "routes": self.routes,
+            "edges": self.edges,
+            "obstacles_seen": self.tracks.ids.tolist(),
+            "track_m": self.track,
+        }
+
+
+def reply_cpu(reply: dict[str, Any]) -> float:
+    """The CPU seconds a planner reply reports (route replies hold them in ``result``)."""
+    if "result" in reply:
+        return float(reply["result"].get("cpu_s", 0.0))
+    return float(reply.get("cpu_s", 0.0))

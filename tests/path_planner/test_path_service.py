@@ -1,0 +1,98 @@
+"""The path planner service's handler, in-process (no Zenoh)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgpack
+import numpy as np
+import pytest
+
+from common.bus import Bus
+from common.messages import Message, decode, encode
+from services.path_planner.planner import MAX_SPACING_M
+from services.path_planner.service import handlers
+
+BUS = Bus(session=object())  # answer() needs no session: nothing is opened
+KEY = "auv/auv1/path_planner/plan"
+BASE: dict[str, Any] = {
+    "start": [200.0, 200.0, 10.0],
+    "goal": [3200.0, 3000.0, 20.0],
+    "speed_mps": 2.0,
+    "bounds": {"x_m": [0.0, 3500.0], "y_m": [0.0, 3500.0], "z_m": [0.0, 100.0]},
+    "obstacles": [{"center": [1700.0, 1600.0, 15.0], "radius_m": 300.0}],
+}
+FAST = {"population": 20, "iterations": 10}
+LAND = [[[0.0, 0.0], [600.0, 0.0], [600.0, 600.0], [0.0, 600.0]]]
+
+
+def ask(payload: bytes | Message) -> Message:
+    """The reply to one request, as it would travel (encoded, then decoded)."""
+    handler, expect = handlers()["plan"]
+    raw = encode(payload) if isinstance(payload, Message) else payload
+    return decode(encode(BUS.answer(raw, handler, expect, KEY)))
+
+
+def request(problem: dict[str, Any] = BASE, **body: Any) -> Message:
+    return Message("path.request", {"problem": problem, **body})
+
+
+@pytest.mark.parametrize("planner", ["grid", "firefly"])
+def test_a_path_from_start_to_goal(planner: str) -> None:
+    sent = request(planner=planner, config=FAST, seed=2)
+    reply = ask(sent)
+    assert reply.type == "path.reply", reply.body
+    assert reply.id == sent.id
+    body = reply.body
+    points = body["points"]
+    assert points.dtype == np.float64
+    assert points.ndim == 2
+    assert points.shape[1] == 3
+    np.testing.assert_allclose(points[0], BASE["start"])
+    np.testing.assert_allclose(points[-1], BASE["goal"])
+    assert np.linalg.norm(np.diff(points, axis=0), axis=1).max() <= MAX_SPACING_M + 1e-9
+    assert body["time_s"] > 0.0
+    assert body["length_m"] > 0.0
+    assert body["violations"]
+    assert all(isinstance(v, float) for v in body["violations"].values())
+    assert isinstance(body["safe"], bool)
+    assert isinstance(body["reason"], str)
+    if planner == "grid":
+        assert body["safe"], body["reason"]
+        assert body["alternatives"] == []
+    else:
+        assert len(body["alternatives"]) == 2
+        for alternative in body["alternatives"]:
+            np.testing.assert_allclose(alternative[[0, -1]], [BASE["start"], BASE["goal"]])
+
+
+def test_alternatives_and_seed() -> None:
+    one = ask(request(config=FAST, seed=4, alternatives=1)).body
+    assert len(one["alternatives"]) == 1
+    np.testing.assert_array_equal(
+        ask(request(config=FAST, seed=4, alternatives=1)).body["points"], one["points"]
+    )
+
+
+@pytest.mark.parametrize(
+    ("payload", "field"),
+    [
+        (b"\x00garbage", "payload"),
+        (msgpack.packb({"type": "path.request", "version": 1, "body": {"problem": []}}), "body.problem"),
+        (Message("route.request", {"problem": BASE}), "type"),
+        (request({**BASE, "land": LAND}), "body.problem.start"),
+        (request({**BASE, "speed_mps": -1.0}), "body.problem.speed_mps"),
+        (request({**BASE, "goal": [1700.0, 1600.0, 15.0]}), "body.problem.goal"),
+        (request(planner="astar"), "body.planner"),
+        (request(config={"population": 1}), "body.config.population"),
+        (request(seed=-3), "body.seed"),
+        (request(alternatives=-1), "body.alternatives"),
+    ],
+)
+def test_a_bad_request_is_an_error_naming_the_field_and_the_service_keeps_serving(
+    payload: bytes | Message, field: str
+) -> None:
+    reply = ask(payload)
+    assert reply.type == "error"
+    assert reply.body["field"] == field, reply.body
+    assert ask(request(planner="grid")).type == "path.reply"

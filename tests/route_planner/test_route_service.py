@@ -1,0 +1,74 @@
+"""The route planner service's handler, in-process (no Zenoh)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgpack
+import pytest
+from conftest import random_problem
+
+from common.bus import Bus
+from common.messages import Message, decode, encode
+from services.route_planner.service import handlers
+
+BUS = Bus(session=object())  # answer() needs no session: nothing is opened
+KEY = "auv/auv1/route_planner/plan"
+PROBLEM: dict[str, Any] = random_problem(3, nodes=8, extra_edges=6, tasks=3).to_dict()
+
+
+def ask(payload: bytes | Message) -> Message:
+    """The reply to one request, as it would travel (encoded, then decoded)."""
+    handler, expect = handlers()["plan"]
+    raw = encode(payload) if isinstance(payload, Message) else payload
+    return decode(encode(BUS.answer(raw, handler, expect, KEY)))
+
+
+def request(**body: Any) -> Message:
+    return Message("route.request", {"problem": PROBLEM, **body})
+
+
+@pytest.mark.parametrize("planner", ["de", "exact"])
+def test_a_route_with_its_edge_times(planner: str) -> None:
+    sent = request(planner=planner, seed=1, config={"population": 20, "generations": 30})
+    reply = ask(sent)
+    assert reply.type == "route.reply", reply.body
+    assert reply.id == sent.id
+    result = reply.body["result"]
+    assert result["feasible"]
+    nodes = result["nodes"]
+    assert nodes[0] == PROBLEM["start"]
+    assert nodes[-1] == PROBLEM["goal"]
+    assert len(reply.body["edge_times_s"]) == len(nodes) - 1
+    assert sum(reply.body["edge_times_s"]) == pytest.approx(result["time_s"])
+    assert result["time_s"] <= PROBLEM["time_budget_s"] + 1e-6
+    assert isinstance(result["message"], str)
+
+
+def test_the_same_seed_gives_the_same_route() -> None:
+    first = ask(request(seed=5)).body["result"]["nodes"]
+    assert ask(request(seed=5)).body["result"]["nodes"] == first
+
+
+@pytest.mark.parametrize(
+    ("payload", "field"),
+    [
+        (b"\x00garbage", "payload"),
+        (msgpack.packb({"type": "route.request", "version": 1, "body": {"problem": 5}}), "body.problem"),
+        (Message("path.request", {"problem": PROBLEM}), "type"),
+        (Message("route.request", {"problem": {**PROBLEM, "speed_mps": -2.0}}), "body.problem.speed_mps"),
+        (Message("route.request", {"problem": {**PROBLEM, "start": 99}}), "body.problem.start"),
+        (request(planner="genetic"), "body.planner"),
+        (request(config={"population": 1}), "body.config.population"),
+        (request(config={"populaton": 20}), "body.config.populaton"),
+        (request(seed=-1), "body.seed"),
+        (request(time_limit_s=0.0), "body.time_limit_s"),
+    ],
+)
+def test_a_bad_request_is_an_error_naming_the_field_and_the_service_keeps_serving(
+    payload: bytes | Message, field: str
+) -> None:
+    reply = ask(payload)
+    assert reply.type == "error"
+    assert reply.body["field"] == field, reply.body
+    assert ask(request()).type == "route.reply"
