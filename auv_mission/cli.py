@@ -179,6 +179,109 @@ def format_summary(summary: dict[str, Any]) -> str:
     )
 
 
+def cmd_serve(args: argparse.Namespace) -> int:
+    from auv_mission.supervisor import serve
+    from common.bus import options_from_args
+
+    recorder: dict[str, Any] | None = None
+    if args.name == "recorder":
+        if args.out is None:
+            raise InputError("--out", None, "the recorder needs the MCAP file to write")
+        recorder = {
+            "out": args.out,
+            "scenario_file": args.scenario,
+            "seed": args.seed,
+            "mission": args.mission,
+        }
+    return serve(args.name, options_from_args(args), recorder)
+
+
+def cmd_up(args: argparse.Namespace) -> int:
+    import subprocess
+    import time
+
+    from auv_mission.run import endpoint_reachable
+    from auv_mission.supervisor import Supervisor, pid_file, read_pid_file, until_signalled, write_pid_file
+
+    if read_pid_file(args.endpoint) is not None or endpoint_reachable(args.endpoint):
+        raise InputError("--endpoint", args.endpoint, "is in use (a supervisor runs there? auv-mission down)")
+    if args.detach:
+        command = [sys.executable, "-m", "auv_mission", "up", "--endpoint", args.endpoint]
+        if args.log_dir:
+            command += ["--log-dir", str(args.log_dir)]
+        subprocess.Popen(
+            command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
+        deadline = time.monotonic() + 60.0
+        while read_pid_file(args.endpoint) is None:
+            if time.monotonic() > deadline:
+                print(f"{PROG}: error: the supervisor did not come up within 60 s", file=sys.stderr)
+                return 1
+            time.sleep(0.1)
+        print(f"supervisor up on {args.endpoint} ({pid_file(args.endpoint)})")
+        return 0
+    stop = until_signalled()
+    supervisor = Supervisor(
+        args.endpoint,
+        log_dir=args.log_dir,
+        on_restart=lambda name, code: print(f"{PROG}: {name} exited ({code}), restarting", file=sys.stderr),
+    )
+    supervisor.start()
+    try:
+        supervisor.wait_ready()
+        write_pid_file(supervisor)
+        print(f"supervisor up on {args.endpoint}: {', '.join(supervisor.alive())}", file=sys.stderr)
+        stop.wait()
+    finally:
+        supervisor.stop()
+        pid_file(args.endpoint).unlink(missing_ok=True)
+    return 0
+
+
+def cmd_down(args: argparse.Namespace) -> int:
+    import os
+    import signal
+    import time
+
+    from auv_mission.supervisor import read_pid_file
+
+    status = read_pid_file(args.endpoint)
+    if status is None:
+        print(f"no supervisor runs on {args.endpoint}", file=sys.stderr)
+        return 0
+    os.kill(int(status["pid"]), signal.SIGTERM)
+    deadline = time.monotonic() + 20.0
+    while read_pid_file(args.endpoint) is not None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    if read_pid_file(args.endpoint) is not None:
+        print(f"{PROG}: error: the supervisor (pid {status['pid']}) did not stop", file=sys.stderr)
+        return 1
+    print(f"supervisor on {args.endpoint} stopped", file=sys.stderr)
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from auv_mission.run import run_mission
+
+    if args.seed is not None and args.seed < 0:
+        raise InputError("--seed", args.seed, "must be >= 0")
+    summary = run_mission(args.scenario, args.seed, args.out, args.endpoint, show_progress=not args.quiet)
+    calls = summary.get("planner_calls", [])
+    print(
+        f"mission {summary.get('mission')}: {summary.get('outcome')}"
+        f" ({'success' if summary.get('success') else 'failure'}), "
+        f"{summary.get('tasks_done', 0)} tasks, weight {summary.get('weight', 0.0):.2f}, "
+        f"{summary.get('remaining_s', 0.0):.0f} s of {summary.get('time_budget_s', 0.0):.0f} s left, "
+        f"{summary.get('reroutes', 0)} re-routes, {len(calls)} planner calls "
+        f"({summary.get('route_cpu_s', 0.0) + summary.get('path_cpu_s', 0.0):.1f} s CPU), "
+        f"wall {summary.get('wall_s_total', 0.0):.1f} s"
+    )
+    print(f"wrote {args.out / 'mission.mcap'}, {args.out / 'summary.json'}, {args.out / 'mission.png'}")
+    if summary.get("outcome") == "error":
+        print(f"{PROG}: error: {summary.get('error')}", file=sys.stderr)
+    return 0 if summary.get("success") else 1
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr (CONTRACTS.md), exit code 2."""
 
@@ -243,6 +346,36 @@ def build_parser() -> argparse.ArgumentParser:
     path.add_argument("--scenario", type=Path, help="take the planner parameters from this scenario")
     path.add_argument("--json", action="store_true", help="print one JSON document")
     path.set_defaults(func=cmd_path)
+
+    from common.bus import DEFAULT_ROUTER, add_bus_arguments
+
+    run = commands.add_parser("run", help="fly one mission through the services (bus, recording, figure)")
+    _scenario_options(run)
+    run.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out/)")
+    run.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"the router (default {DEFAULT_ROUTER})")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+
+    up = commands.add_parser("up", help="start the supervisor: router and the four services")
+    up.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"where the router listens ({DEFAULT_ROUTER})")
+    up.add_argument("--log-dir", type=Path, help="write each service's output to LOG_DIR/<name>.log")
+    up.add_argument(
+        "--detach", action="store_true", help="run in the background (stop with auv-mission down)"
+    )
+    up.set_defaults(func=cmd_up)
+
+    down = commands.add_parser("down", help="stop the supervisor started with up")
+    down.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"its router endpoint ({DEFAULT_ROUTER})")
+    down.set_defaults(func=cmd_down)
+
+    serve = commands.add_parser("serve", help="run one service (what the supervisor and compose start)")
+    serve.add_argument("name", choices=("world", "route_planner", "path_planner", "vehicle", "recorder"))
+    add_bus_arguments(serve)
+    serve.add_argument("--out", type=Path, help="recorder: the MCAP file to write")
+    serve.add_argument("--scenario", type=Path, help="recorder: the scenario file to attach")
+    serve.add_argument("--seed", type=int, help="recorder: the seed to note")
+    serve.add_argument("--mission", default="", help="recorder: the mission id to note")
+    serve.set_defaults(func=cmd_serve)
     return parser
 
 
@@ -262,3 +395,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         return 130
+    except (TimeoutError, RuntimeError, OSError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 1

@@ -1,0 +1,76 @@
+"""The recorder process (``auv-mission serve recorder --out FILE``): every message on ``auv/**``
+into one MCAP file.
+
+Publications, and the requests and replies of every query (the services publish a copy of each on
+``<key>/request`` and ``<key>/reply``, :mod:`common.bus`), arrive here through one subscription
+and go to :class:`auv_mission.recording.McapRecorder`, which flushes at least every second. The
+file's metadata holds the scenario (name, seed, file), the versions of the project and its main
+libraries and the git commit; the scenario file itself is an attachment.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import platform
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+from auv_mission.recording import McapRecorder
+from common.bus import PREFIX, Bus
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def commit() -> str:
+    """The git commit of the code (``unknown`` outside a git checkout)."""
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(ROOT), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        )
+        return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for package in ("auv-mission", "eclipse-zenoh", "numpy", "scipy", "msgpack", "mcap"):
+        try:
+            out[package] = importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            out[package] = "unknown"
+    return out
+
+
+def run(
+    bus: Bus,
+    stop: threading.Event,
+    out: Path,
+    scenario_file: Path | None = None,
+    seed: int | None = None,
+    mission: str = "",
+) -> None:
+    """Record ``auv/**`` into ``out`` until ``stop`` is set, then finish the file."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    scenario_text = scenario_file.read_bytes() if scenario_file is not None else b""
+    metadata = {
+        "mission": {
+            "mission": mission,
+            "scenario_file": str(scenario_file) if scenario_file else "(the paper's defaults)",
+            "seed": "" if seed is None else str(seed),
+            "vehicle": bus.options.vehicle,
+            "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        },
+        "versions": {**versions(), "commit": commit()},
+    }
+    attachments = [("scenario.toml", "application/toml", scenario_text)]
+    with McapRecorder(out, metadata, attachments) as recorder:
+        bus.subscribe(f"{PREFIX}/**", lambda key, payload: recorder.write(key, payload, time.time_ns()))
+        bus.announce("recorder")
+        stop.wait()

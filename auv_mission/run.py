@@ -1,0 +1,198 @@
+"""``auv-mission run``: one whole mission through the services, recorded, summarised, drawn.
+
+Starts the supervisor (the router, the four services and the recorder) unless one is already
+serving the endpoint (then only a recorder is added), asks the vehicle to fly the scenario, shows
+the mission's progress (simulated time, edge, remaining time, re-routes) as it flies, and writes
+``DIR/mission.mcap`` (every message), ``DIR/summary.json`` (the vehicle's summary plus wall time
+and bus figures) and ``DIR/mission.png`` (the paper's Fig. 12).
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import socket
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from auv_mission.supervisor import Child, Supervisor, read_pid_file
+from common.bus import Bus, BusOptions, key
+from common.messages import Message, decode
+from common.scenario import Scenario, load_scenario
+
+MISSION_TIMEOUT_S = 1800.0
+
+
+def endpoint_reachable(endpoint: str) -> bool:
+    """Whether something listens on a ``tcp/host:port`` endpoint."""
+    if not endpoint.startswith("tcp/"):
+        return False
+    host, _, port = endpoint[4:].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=0.5):
+            return True
+    except (OSError, ValueError):
+        return False
+
+
+@dataclass
+class Progress:
+    """What the terminal shows, fed by the vehicle's state and event messages."""
+
+    budget_s: float
+    bar: Any = None
+    reroutes: int = 0
+    edge: str = "-"
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+    def state(self, message: Message) -> None:
+        if self.bar is None:
+            return
+        t = float(message.time_s or 0.0)
+        self.edge = "-".join(str(n) for n in message.body["edge"])
+        self.bar.set_postfix_str(
+            f"edge {self.edge}  remaining {message.body['remaining_s']:7.0f} s  re-routes {self.reroutes}",
+            refresh=False,
+        )
+        self.bar.update(max(min(t, self.budget_s) - self.bar.n, 0.0))  # redraws at most every 0.5 s
+
+    def event(self, message: Message) -> None:
+        kind = message.body["kind"]
+        self.events.append({"time_s": message.time_s, "kind": kind, **message.body["detail"]})
+        if kind == "route" and message.body["detail"].get("reason") in ("late", "behind"):
+            self.reroutes += 1
+        if kind in ("collision", "fault", "heading-home") and self.bar is not None:
+            self.bar.write(f"  {message.time_s or 0:7.0f} s  {kind}: {message.body['detail']}")
+
+
+def run_mission(
+    scenario_file: Path | None,
+    seed: int | None,
+    out: Path,
+    endpoint: str = "tcp/127.0.0.1:7447",
+    vehicle: str = "auv1",
+    show_progress: bool = True,
+) -> dict[str, Any]:
+    """Fly one mission (module docstring); returns the summary written to ``summary.json``."""
+    scenario = load_scenario(scenario_file, seed)  # bad input stops here, before anything starts
+    text = scenario_file.read_text() if scenario_file is not None else ""
+    out.mkdir(parents=True, exist_ok=True)
+    mission = f"{scenario.name}-{scenario.seed}-{time.strftime('%Y%m%dT%H%M%S')}"
+    recorder_args = ["--out", str(out / "mission.mcap"), "--mission", mission, "--seed", str(scenario.seed)]
+    if scenario_file is not None:
+        recorder_args += ["--scenario", str(scenario_file)]
+    started = time.perf_counter()
+    own: Supervisor | None = None
+    extra: Child | None = None
+    if read_pid_file(endpoint) is None and not endpoint_reachable(endpoint):
+        own = Supervisor(endpoint, log_dir=out / "logs", recorder_args=recorder_args)
+        own.start()
+    try:
+        bus = Bus(BusOptions(connect=(endpoint,), vehicle=vehicle))
+        if own is None:  # a running supervisor: add a recorder for this mission
+            extra = Child(
+                "recorder",
+                Supervisor(endpoint)._command("recorder", recorder_args),
+                out / "logs" / "recorder.log",
+            )
+            extra.start()
+        _wait_for(bus, ("world", "route_planner", "path_planner", "vehicle", "recorder"))
+        ready_s = time.perf_counter() - started
+        summary = _fly(bus, scenario, text, mission, show_progress)
+        bus.close()
+    finally:
+        if extra is not None:
+            _stop_child(extra)
+        if own is not None:
+            own.stop()
+    summary["wall_s_total"] = time.perf_counter() - started
+    summary["wall_s_startup"] = ready_s
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    _figure(scenario, summary, out / "mission.png")
+    return summary
+
+
+def _wait_for(bus: Bus, names: tuple[str, ...], timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        up = set()
+        for r in bus.session.liveliness().get("auv/@alive/**", timeout=1.0):
+            if r.ok is not None:
+                up.add(str(r.ok.key_expr).split("/")[2])
+        missing = set(names) - up
+        if not missing:
+            return
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"services not up after {timeout_s:g} s: {', '.join(sorted(missing))}")
+        time.sleep(0.1)
+
+
+def _fly(bus: Bus, scenario: Scenario, text: str, mission: str, show_progress: bool) -> dict[str, Any]:
+    inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
+    for topic in ("state", "events", "summary"):
+        bus.subscribe(key(bus.options.vehicle, "vehicle", topic), lambda k, p: inbox.put((k, p)))
+    time.sleep(0.2)  # let the subscriptions reach the router before the mission starts
+    progress = Progress(scenario.mission.time_budget_s)
+    body = {"scenario_toml": text, "seed": scenario.seed, "mission": mission}
+    bus.query(key(bus.options.vehicle, "vehicle", "start"), Message("mission.start", body), timeout_s=30.0)
+    deadline = time.monotonic() + MISSION_TIMEOUT_S
+    with tqdm(
+        total=progress.budget_s,
+        unit="s",
+        unit_scale=False,
+        desc="mission",
+        bar_format="{desc} {n:6.0f}/{total:.0f} s |{bar}| {postfix}",
+        disable=not show_progress,
+        mininterval=0.5,
+        file=sys.stderr,
+    ) as bar:
+        progress.bar = bar
+        while time.monotonic() < deadline:
+            try:
+                k, payload = inbox.get(timeout=1.0)
+            except queue.Empty:
+                continue
+            message = decode(payload)
+            if message.body.get("mission") != mission:
+                continue
+            if message.type == "vehicle.state":
+                progress.state(message)
+            elif message.type == "mission.event":
+                progress.event(message)
+            elif message.type == "mission.summary":
+                return dict(message.body["summary"])
+    raise TimeoutError(f"mission {mission} did not end within {MISSION_TIMEOUT_S:g} s of wall time")
+
+
+def _stop_child(child: Child) -> None:
+    import signal
+
+    child.signal(signal.SIGTERM)
+    if child.process is not None:
+        try:
+            child.process.wait(timeout=10.0)
+        except Exception:
+            child.signal(signal.SIGKILL)
+    child.close_log()
+
+
+def _figure(scenario: Scenario, summary: dict[str, Any], out: Path) -> None:
+    import numpy as np
+
+    from auv_mission.figures import render_mission
+    from services.world.model import build_world
+
+    world = build_world(scenario)
+    routes = [(list(r["nodes"]), bool(r["discarded"])) for r in summary.get("routes", [])]
+    track = np.asarray(summary.get("track_m") or np.zeros((0, 3)), dtype=float).reshape(-1, 3)
+    outcome = summary.get("outcome", "?")
+    title = (
+        f"{scenario.name} seed {scenario.seed}: {outcome}, {summary.get('tasks_done', 0)} tasks, "
+        f"{summary.get('remaining_s', 0):.0f} s left, {summary.get('reroutes', 0)} re-routes"
+    )
+    render_mission(world, track, routes, out, title=title)

@@ -1,0 +1,224 @@
+"""The local supervisor (``auv-mission up``/``down``, used by ``run``) and the service processes.
+
+:class:`Supervisor` hosts the Zenoh router itself (a Python session in router mode: nothing else to
+install), starts each service as a child process ``python -m auv_mission serve NAME --connect
+ENDPOINT`` (and, when asked, the recorder), watches them (a child that exits is started again; the
+services' liveliness tokens say when they are up) and stops them all on :meth:`stop`: SIGTERM, then
+SIGKILL after a grace period. :func:`serve` is what a child runs: one service on a client session
+until SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from common.bus import SERVICES, Bus, BusOptions, alive_key
+
+GRACE_S = 5.0
+
+
+def runtime_dir() -> Path:
+    """Where the supervisor keeps its pid file (per user)."""
+    base = os.environ.get("XDG_RUNTIME_DIR") or tempfile.gettempdir()
+    path = Path(base) / f"auv-mission-{os.getuid()}"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def pid_file(endpoint: str) -> Path:
+    return runtime_dir() / ("supervisor-" + "".join(c if c.isalnum() else "_" for c in endpoint) + ".json")
+
+
+@dataclass
+class Child:
+    name: str
+    command: list[str]
+    log: Path | None
+    process: subprocess.Popen[bytes] | None = None
+    restarts: int = 0
+    _log_file: IO[bytes] | None = None
+
+    def start(self) -> None:
+        if self.log is not None:
+            self.log.parent.mkdir(parents=True, exist_ok=True)
+            self._log_file = self.log.open("ab")
+        out = self._log_file if self._log_file is not None else subprocess.DEVNULL
+        self.process = subprocess.Popen(
+            self.command, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
+        )
+
+    def alive(self) -> bool:
+        return self.process is not None and self.process.poll() is None
+
+    def signal(self, sig: int) -> None:
+        if self.alive() and self.process is not None:
+            with contextlib.suppress(ProcessLookupError):
+                self.process.send_signal(sig)
+
+    def close_log(self) -> None:
+        if self._log_file is not None:
+            self._log_file.close()
+            self._log_file = None
+
+
+@dataclass
+class Supervisor:
+    """The router and the children (module docstring)."""
+
+    endpoint: str = "tcp/127.0.0.1:7447"
+    services: tuple[str, ...] = SERVICES
+    log_dir: Path | None = None
+    recorder_args: list[str] | None = None
+    """Arguments of ``serve recorder`` (``--out FILE ...``), or ``None`` for no recorder."""
+    on_restart: Callable[[str, int], None] = lambda name, code: None
+    children: list[Child] = field(default_factory=list)
+    bus: Bus | None = None
+    _stopping: threading.Event = field(default_factory=threading.Event)
+    _watcher: threading.Thread | None = None
+
+    def _command(self, name: str, extra: list[str]) -> list[str]:
+        return [sys.executable, "-m", "auv_mission", "serve", name, "--connect", self.endpoint, *extra]
+
+    def start(self) -> None:
+        """Open the router, start the children and the watcher."""
+        self.bus = Bus(BusOptions(mode="router", connect=(), listen=(self.endpoint,)))
+        names = list(self.services)
+        if self.recorder_args is not None:
+            names.insert(0, "recorder")
+        for name in names:
+            extra = (self.recorder_args or []) if name == "recorder" else []
+            log = self.log_dir / f"{name}.log" if self.log_dir else None
+            child = Child(name, self._command(name, extra), log)
+            child.start()
+            self.children.append(child)
+        self._watcher = threading.Thread(target=self._watch, name="supervisor-watch", daemon=True)
+        self._watcher.start()
+
+    def _watch(self) -> None:
+        while not self._stopping.wait(0.2):
+            for child in self.children:
+                if not child.alive() and not self._stopping.is_set():
+                    code = child.process.returncode if child.process is not None else -1
+                    child.restarts += 1
+                    self.on_restart(child.name, code)
+                    child.start()
+
+    def alive(self) -> list[str]:
+        """The services whose liveliness token is up."""
+        if self.bus is None:
+            return []
+        replies = self.bus.session.liveliness().get(alive_key("*"), timeout=1.0)
+        return sorted({str(r.ok.key_expr).split("/")[2] for r in replies if r.ok is not None})
+
+    def wait_ready(self, timeout_s: float = 60.0) -> None:
+        """Block until every child announced itself; raises ``TimeoutError`` naming the missing ones."""
+        wanted = {c.name for c in self.children}
+        deadline = time.monotonic() + timeout_s
+        while True:
+            missing = wanted - set(self.alive())
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"services not up after {timeout_s:g} s: {', '.join(sorted(missing))}")
+            time.sleep(0.1)
+
+    def child(self, name: str) -> Child:
+        return next(c for c in self.children if c.name == name)
+
+    def stop(self) -> None:
+        """SIGTERM every child (the recorder last), SIGKILL what is left after the grace period."""
+        self._stopping.set()
+        if self._watcher is not None:
+            self._watcher.join(timeout=2.0)
+        services = [c for c in self.children if c.name != "recorder"]
+        recorder = [c for c in self.children if c.name == "recorder"]
+        for group in (services, recorder):  # the recorder last, so it sees everything
+            for child in group:
+                child.signal(signal.SIGTERM)
+            deadline = time.monotonic() + GRACE_S
+            for child in group:
+                while child.alive() and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                child.signal(signal.SIGKILL)
+                if child.process is not None:
+                    with contextlib.suppress(subprocess.TimeoutExpired):
+                        child.process.wait(timeout=2.0)
+                child.close_log()
+        if self.bus is not None:
+            self.bus.close()
+            self.bus = None
+
+    def status(self) -> dict[str, Any]:
+        return {
+            "endpoint": self.endpoint,
+            "pid": os.getpid(),
+            "children": {
+                c.name: {"pid": c.process.pid if c.process else None, "restarts": c.restarts}
+                for c in self.children
+            },
+        }
+
+
+def write_pid_file(supervisor: Supervisor) -> Path:
+    path = pid_file(supervisor.endpoint)
+    path.write_text(json.dumps(supervisor.status()))
+    return path
+
+
+def read_pid_file(endpoint: str) -> dict[str, Any] | None:
+    path = pid_file(endpoint)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    try:
+        os.kill(int(data["pid"]), 0)
+    except (OSError, KeyError, ValueError):
+        path.unlink(missing_ok=True)  # a stale file of a supervisor that is gone
+        return None
+    return dict(data)
+
+
+def until_signalled() -> threading.Event:
+    """An event set on SIGINT or SIGTERM (main thread only)."""
+    stop = threading.Event()
+
+    def handler(signum: int, frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    return stop
+
+
+def serve(name: str, options: BusOptions, recorder_args: dict[str, Any] | None = None) -> int:
+    """Run one service (or the recorder) on a client session until SIGINT/SIGTERM."""
+    stop = until_signalled()
+    with Bus(options) as bus:
+        if name == "recorder":
+            from auv_mission.recorder import run as run_recorder
+
+            run_recorder(bus, stop, **(recorder_args or {}))
+            return 0
+        if name == "world":
+            from services.world.service import run
+        elif name == "route_planner":
+            from services.route_planner.service import run
+        elif name == "path_planner":
+            from services.path_planner.service import run
+        else:
+            from services.vehicle.service import run
+        run(bus, stop)
+    return 0

@@ -1,0 +1,184 @@
+"""The vehicle on the bus: ``auv/<vehicle>/vehicle/start`` starts a mission; it then publishes
+its state, every mission event and the summary.
+
+A ``mission.start`` request carries the scenario (TOML text; empty for the paper's defaults) and
+optionally a seed and a mission id. The vehicle answers ``mission.started`` at once and flies the
+mission in a thread of its own (one at a time: a second start while one flies is an error reply):
+it asks the world to build the scenario's world, takes the map, the current estimate, the graph
+and the truth its simulator flies through, and runs :class:`services.vehicle.mission.Mission`
+with the planners reached over the bus (queries with a timeout and retries; paths planned ahead
+in a second thread). Events go to ``vehicle/events``, states to ``vehicle/state`` and the summary
+to ``vehicle/summary``; a mission that cannot go on ends with outcome ``"error"`` and the reason.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import tomllib
+import traceback
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from common.bus import Bus, key
+from common.messages import Message
+from common.path_problem import currents_from_dict
+from common.route_problem import route_problem_from_dict
+from common.scenario import Scenario, scenario_from_dict
+from common.validation import InputError
+from services.vehicle.flight import Terrain
+from services.vehicle.mission import Mission, MissionSetup
+
+SERVICE = "vehicle"
+
+
+def scenario_from_toml(text: str, seed: int | None, field_name: str = "body.scenario_toml") -> Scenario:
+    """The scenario of a TOML text (empty: the paper's), with the seed overridden if given."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(field_name, str(exc).splitlines()[0], "not valid TOML") from None
+    scenario = scenario_from_dict(data)
+    if seed is not None:
+        if seed < 0:
+            raise InputError("body.seed", seed, "must be >= 0")
+        scenario = replace(scenario, seed=seed)
+    return scenario
+
+
+class BusPlanners:
+    """:class:`services.vehicle.mission.Planners` over the bus for one vehicle."""
+
+    def __init__(self, bus: Bus, vehicle: str, timeout_s: float, mission: str) -> None:
+        self.bus, self.vehicle, self.timeout_s, self.mission = bus, vehicle, timeout_s, mission
+        self.pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="planner-query")
+
+    def _ask(
+        self, service: str, topic: str, kind: str, body: dict[str, Any], time_s: float
+    ) -> dict[str, Any]:
+        reply = self.bus.query(
+            key(self.vehicle, service, topic), Message(kind, body, time_s), timeout_s=self.timeout_s
+        )
+        return reply.body
+
+    def route(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]:
+        return self.pool.submit(self._ask, "route_planner", "plan", "route.request", request, time_s)
+
+    def path(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]:
+        return self.pool.submit(self._ask, "path_planner", "plan", "path.request", request, time_s)
+
+    def sonar(self, position_m: list[float], time_s: float) -> dict[str, Any]:
+        return self._ask("world", "sonar", "sonar.ping", {"position_m": position_m}, time_s)
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=False, cancel_futures=True)
+
+
+def mission_setup(bus: Bus, vehicle: str, scenario_toml: str, scenario: Scenario) -> MissionSetup:
+    """Ask the world for the scenario's world and what the vehicle may know of it (and the truth)."""
+
+    def ask(topic: str, kind: str = "empty", body: dict[str, Any] | None = None) -> dict[str, Any]:
+        message = Message(kind, body or {}, 0.0)
+        return bus.query(
+            key(vehicle, "world", topic), message, timeout_s=scenario.mission.planner_timeout_s
+        ).body
+
+    ask("load", "world.load", {"scenario_toml": scenario_toml, "seed": scenario.seed})
+    world_map, currents, graph, truth = ask("map"), ask("currents"), ask("graph"), ask("truth")
+    terrain = Terrain(
+        currents=currents_from_dict(truth["currents"]),
+        navigable=np.asarray(truth["navigable"], dtype=bool),
+        cell_m=float(truth["cell_m"]),
+        obstacle_centers_m=np.asarray(truth["obstacle_centers_m"], dtype=np.float64),
+        obstacle_radii_m=np.asarray(truth["obstacle_radii_m"], dtype=np.float64),
+        obstacle_appear_s=np.asarray(truth["obstacle_appear_s"], dtype=np.float64),
+    )
+    land: list[NDArray[np.float64]] = [np.asarray(r, dtype=np.float64) for r in world_map["land"]]
+    return MissionSetup(
+        scenario=scenario,
+        problem=route_problem_from_dict(graph["problem"]),
+        land=land,
+        size_m=(float(world_map["width_m"]), float(world_map["height_m"])),
+        currents_known=currents["currents"],
+        terrain=terrain,
+    )
+
+
+class VehicleService:
+    """The ``start`` handler and the mission thread (module docstring)."""
+
+    def __init__(self, bus: Bus) -> None:
+        self.bus = bus
+        self.lock = threading.Lock()
+        self.flying: dict[str, threading.Thread] = {}
+
+    def start(self, request: Message, key_expr: str) -> Message:
+        """mission.start -> mission.started; the mission flies in a thread."""
+        vehicle = key_expr.split("/")[1] if key_expr.count("/") >= 3 else self.bus.options.vehicle
+        body = request.body
+        text = body["scenario_toml"]
+        scenario = scenario_from_toml(text, body.get("seed"))
+        mission = body.get("mission") or f"{scenario.name}-{scenario.seed}-{int(time.time())}"
+        with self.lock:
+            running = self.flying.get(vehicle)
+            if running is not None and running.is_alive():
+                raise InputError("vehicle", vehicle, "is flying a mission already")
+            thread = threading.Thread(
+                target=self.fly,
+                args=(vehicle, text, scenario, mission),
+                name=f"mission-{vehicle}",
+                daemon=True,
+            )
+            self.flying[vehicle] = thread
+            thread.start()
+        return request.reply("mission.started", {"mission": mission})
+
+    def fly(self, vehicle: str, text: str, scenario: Scenario, mission: str) -> None:
+        """Run one mission and publish it (module docstring); never raises."""
+        events, states = key(vehicle, "vehicle", "events"), key(vehicle, "vehicle", "state")
+
+        def emit(kind: str, time_s: float, detail: dict[str, Any]) -> None:
+            self.bus.publish(
+                events, Message("mission.event", {"kind": kind, "mission": mission, "detail": detail}, time_s)
+            )
+
+        def state(
+            time_s: float, position: NDArray[np.float64], edge: tuple[int, int], remaining_s: float
+        ) -> None:
+            body = {
+                "position_m": position.tolist(),
+                "edge": list(edge),
+                "remaining_s": remaining_s,
+                "mission": mission,
+            }
+            self.bus.publish(states, Message("vehicle.state", body, time_s))
+
+        planners = BusPlanners(self.bus, vehicle, scenario.mission.planner_timeout_s, mission)
+        started = time.perf_counter()
+        try:
+            setup = mission_setup(self.bus, vehicle, text, scenario)
+            summary = Mission(setup, planners, emit, state).run()
+        except Exception as exc:  # the mission ends; the service keeps serving
+            traceback.print_exc()
+            emit("fault", 0.0, {"error": f"{type(exc).__name__}: {exc}"})
+            summary = {"success": False, "outcome": "error", "error": f"{type(exc).__name__}: {exc}"}
+        finally:
+            planners.close()
+        summary["mission"] = mission
+        summary["wall_s"] = time.perf_counter() - started
+        self.bus.publish(
+            key(vehicle, "vehicle", "summary"),
+            Message("mission.summary", {"mission": mission, "summary": summary}, summary.get("end_time_s")),
+        )
+
+
+def run(bus: Bus, stop: threading.Event) -> None:
+    """Serve ``auv/*/vehicle/start`` until ``stop`` is set."""
+    service = VehicleService(bus)
+    bus.serve(key("*", SERVICE, "start"), service.start, ("mission.start",))
+    bus.announce(SERVICE)
+    stop.wait()
