@@ -1,21 +1,59 @@
-# Deployment of auv-mission with Docker Compose. Every container runs the same image
-# (Dockerfile), whose entry point is the `auv-mission` command; `command:` is its arguments.
-# Today the world model runs as a job that renders the default world into ./out; the bus
-# services (a zenohd router and one container per service and the recorder) join this file
-# when they exist (issue 5). tests/test_deploy.py checks this file statically.
+# Deployment of auv-mission with Docker Compose: the layout of ../DESIGN.md on real machines.
+# A zenohd router (the official eclipse/zenoh image) and one container per service and the
+# recorder, all from the project image (Dockerfile, entry point `auv-mission`; `command:` is its
+# arguments), all connecting to the router with the same options. `mission` flies one mission
+# through them (`auv-mission run --endpoint ...` uses the services it finds there and records the
+# mission into ./out/mission). tests/test_deploy.py checks this file statically.
+#
+#   docker compose up -d router world route_planner path_planner vehicle recorder
+#   docker compose run --rm mission
+#   docker compose down
 name: auv-mission
 
 x-auv-mission: &auv-mission
   build: .
   image: auv-mission:latest
+  restart: unless-stopped
+  depends_on: [router]
+  environment:
+    AUV_ZENOH_CONNECT: tcp/router:7447
   volumes:
     - ./scenarios:/app/scenarios:ro
     - ./out:/out
 
 services:
+  router:
+    image: eclipse/zenoh:1.10.2
+    restart: unless-stopped
+    command: ["--listen", "tcp/0.0.0.0:7447", "--no-multicast-scouting"]
+    ports:
+      - "7447:7447"
+  world:
+    <<: *auv-mission
+    command: ["serve", "world", "--connect", "tcp/router:7447"]
+  route_planner:
+    <<: *auv-mission
+    command: ["serve", "route_planner", "--connect", "tcp/router:7447"]
+  path_planner:
+    <<: *auv-mission
+    command: ["serve", "path_planner", "--connect", "tcp/router:7447"]
+    deploy:
+      replicas: 2  # two planner processes share the load (planners serve auv/*/path_planner/plan)
+  vehicle:
+    <<: *auv-mission
+    command: ["serve", "vehicle", "--connect", "tcp/router:7447"]
+  recorder:
+    <<: *auv-mission
+    command: ["serve", "recorder", "--connect", "tcp/router:7447", "--out", "/out/bus.mcap"]
+  mission:
+    <<: *auv-mission
+    restart: "no"
+    depends_on: [router, world, route_planner, path_planner, vehicle]
+    profiles: [job]
+    command: ["run", "--scenario", "/app/scenarios/paper.toml", "--endpoint", "tcp/router:7447", "--out", "/out/mission"]
   world-render:
     <<: *auv-mission
+    restart: "no"
+    depends_on: []
+    profiles: [job]
     command: ["world", "render", "--scenario", "/app/scenarios/paper.toml", "--out", "/out/world.png"]
-  world-route-problem:
-    <<: *auv-mission
-    command: ["world", "route-problem", "--scenario", "/app/scenarios/paper.toml", "--out", "/out/route-problem.json"]

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The quick start: sets up ``.venv`` with the pinned dependencies on first use, then runs.
 
-    python3 dev.py run    [ARGS...]   the main job (today: render the default world and describe it)
+    python3 dev.py run    [ARGS...]   the main job: fly the default mission (ARGS go to auv-mission run)
     python3 dev.py test   [ARGS...]   the test suite (pytest; ARGS go to pytest)
     python3 dev.py lint               ruff (lint and format check) and mypy
     python3 dev.py setup              only create or update .venv
@@ -66,9 +66,8 @@ def main(argv: list[str]) -> int:
     if action == "setup":
         return 0
     if action == "run":
-        out = ROOT / "out"
-        args = rest or ["--out", str(out / "world.png")]
-        return _run(BIN / "auv-mission", "world", "render", *args)
+        args = rest or ["--out", str(ROOT / "out")]
+        return _run(BIN / "auv-mission", "run", *args)
     if action == "test":
         return _run(PYTHON, "-m", "pytest", *rest)
     for command in (

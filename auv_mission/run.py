@@ -154,7 +154,7 @@ def _fly(bus: Bus, scenario: Scenario, text: str, mission: str, show_progress: b
         progress.bar = bar
         while time.monotonic() < deadline:
             try:
-                k, payload = inbox.get(timeout=1.0)
+                _, payload = inbox.get(timeout=1.0)
             except queue.Empty:
                 continue
             message = decode(payload)

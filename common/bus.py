@@ -235,7 +235,7 @@ class Bus:
         key_expr: str,
         message: Message,
         timeout_s: float = 30.0,
-        retries: int = 3,
+        retries: int = 5,
         expect: tuple[str, ...] = (),
     ) -> Message:
         """Send ``message`` to ``key_expr`` and return the decoded reply (module docstring)."""

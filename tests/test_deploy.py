@@ -19,8 +19,40 @@ def _compose() -> dict[str, Any]:
     return data
 
 
-def test_every_service_runs_an_existing_command() -> None:
+ROUTER_IMAGE = "eclipse/zenoh:"
+
+
+def _ours() -> dict[str, Any]:
+    """The services built from the project image (all but the zenohd router)."""
+    return {
+        n: s for n, s in _compose()["services"].items() if not s.get("image", "").startswith(ROUTER_IMAGE)
+    }
+
+
+def test_a_zenohd_router_that_the_services_connect_to() -> None:
     services = _compose()["services"]
+    router = services["router"]
+    assert router["image"].startswith(ROUTER_IMAGE)
+    assert "tcp/0.0.0.0:7447" in router["command"]
+    serving = {n: s for n, s in _ours().items() if s["command"][0] == "serve"}
+    assert {s["command"][1] for s in serving.values()} >= {
+        "world",
+        "route_planner",
+        "path_planner",
+        "vehicle",
+        "recorder",
+    }
+    for name, service in serving.items():
+        command = service["command"]
+        assert command[command.index("--connect") + 1] == "tcp/router:7447", name
+        assert "router" in service["depends_on"], name
+    mission = _ours()["mission"]["command"]
+    assert mission[0] == "run"
+    assert mission[mission.index("--endpoint") + 1] == "tcp/router:7447"
+
+
+def test_every_service_runs_an_existing_command() -> None:
+    services = _ours()
     assert services
     parser = build_parser()
     for name, service in services.items():
@@ -31,7 +63,7 @@ def test_every_service_runs_an_existing_command() -> None:
 
 
 def test_services_use_the_project_image_and_mount_what_they_name() -> None:
-    for name, service in _compose()["services"].items():
+    for name, service in _ours().items():
         assert service["build"] == ".", name
         mounts = {v.split(":")[1] for v in service["volumes"]}
         for arg in service["command"]:
