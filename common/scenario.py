@@ -202,7 +202,7 @@ class MissionConfig:
     """
 
     time_budget_s: float = 7200.0
-    time_reserve: float = 0.1
+    time_reserve: float = 0.05
     current_aware_times: bool = True
     reroute_tolerance: float = 0.0
     state_period_s: float = 10.0

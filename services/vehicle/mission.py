@@ -238,11 +238,22 @@ class Mission:
         return {"problem": problem, "seed": self._seed(), "config": config}
 
     def _route_request(self, node: int) -> dict[str, Any]:
-        problem = self.setup.problem.rerouted(node, self.used, max(self.plannable_s, 0.0))
+        problem = self.setup.problem.rerouted(node, self.used, self.plannable_s)
         body = problem.to_dict()
         rp = self.setup.scenario.route_planner
         config = {k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(rp).items()}
         return {"problem": body, "planner": "de", "seed": self._seed(), "config": config}
+
+    def _ask(self, service: str, request: dict[str, Any]) -> Future[dict[str, Any]]:
+        """Send a request; a planner that raises at once gives a failed future, like a bus error."""
+        try:
+            if service == "route_planner":
+                return self.planners.route(request, self.clock_s)
+            return self.planners.path(request, self.clock_s)
+        except Exception as exc:
+            failed: Future[dict[str, Any]] = Future()
+            failed.set_exception(exc)
+            return failed
 
     def _call(self, service: str, future: Future[dict[str, Any]], time_s: float) -> dict[str, Any]:
         try:
@@ -256,9 +267,12 @@ class Mission:
     # -- route ------------------------------------------------------------------------------
     def plan_route(self, node: int, reason: str) -> list[int]:
         """A route from ``node`` (empty if there is none within the time left)."""
+        if self.plannable_s <= 0.0:
+            self.emit("out-of-time", self.clock_s, {"node": node, "remaining_s": self.remaining_s})
+            return []
         try:
             reply = self._call(
-                "route_planner", self.planners.route(self._route_request(node), self.clock_s), self.clock_s
+                "route_planner", self._ask("route_planner", self._route_request(node)), self.clock_s
             )
         except PlannerError:
             return []
@@ -290,7 +304,7 @@ class Mission:
         for e, (a, b) in enumerate(p.edges):
             if (int(a), int(b)) in self.used or (int(b), int(a)) in self.used:
                 continue
-            graph.add_edge(int(a), int(b), time=float(p.times_s[e] - p.duration_s[e]))
+            graph.add_edge(int(a), int(b), time=float(p.times_s[e]))  # tasks on the way are done too
         try:
             return [int(n) for n in nx.shortest_path(graph, node, p.goal, weight="time")]
         except (nx.NetworkXNoPath, nx.NodeNotFound):
@@ -304,12 +318,12 @@ class Mission:
     def _plan_path(self, start: NDArray[np.float64], goal: NDArray[np.float64]) -> dict[str, Any]:
         """Plan now (the vehicle waits): Firefly, then the grid planner if Firefly found no safe path."""
         request = self.path_request(start, goal, self.clock_s)
-        reply = self._call("path_planner", self.planners.path(request, self.clock_s), self.clock_s)
+        reply = self._call("path_planner", self._ask("path_planner", request), self.clock_s)
         self.clock_s += float(reply["cpu_s"])
         if not reply["safe"]:
             self.emit("path-unsafe", self.clock_s, {"reason": reply["reason"], "planner": "firefly"})
             request["planner"] = "grid"
-            reply = self._call("path_planner", self.planners.path(request, self.clock_s), self.clock_s)
+            reply = self._call("path_planner", self._ask("path_planner", request), self.clock_s)
             self.clock_s += float(reply["cpu_s"])
         return reply
 
@@ -340,6 +354,7 @@ class Mission:
         """Fly the path of edge ``(u, v)`` through the truth, reacting to sonar contacts."""
         s = self.setup.scenario
         points = np.asarray(path["points"], dtype=np.float64)
+        pieces: list[Flight] = []
         while True:
             flight = fly(points, self.setup.terrain, s.vehicle.speed_mps, self.clock_s)
             stop_at = None
@@ -356,7 +371,7 @@ class Mission:
             if stop_at is None:
                 self._publish_states(flight, (u, v))
                 self.clock_s = flight.end_time_s
-                return flight
+                return merged([*pieces, flight])
             t, here = stop_at
             cut = flight.times_s <= t
             flown = Flight(
@@ -371,6 +386,7 @@ class Mission:
                 flight.depth_range_m,
             )
             self._publish_states(flown, (u, v))
+            pieces.append(flown)
             self.clock_s = t
             self.emit("obstacle-ahead", t, {"edge": [u, v], "position_m": here.tolist()})
             try:
@@ -403,7 +419,7 @@ class Mission:
             return None
         u, v = route[1], route[2]
         request = self.path_request(self._node(u), self._node(v), self.clock_s)
-        return _Ahead(u, v, self.planners.path(request, self.clock_s), self.clock_s)
+        return _Ahead(u, v, self._ask("path_planner", request), self.clock_s)
 
     def _record_edge(self, u: int, v: int, path: dict[str, Any], t_exp: float, t_path: float) -> None:
         e = self._edge_index(u, v)
@@ -520,6 +536,25 @@ class Mission:
             "obstacles_seen": self.tracks.ids.tolist(),
             "track_m": self.track,
         }
+
+
+def merged(flights: list[Flight]) -> Flight:
+    """One flight of consecutive pieces (an edge flown, stopped, re-planned and flown on)."""
+    if len(flights) == 1:
+        return flights[0]
+    last = flights[-1]
+    return Flight(
+        np.vstack([f.points_m for f in flights]),
+        np.concatenate([f.times_s for f in flights]),
+        last.outcome,
+        sum(f.infeasible_pieces for f in flights),
+        max(f.max_sway_mps for f in flights),
+        max(f.max_surge_mps for f in flights),
+        max(f.max_pitch_deg for f in flights),
+        max(f.max_yaw_rate_dps for f in flights),
+        (min(f.depth_range_m[0] for f in flights), max(f.depth_range_m[1] for f in flights)),
+        last.obstacle_index,
+    )
 
 
 def reply_cpu(reply: dict[str, Any]) -> float:
