@@ -3,8 +3,8 @@
 Starts the supervisor (the router, the four services and the recorder) unless one is already
 serving the endpoint (then only a recorder is added), asks the vehicle to fly the scenario, shows
 the mission's progress (simulated time, edge, remaining time, re-routes) as it flies, and writes
-``DIR/mission.mcap`` (every message), ``DIR/summary.json`` (the vehicle's summary plus wall time
-and bus figures) and ``DIR/mission.png`` (the paper's Fig. 12).
+``DIR/mission.mcap`` (every message), ``DIR/summary.json`` (the vehicle's summary plus wall time)
+and ``DIR/mission.png`` (the paper's Fig. 12; ``figure=False`` skips it).
 """
 
 from __future__ import annotations
@@ -77,6 +77,7 @@ def run_mission(
     endpoint: str = "tcp/127.0.0.1:7447",
     vehicle: str = "auv1",
     show_progress: bool = True,
+    figure: bool = True,
 ) -> dict[str, Any]:
     """Fly one mission (module docstring); returns the summary written to ``summary.json``."""
     scenario = load_scenario(scenario_file, seed)  # bad input stops here, before anything starts
@@ -113,7 +114,8 @@ def run_mission(
     summary["wall_s_total"] = time.perf_counter() - started
     summary["wall_s_startup"] = ready_s
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    _figure(scenario, summary, out / "mission.png")
+    if figure:
+        _figure(scenario, summary, out / "mission.png")
     return summary
 
 

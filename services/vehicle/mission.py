@@ -270,6 +270,7 @@ class Mission:
         if self.plannable_s <= 0.0:
             self.emit("out-of-time", self.clock_s, {"node": node, "remaining_s": self.remaining_s})
             return []
+        budget = self.plannable_s
         try:
             reply = self._call(
                 "route_planner", self._ask("route_planner", self._route_request(node)), self.clock_s
@@ -288,6 +289,8 @@ class Mission:
                 "reason": reason,
                 "weight": float(result["weight"]),
                 "expected_s": float(result["time_s"]),
+                "budget_s": budget,
+                "violation_s": max(float(result["time_s"]) - budget, 0.0) if nodes else 0.0,
                 "edge_times_s": [float(t) for t in reply["edge_times_s"]],
                 "discarded": False,
             }
@@ -432,6 +435,8 @@ class Mission:
                 "t_path_s": t_path,
                 "t_path_eq25_s": t_path + float(path["cpu_s"]),
                 "path_cpu_s": float(path["cpu_s"]),
+                "path_violation": float(path.get("violation", 0.0)),
+                "path_cost": float(path["time_s"]) + float(path.get("violation", 0.0)),
                 "start_s": self.clock_s,
                 "replans": 0,
             }
@@ -506,7 +511,9 @@ class Mission:
                     "nodes": route,
                     "reason": "home",
                     "weight": 0.0,
-                    "expected_s": 0.0,
+                    "expected_s": sum(self.expected_s(a, b) for a, b in itertools.pairwise(route)),
+                    "budget_s": self.remaining_s,
+                    "violation_s": 0.0,
                     "edge_times_s": [],
                     "discarded": False,
                 }
