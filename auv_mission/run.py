@@ -93,20 +93,20 @@ def run_mission(
     if read_pid_file(endpoint) is None and not endpoint_reachable(endpoint):
         own = Supervisor(endpoint, log_dir=out / "logs", recorder_args=recorder_args)
         own.start()
+    bus: Bus | None = None
     try:
         bus = Bus(BusOptions(connect=(endpoint,), vehicle=vehicle))
         if own is None:  # a running supervisor: add a recorder for this mission
-            extra = Child(
-                "recorder",
-                Supervisor(endpoint)._command("recorder", recorder_args),
-                out / "logs" / "recorder.log",
-            )
+            command = Supervisor(endpoint)._command("recorder", recorder_args)
+            extra = Child("recorder", command, out / "logs" / "recorder.log")
             extra.start()
         _wait_for(bus, ("world", "route_planner", "path_planner", "vehicle", "recorder"))
         ready_s = time.perf_counter() - started
         summary = _fly(bus, scenario, text, mission, show_progress)
-        bus.close()
+        _wait_for_recording(out / "mission.mcap", mission)
     finally:
+        if bus is not None:
+            bus.close()
         if extra is not None:
             _stop_child(extra)
         if own is not None:
@@ -117,6 +117,25 @@ def run_mission(
     if figure:
         _figure(scenario, summary, out / "mission.png")
     return summary
+
+
+def _wait_for_recording(path: Path, mission: str, timeout_s: float = 10.0) -> bool:
+    """Wait until the recorder has flushed the mission's summary to ``path`` (it flushes every
+    second), so that stopping it loses nothing; ``False`` if it did not within ``timeout_s``."""
+    from auv_mission.recording import read_recording
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            for m in reversed(read_recording(path).messages):
+                if m.type == "mission.summary":
+                    message = m.message
+                    if message is not None and message.body.get("mission") == mission:
+                        return True
+        except Exception:  # not written yet, or mid-chunk: try again
+            pass
+        time.sleep(0.25)
+    return False
 
 
 def _wait_for(bus: Bus, names: tuple[str, ...], timeout_s: float = 60.0) -> None:

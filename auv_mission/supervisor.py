@@ -51,6 +51,7 @@ class Child:
     _log_file: IO[bytes] | None = None
 
     def start(self) -> None:
+        self.close_log()  # a restarted child writes on in the same log
         if self.log is not None:
             self.log.parent.mkdir(parents=True, exist_ok=True)
             self._log_file = self.log.open("ab")

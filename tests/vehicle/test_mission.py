@@ -114,6 +114,10 @@ def quickest_route(request: Reply, cpu_s: float = 0.0) -> Reply:
     return route_reply(problem, [int(n) for n in nodes], cpu_s)
 
 
+MAX_REQUESTS = 300
+"""A fake planner stops answering after this many requests, so a mission that loops still ends."""
+
+
 @dataclass
 class FakePlanners:
     """:class:`services.vehicle.mission.Planners` from three functions; remembers what it was asked."""
@@ -126,10 +130,14 @@ class FakePlanners:
 
     def route(self, request: Reply, time_s: float) -> Future[Reply]:
         self.route_requests.append(request)
+        if len(self.route_requests) > MAX_REQUESTS:
+            return failed("too many route requests")
         return self.route_fn(request)
 
     def path(self, request: Reply, time_s: float) -> Future[Reply]:
         self.path_requests.append(request)
+        if len(self.path_requests) > MAX_REQUESTS:
+            return failed("too many path requests")
         return self.path_fn(request)
 
     def sonar(self, position_m: list[float], time_s: float) -> Reply:
@@ -157,9 +165,12 @@ class SlowPaths:
     """The in-process planners with every path's ``time_s`` inflated by ``factor``."""
 
     def __init__(self, inner: InProcessPlanners, factor: float) -> None:
-        self.inner, self.factor = inner, factor
+        self.inner, self.factor, self.route_requests = inner, factor, 0
 
     def route(self, request: Reply, time_s: float) -> Future[Reply]:
+        self.route_requests += 1
+        if self.route_requests > MAX_REQUESTS:
+            return failed("too many route requests")
         return self.inner.route(request, time_s)
 
     def path(self, request: Reply, time_s: float) -> Future[Reply]:
@@ -251,7 +262,17 @@ def grid_nodes(side: int, spacing_m: float) -> tuple[list[tuple[float, float, fl
 # -- summary checks ----------------------------------------------------------------------------
 CPU_KEYS = {"cpu_s", "route_cpu_s", "path_cpu_s", "t_path_eq25_s"}
 """Measured planner CPU: differs from run to run."""
-CLOCK_KEYS = {"end_time_s", "remaining_s", "time_s", "start_s", "start_time_s", "duration_s", "t_flown_s"}
+CLOCK_KEYS = {
+    "end_time_s",
+    "remaining_s",
+    "time_s",
+    "start_s",
+    "start_time_s",
+    "duration_s",
+    "t_flown_s",
+    "budget_s",
+    "violation_s",
+}
 """Mission-clock times: the clock is charged the measured CPU, so they move by that much."""
 
 
@@ -404,9 +425,10 @@ def test_without_a_route_planner_the_vehicle_heads_home_the_fastest_way() -> Non
     setup = setup_of(world)
     summary, events = run(setup, planners)
     problem = setup.problem
-    travel = travel_through_current_s(problem, currents_from_dict(setup.currents_known))
+    # Tasks on the way are done too: the fastest way counts their durations.
+    times = travel_through_current_s(problem, currents_from_dict(setup.currents_known)) + problem.duration_s
     fastest = [
-        int(n) for n in nx.shortest_path(free_graph(problem, travel), problem.start, problem.goal, "time")
+        int(n) for n in nx.shortest_path(free_graph(problem, times), problem.start, problem.goal, "time")
     ]
     assert events.kinds[:3] == ["start", "fault", "heading-home"]
     assert events.of("fault")[0]["service"] == "route_planner"

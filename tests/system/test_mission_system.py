@@ -1,0 +1,353 @@
+"""System tests: the real service processes on loopback, talking through a Zenoh router.
+
+Each supervisor hosts its router on a free TCP port of 127.0.0.1 (multicast scouting and shared
+memory are off in :class:`common.bus.BusOptions`) and starts the services as child processes.
+One supervisor is shared by the tests that do not disturb it (a whole mission, a late mission,
+every queryable); the kill test has its own. Fixtures stop every child even when a test fails.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from auv_mission.recording import UNDECODABLE, read_recording
+from auv_mission.run import endpoint_reachable, run_mission
+from auv_mission.supervisor import Supervisor
+from common.bus import QUERIES, Bus, BusOptions, key
+from common.messages import Message, decode, encode
+
+ROOT = Path(__file__).resolve().parents[2]
+SMALL = ROOT / "scenarios" / "small.toml"
+LATE = ROOT / "scenarios" / "late.toml"
+PROBE = "probe"
+"""The vehicle name of the queryable tests (its own world, apart from the missions' ``auv1``)."""
+GARBAGE = b"\x00garbage"
+READY_S = 60.0
+MISSION_S = 120.0
+
+# Every message type a mission puts on the bus (requests and replies of every query included).
+MISSION_TYPES = {
+    "world.load",
+    "world.loaded",
+    "empty",
+    "world.map",
+    "world.currents",
+    "world.graph",
+    "world.truth",
+    "sonar.ping",
+    "sonar.contacts",
+    "route.request",
+    "route.reply",
+    "path.request",
+    "path.reply",
+    "mission.start",
+    "mission.started",
+    "vehicle.state",
+    "mission.event",
+    "mission.summary",
+}
+
+# A small path problem in open water (tests/path_planner/test_grid.py's BASE).
+PATH_PROBLEM: dict[str, Any] = {
+    "start": [200.0, 200.0, 10.0],
+    "goal": [3200.0, 3000.0, 20.0],
+    "speed_mps": 2.0,
+    "bounds": {"x_m": [0.0, 3500.0], "y_m": [0.0, 3500.0], "z_m": [0.0, 100.0]},
+}
+
+
+def free_endpoint() -> str:
+    """A ``tcp/127.0.0.1:<port>`` endpoint on a port nobody listens on now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = int(probe.getsockname()[1])
+    return f"tcp/127.0.0.1:{port}"
+
+
+def started_supervisor(supervisor: Supervisor) -> Supervisor:
+    """``supervisor`` started and ready (the caller stops it, also when this raises)."""
+    supervisor.start()
+    supervisor.wait_ready(READY_S)
+    return supervisor
+
+
+@pytest.fixture(scope="module")
+def supervisor(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Supervisor]:
+    """The router and the four services, shared by the tests that do not disturb them."""
+    shared = Supervisor(free_endpoint(), log_dir=tmp_path_factory.mktemp("shared-logs"))
+    try:
+        yield started_supervisor(shared)
+    finally:
+        shared.stop()
+
+
+@pytest.fixture(scope="module")
+def default_mission(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The paper's mission (seed 1) flown by ``run_mission`` with a supervisor of its own; its folder.
+
+    Its own supervisor, not the shared one: with a supervisor already up, ``run_mission`` adds a
+    recorder and SIGTERMs it as soon as its own client has the summary, and the recorder may not
+    have received the summary yet (it then misses from the MCAP, about 1 run in 12 here). With its
+    own supervisor the recorder is stopped after the services have exited.
+    """
+    out = tmp_path_factory.mktemp("default-mission")
+    run_mission(None, 1, out, free_endpoint(), show_progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def probe(supervisor: Supervisor) -> Iterator[Bus]:
+    """A client session of the test vehicle ``probe``."""
+    bus = Bus(BusOptions(connect=(supervisor.endpoint,), vehicle=PROBE))
+    try:
+        yield bus
+    finally:
+        bus.close()
+
+
+# -- a whole mission --------------------------------------------------------------------------
+def test_default_mission_succeeds_through_the_bus(default_mission: Path) -> None:
+    for name in ("mission.mcap", "summary.json", "mission.png"):
+        assert (default_mission / name).is_file(), name
+        assert (default_mission / name).stat().st_size > 0, name
+    summary = json.loads((default_mission / "summary.json").read_text())
+    assert summary["success"] is True, summary.get("error", summary["outcome"])
+    assert summary["outcome"] == "goal"
+    assert summary["seed"] == 1
+    assert summary["remaining_s"] > 0.0
+    assert len(summary["routes"]) >= 1
+    assert len(summary["edges"]) >= 1
+    assert summary["planner_calls"], "no planner answered"
+
+
+def test_recording_holds_every_message_type_of_the_mission(default_mission: Path) -> None:
+    recording = read_recording(default_mission / "mission.mcap")
+    assert recording.complete is True, recording.warning
+    types = {m.type for m in recording.messages}
+    assert types >= MISSION_TYPES, f"missing from the recording: {sorted(MISSION_TYPES - types)}"
+    for recorded in recording.messages:
+        if recorded.type == UNDECODABLE:
+            continue
+        message = recorded.message
+        assert message is not None, f"{recorded.key}: a {recorded.type} payload does not decode"
+        assert message.type == recorded.type, recorded.key
+    versions = recording.metadata["versions"]
+    for name in ("python", "auv-mission", "eclipse-zenoh", "mcap", "msgpack", "numpy"):
+        assert versions.get(name), name
+    assert versions.get("commit"), "no commit in the metadata"
+    assert recording.metadata["mission"]["seed"] == "1"
+    assert recording.metadata["mission"]["vehicle"] == "auv1"
+    assert "scenario.toml" in recording.attachments  # empty: the paper's defaults
+    summaries = [m.message for m in recording.messages if m.type == "mission.summary"]
+    assert len(summaries) == 1
+    assert summaries[0] is not None
+    assert summaries[0].body["summary"]["success"] is True
+
+
+# -- a late mission ---------------------------------------------------------------------------
+def test_late_mission_reroutes_and_still_arrives_on_time(supervisor: Supervisor, tmp_path: Path) -> None:
+    summary = run_mission(LATE, None, tmp_path, supervisor.endpoint, show_progress=False)
+    late_edges = [e for e in summary["edges"] if e["t_path_s"] > e["t_exp_s"]]
+    assert late_edges, "no edge took longer than expected: the scenario does not run late"
+    reasons = [r["reason"] for r in summary["routes"]]
+    assert summary["reroutes"] >= 1 or {"late", "behind"} & set(reasons), reasons
+    assert summary["success"] is True, (summary["outcome"], reasons)
+    assert summary["outcome"] == "goal"
+    assert summary["remaining_s"] >= 0.0
+    assert json.loads((tmp_path / "summary.json").read_text())["reroutes"] == summary["reroutes"]
+    recording = read_recording(tmp_path / "mission.mcap")
+    assert recording.complete is True, recording.warning
+    assert recording.attachments["scenario.toml"] == LATE.read_bytes()
+    assert recording.metadata["mission"]["scenario_file"] == str(LATE)
+
+
+# -- a planner killed mid-mission ---------------------------------------------------------------
+def test_killed_path_planner_is_restarted_and_the_mission_ends(tmp_path: Path) -> None:
+    endpoint = free_endpoint()
+    mission = "kill-test-1"
+    recorder = ["--out", str(tmp_path / "mission.mcap"), "--mission", mission, "--seed", "1"]
+    exits: list[tuple[str, int, float]] = []
+
+    def on_restart(name: str, code: int) -> None:
+        exits.append((name, code, time.monotonic()))
+
+    own = Supervisor(endpoint, log_dir=tmp_path / "logs", recorder_args=recorder, on_restart=on_restart)
+    bus: Bus | None = None
+    try:
+        started_supervisor(own)
+        bus = Bus(BusOptions(connect=(endpoint,)))
+        inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
+        for topic in ("state", "summary"):
+            bus.subscribe(key("auv1", "vehicle", topic), lambda k, p: inbox.put((k, p)))
+        path_replies: list[float] = []
+        bus.subscribe("auv/auv1/path_planner/plan/reply", lambda k, p: path_replies.append(time.monotonic()))
+        time.sleep(0.3)  # let the subscriptions reach the router before the mission starts
+        body = {"scenario_toml": "", "seed": 1, "mission": mission}
+        started = bus.query(key("auv1", "vehicle", "start"), Message("mission.start", body), timeout_s=30.0)
+        assert started.type == "mission.started"
+        planner = own.child("path_planner")
+        assert planner.process is not None
+        killed_pid: int | None = None
+        summary: dict[str, Any] | None = None
+        deadline = time.monotonic() + MISSION_S
+        while summary is None and time.monotonic() < deadline:
+            try:
+                _, payload = inbox.get(timeout=1.0)
+            except queue.Empty:
+                continue
+            message = decode(payload)
+            if message.body.get("mission") != mission:
+                continue
+            if message.type == "vehicle.state" and killed_pid is None:
+                killed_pid = planner.process.pid
+                os.kill(killed_pid, signal.SIGKILL)
+            elif message.type == "mission.summary":
+                summary = dict(message.body["summary"])
+        assert killed_pid is not None, "no vehicle.state arrived: the path planner was never killed"
+        assert summary is not None, f"no mission.summary within {MISSION_S:g} s after the kill"
+        assert planner.restarts >= 1, "the supervisor did not restart the path planner"
+        assert exits[0][:2] == ("path_planner", -signal.SIGKILL), exits
+        assert planner.process.pid != killed_pid
+        restarted_at = exits[0][2]
+        assert summary["success"] is True, (summary["outcome"], summary.get("error"))
+        assert summary["outcome"] == "goal"
+        assert any(t > restarted_at for t in path_replies), "the restarted path planner answered nothing"
+    finally:
+        if bus is not None:
+            bus.close()
+        own.stop()
+
+
+# -- every queryable ----------------------------------------------------------------------------
+def raw_get(bus: Bus, key_expr: str, payload: bytes, attempts: int = 20) -> list[bytes]:
+    """The reply payloads of one raw ``get`` (retried while nobody answers: a fresh session)."""
+    for _ in range(attempts):
+        replies = list(bus.session.get(key_expr, payload=payload, timeout=30))
+        answers = [r.ok.payload.to_bytes() for r in replies if r.ok is not None]
+        errors = [r.err.payload.to_string() for r in replies if r.ok is None]
+        assert not errors, f"{key_expr}: {errors}"
+        if answers:
+            return answers
+        time.sleep(0.25)
+    raise AssertionError(f"{key_expr}: no reply after {attempts} attempts")
+
+
+def ask(bus: Bus, service: str, topic: str, message: Message) -> Message:
+    """The one reply of ``service/topic`` of the probe vehicle to ``message``."""
+    answers = raw_get(bus, key(PROBE, service, topic), encode(message))
+    assert len(answers) == 1, f"{service}/{topic}: {len(answers)} replies"
+    return decode(answers[0])
+
+
+@pytest.fixture(scope="module")
+def probe_world(probe: Bus) -> dict[str, Any]:
+    """The small scenario's world loaded for ``probe``; its graph reply body."""
+    load = Message("world.load", {"scenario_toml": SMALL.read_text()})
+    loaded = ask(probe, "world", "load", load)
+    assert loaded.type == "world.loaded", loaded.body
+    graph = ask(probe, "world", "graph", Message("empty", {}))
+    assert graph.type == "world.graph", graph.body
+    return graph.body
+
+
+def good_request(service: str, topic: str, graph: dict[str, Any]) -> Message:
+    """A valid request of ``service/topic`` for the probe vehicle (small problems)."""
+    if (service, topic) == ("world", "load"):
+        return Message("world.load", {"scenario_toml": SMALL.read_text()})
+    if (service, topic) == ("world", "sonar"):
+        problem = graph["problem"]
+        start = problem["nodes"][problem["start"]]
+        return Message("sonar.ping", {"position_m": [float(x) for x in start]}, 0.0)
+    if service == "world":
+        return Message("empty", {})
+    if service == "route_planner":
+        config = {"population": 20, "generations": 20, "restarts": 0}
+        return Message("route.request", {"problem": graph["problem"], "seed": 1, "config": config})
+    if service == "path_planner":
+        return Message("path.request", {"problem": PATH_PROBLEM, "planner": "grid", "alternatives": 0})
+    body = {"scenario_toml": SMALL.read_text(), "seed": 7, "mission": "probe-mission"}
+    return Message("mission.start", body)
+
+
+@pytest.mark.parametrize(("service", "topic"), list(QUERIES), ids=lambda s: str(s))
+def test_queryable_answers_garbage_with_an_error_then_serves(
+    probe: Bus, probe_world: dict[str, Any], service: str, topic: str
+) -> None:
+    key_expr = key(PROBE, service, topic)
+    [garbage] = raw_get(probe, key_expr, GARBAGE)
+    error = decode(garbage)
+    assert error.type == "error", error
+    assert error.body["error"], error.body
+    assert error.body.get("field") == "payload", error.body
+
+    summaries: queue.Queue[bytes] = queue.Queue()
+    if service == "vehicle":  # the probe mission flies in the background: wait for its end
+        probe.subscribe(key(PROBE, "vehicle", "summary"), lambda k, p: summaries.put(p))
+        time.sleep(0.3)
+    request = good_request(service, topic, probe_world)
+    reply = ask(probe, service, topic, request)
+    assert reply.type == QUERIES[(service, topic)][1], reply.body
+    assert reply.id == request.id
+    check_reply(reply, probe_world)
+    if service == "vehicle":
+        assert reply.body["mission"] == "probe-mission"
+        try:
+            summary = decode(summaries.get(timeout=MISSION_S))
+        except queue.Empty:
+            pytest.fail(f"the probe mission sent no summary within {MISSION_S:g} s")
+        assert summary.body["mission"] == "probe-mission"
+        assert "outcome" in summary.body["summary"]
+
+
+def check_reply(reply: Message, graph: dict[str, Any]) -> None:
+    """What each good reply must hold beyond its type."""
+    body = reply.body
+    if reply.type == "world.loaded":
+        assert (body["scenario"], body["seed"]) == ("small", 7)
+    elif reply.type == "world.map":
+        assert body["values"].ndim == 2
+        assert body["values"].size > 0
+    elif reply.type == "world.graph":
+        assert body["problem"] == graph["problem"]
+    elif reply.type == "world.truth":
+        assert body["navigable"].dtype == np.bool_
+        assert body["navigable"].any()
+    elif reply.type == "sonar.contacts":
+        assert len(body["ids"]) == len(body["radii_m"]) == len(body["centers_m"])
+    elif reply.type == "route.reply":
+        assert body["result"]["feasible"] is True, body["result"]
+        assert len(body["edge_times_s"]) == len(body["result"]["nodes"]) - 1
+    elif reply.type == "path.reply":
+        assert body["safe"] is True, body["reason"]
+        assert np.allclose(body["points"][0], PATH_PROBLEM["start"])
+        assert np.allclose(body["points"][-1], PATH_PROBLEM["goal"])
+
+
+# -- bad input starts nothing ---------------------------------------------------------------------
+def test_run_with_a_missing_scenario_exits_2_and_starts_nothing(tmp_path: Path) -> None:
+    endpoint = free_endpoint()
+    out = tmp_path / "out"
+    command = Path(sys.executable).with_name("auv-mission")
+    argv = [str(command), "run", "--scenario", "/nonexistent.toml", "--out", str(out), "--endpoint", endpoint]
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    assert "/nonexistent.toml" in lines[0]
+    assert lines[0].startswith("auv-mission: error:")
+    assert done.stdout == ""
+    assert not out.exists(), "the output folder was created"
+    assert not endpoint_reachable(endpoint), "something listens on the endpoint"
