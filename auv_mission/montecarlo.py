@@ -50,6 +50,8 @@ RUN_COLUMNS = (
     "path_cost",
     "route_violation_s",
     "path_violation",
+    "unsafe_paths",
+    "edges_over_limits",
     "route_cpu_s",
     "path_cpu_s",
     "planner_cpu_s",
@@ -73,6 +75,8 @@ EDGE_COLUMNS = (
     "t_flown_s",
     "path_cpu_s",
     "path_violation",
+    "path_safe",
+    "limits_broken",
     "replans",
 )
 OPTIMUM_TIME_LIMIT_S = 30.0
@@ -128,6 +132,8 @@ def mission_row(seed: int, summary: dict[str, Any], optimum: tuple[float, bool, 
         "path_cost": round(statistics.mean(e["path_cost"] for e in flown), 2) if flown else "",
         "route_violation_s": round(sum(r.get("violation_s", 0.0) for r in routes), 4),
         "path_violation": round(sum(e.get("path_violation", 0.0) for e in flown), 6),
+        "unsafe_paths": sum(not e.get("path_safe", True) for e in flown),
+        "edges_over_limits": sum(bool(e.get("path_broken")) for e in flown),
         "route_cpu_s": round(route_cpu, 4),
         "path_cpu_s": round(path_cpu, 4),
         "planner_cpu_s": round(route_cpu + path_cpu, 4),
@@ -144,8 +150,9 @@ def mission_row(seed: int, summary: dict[str, Any], optimum: tuple[float, bool, 
 def edge_rows(seed: int, summary: dict[str, Any]) -> list[dict[str, Any]]:
     out = []
     for i, e in enumerate(summary.get("edges", [])):
-        row = {k: e.get(k, "") for k in EDGE_COLUMNS if k not in ("seed", "index")}
-        out.append({"seed": seed, "index": i, **row})
+        row = {k: e.get(k, "") for k in EDGE_COLUMNS if k not in ("seed", "index", "limits_broken")}
+        broken = ";".join(f"{k}={v:.3g}" for k, v in sorted(e.get("path_broken", {}).items()))
+        out.append({"seed": seed, "index": i, **row, "limits_broken": broken})
     return out
 
 

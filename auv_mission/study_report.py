@@ -161,6 +161,20 @@ def report(
     proved = sum(r["optimum_proved"] in ("True", True) for r in rows)
 
     no_violation = route_v.max(initial=0.0) == 0.0 and path_v.max(initial=0.0) == 0.0
+    unsafe = sum(e.get("path_safe") in ("False", False) for e in edges)
+    over = sum(bool(e.get("limits_broken")) for e in edges)
+    worst: dict[str, float] = {}
+    for e in edges:
+        for item in filter(None, str(e.get("limits_broken", "")).split(";")):
+            term, value = item.split("=")
+            worst[term] = max(worst.get(term, 0.0), float(value))
+    units = {"sway": "m/s", "surge": "m/s", "pitch": "rad", "yaw_rate": "rad/s", "depth": "m"}
+    broken_text = (
+        "largest mean excess: "
+        + ", ".join(f"{k} {v:.2g} {units.get(k, '')}".strip() for k, v in sorted(worst.items()))
+        if worst
+        else "none"
+    )
 
     def mark(ok: bool) -> str:
         return "met" if ok else "**missed**"
@@ -185,7 +199,10 @@ def report(
         f" remaining time {_fmt(left, 0)} s | {mark(success == n)} ({n} of {n}) |",
         f"| no collision | {collisions} collisions | {mark(collisions == 0)} |",
         f"| violations near zero (order 1e-4) | route: {_fmt(route_v, 4)} s over the budget;"
-        f" path (eq. 14, flown paths): {_fmt(path_v, 4)} | {mark(no_violation)} (zero) |",
+        f" path (eq. 14, weighted, summed over a mission's flown paths): {_fmt(path_v, 4)};"
+        f" unsafe paths (land, obstacle, depth, current): {unsafe} of {len(edges)} edges;"
+        f" paths over a kinodynamic limit: {over} of {len(edges)} edges ({broken_text})"
+        f" | {mark(no_violation)} (zero) |",
         f"| CPU time in the order of 100 s per mission | planner CPU {_fmt(cpu)} s per mission |"
         f" {mark(float(np.median(cpu)) <= 5.0 if len(cpu) else False)} (median <= 5 s) |",
         f"| T_path close to T_exp | T_path / T_exp over {len(ratio)} edges: {_fmt(ratio, 3)} | - |",
@@ -212,12 +229,12 @@ def report(
             f"- seed {r['seed']}: {r['outcome']}, remaining {float(r['remaining_s']):.0f} s" for r in failed
         ]
         lines.append("")
-    worst = sorted(rows, key=lambda r: float(r["weight_share"] or 1.0))[:5]
+    lowest = sorted(rows, key=lambda r: float(r["weight_share"] or 1.0))[:5]
     lines += ["## Lowest shares of the offline optimum", ""]
     lines += [
         f"- seed {r['seed']}: {float(r['weight']):.2f} of {float(r['optimum_weight']):.2f}"
         f" ({r['weight_share']}), {r['reroutes']} re-routes, {float(r['remaining_s']):.0f} s left"
-        for r in worst
+        for r in lowest
     ]
     lines.append("")
     (out / "report.md").write_text("\n".join(lines))

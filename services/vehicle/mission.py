@@ -436,6 +436,8 @@ class Mission:
                 "t_path_eq25_s": t_path + float(path["cpu_s"]),
                 "path_cpu_s": float(path["cpu_s"]),
                 "path_violation": float(path.get("violation", 0.0)),
+                "path_safe": bool(path.get("safe", True)),
+                "path_broken": {k: float(x) for k, x in path.get("violations", {}).items() if x > 0.0},
                 "path_cost": float(path["time_s"]) + float(path.get("violation", 0.0)),
                 "start_s": self.clock_s,
                 "replans": 0,
