@@ -92,6 +92,8 @@ def setup_of(world: World) -> MissionSetup:
         size_m=(world.frame.width_m, world.frame.height_m),
         currents_known=world.currents_known.to_dict(),
         terrain=terrain,
+        navigable=world.seamap.navigable,
+        cell_m=world.seamap.cell_m,
     )
 
 

@@ -105,8 +105,16 @@ TYPES: dict[str, MessageType] = _types(
     MessageType(
         "world.map",
         1,
-        {"width_m": "number", "height_m": "number", "cell_m": "number", "land": "list", "values": "array"},
-        "The map: land polygons (local metres) and the raster (0 land, 1 water, between: coast).",
+        {
+            "width_m": "number",
+            "height_m": "number",
+            "cell_m": "number",
+            "land": "list",
+            "values": "array",
+            "navigable": "array?",
+        },
+        "The map: land polygons (local metres), the raster (0 land, 1 water, between: coast) and"
+        " which cells are navigable (open water, not the uncertain coastal band).",
     ),
     MessageType("world.currents", 1, {"currents": "map"}, "The current field as the vehicle knows it."),
     MessageType(

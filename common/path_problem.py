@@ -4,7 +4,10 @@ Start and goal waypoints, the vehicle's speed through the water, the bounds of t
 the current (Lamb vortices of eq. 5, optionally a uniform stream), spherical obstacles (already
 grown by their uncertainty, if the caller wants them avoided with a margin) and optional land
 polygons. Beyond CONTRACTS.md a problem may carry ``"cell_m"`` (the land raster's cell, default
-25 m) and ``"limits"`` (the vehicle limits of section 3.3, as in a scenario's ``[vehicle]``).
+25 m), ``"limits"`` (the vehicle limits of section 3.3, as in a scenario's ``[vehicle]``) and
+``"map"``: a raster of cells the path must keep out of (the world's land *and* uncertain coastal
+band, what the vehicle's simulator treats as a collision), as ``{"origin_m": [x, y], "cell_m": c,
+"blocked": [[0 or 1, ...], ...]}`` with row 0 at the south.
 """
 
 from __future__ import annotations
@@ -34,19 +37,46 @@ class PathProblem:
     land: tuple[NDArray[np.float64], ...] = ()
     cell_m: float = 25.0
     limits: VehicleConfig = field(default_factory=VehicleConfig)
+    map_blocked: NDArray[np.bool_] | None = None
+    """Optional raster ``(rows, cols)`` of blocked cells, row 0 at the south (module docstring)."""
+    map_origin_m: tuple[float, float] = (0.0, 0.0)
+    map_cell_m: float = 50.0
+
+    @property
+    def has_land(self) -> bool:
+        return bool(self.land) or self.map_blocked is not None
+
+    def map_blocked_at(self, x_m: NDArray[np.float64], y_m: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Whether each point lies in a blocked cell of :attr:`map_blocked` (outside it: not)."""
+        if self.map_blocked is None:
+            return np.zeros(np.shape(x_m), dtype=bool)
+        rows, cols = self.map_blocked.shape
+        col = np.floor((x_m - self.map_origin_m[0]) / self.map_cell_m).astype(np.intp)
+        row = np.floor((y_m - self.map_origin_m[1]) / self.map_cell_m).astype(np.intp)
+        inside = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+        hit = self.map_blocked[np.clip(row, 0, rows - 1), np.clip(col, 0, cols - 1)]
+        return np.asarray(inside & hit, dtype=bool)
 
     @cached_property
     def land_grid(self) -> tuple[NDArray[np.bool_], float, float]:
         """The land polygons filled on a grid over the bounds: ``(mask (rows, cols), x0, y0)``.
 
-        Filled once per problem (the input check, the cost and the grid planner all use it).
+        A cell is also blocked if its centre or any corner lies in a blocked cell of the map
+        raster (conservative: the raster may be coarser and not aligned). Filled once per problem
+        (the input check, the cost and the grid planner all use it).
         """
         (x0, x1), (y0, y1) = self.bounds_m[0], self.bounds_m[1]
         cols = max(int(np.ceil((x1 - x0) / self.cell_m)), 1)
         rows = max(int(np.ceil((y1 - y0) / self.cell_m)), 1)
         xs = x0 + (np.arange(cols, dtype=np.float64) + 0.5) * self.cell_m
         ys = y0 + (np.arange(rows, dtype=np.float64) + 0.5) * self.cell_m
-        return land_mask(list(self.land), xs, ys), float(x0), float(y0)
+        mask = land_mask(list(self.land), xs, ys)
+        if self.map_blocked is not None:
+            gx, gy = np.meshgrid(xs, ys)
+            half = 0.5 * self.cell_m
+            for dx, dy in ((0.0, 0.0), (-half, -half), (half, -half), (-half, half), (half, half)):
+                mask |= self.map_blocked_at(gx + dx, gy + dy)
+        return mask, float(x0), float(y0)
 
 
 def path_problem_from_dict(data: object) -> PathProblem:
@@ -74,6 +104,7 @@ def path_problem_from_dict(data: object) -> PathProblem:
         land.append(np.array([check_vector(f"land[{i}][{j}]", p, 2) for j, p in enumerate(ring)]))
     cell = root.number("cell_m", 25.0, gt=0.0)
     limits = vehicle_config(root.table("limits"), speed)
+    blocked, origin, map_cell = _map(root)
     root.done()
     problem = PathProblem(
         start_m=start,
@@ -86,9 +117,32 @@ def path_problem_from_dict(data: object) -> PathProblem:
         land=tuple(land),
         cell_m=cell,
         limits=limits,
+        map_blocked=blocked,
+        map_origin_m=origin,
+        map_cell_m=map_cell,
     )
     _check_ends(problem)
     return problem
+
+
+def _map(root: Fields) -> tuple[NDArray[np.bool_] | None, tuple[float, float], float]:
+    """The optional ``map`` raster (module docstring)."""
+    if root.raw("map", None) is None:
+        return None, (0.0, 0.0), 50.0
+    t = root.table("map")
+    origin = t.vector("origin_m", 2)
+    cell = t.number("cell_m", gt=0.0)
+    raw = t.raw("blocked")
+    t.done()
+    if not (isinstance(raw, list) and raw and all(isinstance(r, list) and r for r in raw)):
+        raise InputError("map.blocked", raw, "must be a non-empty list of rows of 0/1")
+    width = len(raw[0])
+    for i, r in enumerate(raw):
+        if len(r) != width:
+            raise InputError(f"map.blocked[{i}]", len(r), f"has a different length than row 0 ({width})")
+        if not all(v in (0, 1) and not isinstance(v, float) for v in r):
+            raise InputError(f"map.blocked[{i}]", r[:8], "must hold only 0 and 1 (or false/true)")
+    return np.array(raw, dtype=bool), (origin[0], origin[1]), cell
 
 
 def currents_from_dict(data: object, name: str = "currents") -> LambField:
@@ -116,6 +170,9 @@ def _currents(t: Fields) -> LambField:
 def _check_ends(p: PathProblem) -> None:
     """Start and goal must be inside the bounds, off land and outside every obstacle."""
     mask, x0, y0 = p.land_grid if p.land else (None, 0.0, 0.0)
+    for name, point in (("start", p.start_m), ("goal", p.goal_m)):
+        if p.map_blocked_at(point[:1], point[1:2])[0]:
+            raise InputError(name, point.tolist(), "is in a blocked cell of the map")
     for name, point in (("start", p.start_m), ("goal", p.goal_m)):
         lo, hi = p.bounds_m[:, 0], p.bounds_m[:, 1]
         if np.any(point < lo) or np.any(point > hi):

@@ -110,7 +110,9 @@ class PathEvaluator:
             over = np.maximum(np.abs(k.yaw_rate_rps) - np.radians(lim.yaw_rate_max_dps), 0.0)
             v[:, 4] = over.mean(axis=1)
         v[:, 5] = (~ok).mean(axis=1)
-        v[:, 6] = self.on_land(points).mean(axis=1)
+        # The end samples are the given waypoints (checked on input); a conservative raster cell
+        # around one must not make every path unsafe.
+        v[:, 6] = self.on_land(points[:, 1:-1]).mean(axis=1) if points.shape[1] > 2 else 0.0
         v[:, 7] = self.penetration(points).mean(axis=1)
         # Travel time; a piece the current makes impossible counts at a tenth of the speed.
         slow = k.piece_length_m / (0.1 * p.speed_mps)

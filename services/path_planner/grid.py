@@ -6,9 +6,9 @@ costs the time to fly it through the current at its midpoint (:func:`common.kine
 the vehicle holding its water speed and steering along the move) and does not exist where the
 current beats the vehicle, where the current along or across it pushes surge or sway past the
 vehicle's limits (the limits the Firefly planner pays for; dropped if no path keeps them), or
-where the move's cells or midpoint are on land or within an obstacle (obstacles taken as vertical
-cylinders of their radius plus half a cell: the grid plans in the horizontal plane, depth running
-linearly from start to goal). Dijkstra (scipy) gives the
+where the move's cells or its quarter, half and three-quarter points are on land or within an
+obstacle (obstacles taken as vertical cylinders of their radius plus half a cell: the grid plans
+in the horizontal plane, depth running linearly from start to goal). Dijkstra (scipy) gives the
 fastest chain of moves from the start's cell to the goal's; the path is that chain, from the exact
 start to the exact goal.
 """
@@ -74,8 +74,10 @@ def grid_path(
         a, b = (r[ok], c[ok]), (r2[ok], c2[ok])
         start = np.column_stack([gx[a], gy[a]])
         end = np.column_stack([gx[b], gy[b]])
-        mid = 0.5 * (start + end)
-        ok_mid = ~_blocked(problem, evaluator, mid[:, 0], mid[:, 1], cell_m)
+        ok_mid = np.ones(len(start), dtype=bool)
+        for f in (0.25, 0.5, 0.75):  # a knight's move crosses two cells besides its ends
+            point = start + f * (end - start)
+            ok_mid &= ~_blocked(problem, evaluator, point[:, 0], point[:, 1], cell_m)
         moves = np.zeros((len(start), 2, 3))
         moves[:, 0, :2], moves[:, 1, :2] = start, end
         k = along_path(moves, problem.currents, problem.speed_mps)
@@ -121,7 +123,7 @@ def _blocked(
 ) -> NDArray[np.bool_]:
     """Land, or within an obstacle's radius plus half a cell (horizontally)."""
     points = np.stack([x, y, np.zeros_like(x)], axis=-1)
-    out = evaluator.on_land(points) if problem.land else np.zeros(np.shape(x), dtype=bool)
+    out = evaluator.on_land(points) if problem.has_land else np.zeros(np.shape(x), dtype=bool)
     for center, radius in zip(problem.obstacle_centers_m, problem.obstacle_radii_m, strict=True):
         out |= np.hypot(x - center[0], y - center[1]) < radius + 0.5 * cell_m
     return np.asarray(out, dtype=bool)

@@ -58,6 +58,8 @@ def fine_samples(control: NDArray[np.float64], problem: PathProblem) -> NDArray[
 
 
 PLANNERS = ("firefly", "grid")
+RECHECK = 10
+"""How many of the swarm's best paths are judged again on the fine samples."""
 
 
 def plan_path(
@@ -81,13 +83,20 @@ def plan_path(
         if coarse is not None:
             seeds.append(fit_inner(coarse, config.control_points))
     result = optimise(evaluator, config, rng or np.random.default_rng(0), seeds)
+    # The swarm was judged on SEARCH_SAMPLES points per path; judge its best few again on the
+    # fine samples the vehicle flies (a corner of land can hide between coarse samples).
+    top = result.control_m[:RECHECK]
+    fine = [fine_samples(c, problem) for c in top]
+    costs = [float(evaluator.evaluate(f[np.newaxis]).cost[0]) for f in fine]
+    order = np.argsort(costs, kind="stable")
+    best = int(order[0])
     return _result(
-        fine_samples(result.control_m[0], problem),
+        fine[best],
         evaluator,
         started,
         "firefly",
-        control_points=result.control_m[0],
-        alternatives=[fine_samples(c, problem) for c in result.control_m[1 : 1 + alternatives]],
+        control_points=top[best],
+        alternatives=[fine[int(i)] for i in order[1 : 1 + alternatives]],
     )
 
 

@@ -74,6 +74,9 @@ class MissionSetup:
     size_m: tuple[float, float]
     currents_known: dict[str, Any]
     terrain: Terrain
+    navigable: NDArray[np.bool_] | None = None
+    """The map's navigable cells (row 0 south), ``cell_m`` apart: paths keep to them."""
+    cell_m: float = 50.0
 
 
 def travel_through_current_s(
@@ -222,6 +225,7 @@ class Mission:
         ]
         v = s.vehicle
         limits = {k: val for k, val in dataclasses.asdict(v).items() if k != "speed_mps"}
+        blocked = self._map_window(lo, hi)
         problem = {
             "start": start.tolist(),
             "goal": goal.tolist(),
@@ -232,10 +236,25 @@ class Mission:
             "land": land,
             "limits": limits,
         }
+        if blocked is not None:
+            problem["map"] = blocked
         config = {
             k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(s.path_planner).items()
         }
         return {"problem": problem, "seed": self._seed(), "config": config}
+
+    def _map_window(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> dict[str, Any] | None:
+        """The map's non-navigable cells over the box ``lo``-``hi`` (one cell more each side)."""
+        nav = self.setup.navigable
+        if nav is None:
+            return None
+        cell = self.setup.cell_m
+        rows, cols = nav.shape
+        c0, r0 = (max(int(np.floor(x / cell)) - 1, 0) for x in lo)
+        c1, r1 = (int(np.ceil(x / cell)) + 1 for x in hi)
+        c1, r1 = min(c1, cols), min(r1, rows)
+        window = ~nav[r0:r1, c0:c1]
+        return {"origin_m": [c0 * cell, r0 * cell], "cell_m": cell, "blocked": window.astype(int).tolist()}
 
     def _route_request(self, node: int) -> dict[str, Any]:
         problem = self.setup.problem.rerouted(node, self.used, self.plannable_s)
@@ -280,8 +299,9 @@ class Mission:
         result = reply["result"]
         self.clock_s += float(result["cpu_s"])  # the vehicle waits for its route
         nodes = [int(n) for n in result["nodes"]] if result["feasible"] else []
-        for r in self.routes:
-            r["discarded"] = True
+        if nodes:  # a failed plan keeps the route the vehicle flies
+            for r in self.routes:
+                r["discarded"] = True
         self.routes.append(
             {
                 "time_s": self.clock_s,
@@ -292,7 +312,7 @@ class Mission:
                 "budget_s": budget,
                 "violation_s": max(float(result["time_s"]) - budget, 0.0) if nodes else 0.0,
                 "edge_times_s": [float(t) for t in reply["edge_times_s"]],
-                "discarded": False,
+                "discarded": not nodes,
             }
         )
         self.emit(
@@ -362,7 +382,10 @@ class Mission:
             flight = fly(points, self.setup.terrain, s.vehicle.speed_mps, self.clock_s)
             stop_at = None
             while self._next_ping_s <= flight.end_time_s:
-                t = max(self._next_ping_s, flight.start_time_s)
+                # Pings on the fixed grid k * sonar_period_s (waiting at a waypoint, the vehicle
+                # pings from there): their times, so the sonar's noise, do not move with the
+                # planner CPU time charged to the clock.
+                t = self._next_ping_s
                 self._next_ping_s = t + s.mission.sonar_period_s
                 here = positions_at(flight, [t])[0]
                 self._ping(here, t)

@@ -105,6 +105,10 @@ def mission_setup(bus: Bus, vehicle: str, scenario_toml: str, scenario: Scenario
         size_m=(float(world_map["width_m"]), float(world_map["height_m"])),
         currents_known=currents["currents"],
         terrain=terrain,
+        navigable=None
+        if world_map.get("navigable") is None
+        else np.asarray(world_map["navigable"], dtype=bool),
+        cell_m=float(world_map["cell_m"]),
     )
 
 

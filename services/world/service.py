@@ -78,6 +78,7 @@ class WorldService:
                 "cell_m": float(world.seamap.cell_m),
                 "land": land,
                 "values": np.asarray(world.seamap.values, dtype=np.float32),
+                "navigable": np.asarray(world.seamap.navigable, dtype=bool),
             },
         )
 

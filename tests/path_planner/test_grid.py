@@ -86,3 +86,57 @@ def test_grid_falls_back_to_breaking_the_limits_when_no_path_keeps_them() -> Non
     result = plan_path(problem, planner="grid")
     assert result.safe
     assert result.violations["sway"] > 0.0
+
+
+def _walled_map(gap_rows: tuple[int, int] = (56, 66)) -> dict[str, Any]:
+    """A 50 m raster with a 200 m wall at x in [1500, 1700) m, open only for rows in ``gap_rows``."""
+    blocked = [[0] * 70 for _ in range(70)]
+    for row in range(70):
+        if not gap_rows[0] <= row < gap_rows[1]:
+            blocked[row][30:34] = [1, 1, 1, 1]
+    return {"origin_m": [0.0, 0.0], "cell_m": 50.0, "blocked": blocked}
+
+
+def test_paths_keep_out_of_the_blocked_cells_of_a_map() -> None:
+    problem = path_problem_from_dict({**BASE, "map": _walled_map()})
+    results = [plan_path(problem, planner="grid")]
+    results += [plan_path(problem, np.random.default_rng(seed)) for seed in range(4)]
+    assert results[0].safe, results[0].reason  # the time-optimal grid path finds the gap
+    assert sum(r.safe for r in results[1:]) >= 2  # so do most Firefly runs (the vehicle asks the grid else)
+    for result in results:
+        blocked = problem.map_blocked_at(result.points[:, 0], result.points[:, 1])
+        if result.safe:  # a path that says it is safe never enters a blocked cell
+            assert not blocked.any()
+            # The only way through the wall is the gap, 2800-3300 m north.
+            crossing = result.points[np.argmin(np.abs(result.points[:, 0] - 1600.0))]
+            assert 2800.0 <= crossing[1] <= 3300.0
+        else:
+            assert "land" in result.reason
+
+
+@pytest.mark.parametrize(
+    ("bad", "field"),
+    [
+        ({"origin_m": [0.0, 0.0], "cell_m": 50.0, "blocked": []}, "map.blocked"),
+        ({"origin_m": [0.0, 0.0], "cell_m": 50.0, "blocked": [[0, 1], [0]]}, "map.blocked[1]"),
+        ({"origin_m": [0.0, 0.0], "cell_m": 50.0, "blocked": [[0, 2]]}, "map.blocked[0]"),
+        ({"origin_m": [0.0, 0.0], "cell_m": -1.0, "blocked": [[0]]}, "map.cell_m"),
+        ({"origin_m": [0.0], "cell_m": 50.0, "blocked": [[0]]}, "map.origin_m"),
+    ],
+)
+def test_a_bad_map_names_its_field(bad: dict[str, Any], field: str) -> None:
+    from common.validation import InputError
+
+    with pytest.raises(InputError) as err:
+        path_problem_from_dict({**BASE, "map": bad})
+    assert err.value.field.startswith(field)
+
+
+def test_a_waypoint_in_a_blocked_map_cell_is_bad_input() -> None:
+    from common.validation import InputError
+
+    wall = _walled_map()
+    wall["blocked"][4][4] = 1  # the start, (200, 200), is in cell (4, 4)
+    with pytest.raises(InputError) as err:
+        path_problem_from_dict({**BASE, "map": wall})
+    assert err.value.field == "start"

@@ -114,7 +114,7 @@ def quickest_route(request: Reply, cpu_s: float = 0.0) -> Reply:
     return route_reply(problem, [int(n) for n in nodes], cpu_s)
 
 
-MAX_REQUESTS = 300
+MAX_REQUESTS = 50
 """A fake planner stops answering after this many requests, so a mission that loops still ends."""
 
 
@@ -378,6 +378,9 @@ def test_a_small_mission_reaches_the_goal_on_time(small_mission: tuple[World, Re
         for key in ("t_exp_s", "t_path_s", "t_flown_s"):
             assert isinstance(record[key], float)
             assert record[key] > 0.0, key
+        # The edge is done when its flight ends and its task is done.
+        done_s = record["end_time_s"] + problem.duration_s[e]
+        assert record["start_s"] + record["t_flown_s"] == pytest.approx(done_s, abs=1e-9)
         # current_aware_times (the default): T_exp is the straight leg through the known current.
         assert record["t_exp_s"] == pytest.approx(travel[e] + problem.duration_s[e], rel=1e-9)
     assert_clock_runs_forward(summary)
@@ -554,6 +557,8 @@ def test_an_edge_is_late_exactly_when_its_path_exceeds_the_tolerance(
     for record in summary["edges"]:
         assert record["t_exp_s"] == pytest.approx(t_exp, rel=1e-9)
         assert record["t_path_s"] == pytest.approx(t_path, rel=1e-9)
+        # Still water, straight legs: the flight takes length / speed, then the task its duration.
+        assert record["t_flown_s"] == pytest.approx(800.0 / SPEED + duration_s, rel=1e-9)
 
 
 # -- planner CPU on the clock ------------------------------------------------------------------
