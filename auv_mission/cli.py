@@ -316,6 +316,50 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from auv_mission.replay import check, load, mission_summary, publish
+
+    recording = load(args.file)
+    if not recording.complete:
+        print(f"{PROG}: warning: {recording.warning}", file=sys.stderr)
+    if args.speed <= 0:
+        raise InputError("--speed", args.speed, "must be > 0")
+    summary = mission_summary(recording)
+    if args.summary:
+        args.summary.write_text(json.dumps(summary, indent=1) + "\n")
+    code = 0
+    if args.check:
+        result = check(recording)
+        counts = ", ".join(f"{n} {s} requests" for s, n in result.checked.items())
+        if result.ok:
+            print(f"replay --check: {counts} planned again: every reply as recorded", file=sys.stderr)
+        else:
+            print(f"replay --check: {counts} planned again; differences (first ones):", file=sys.stderr)
+            for difference in result.differences:
+                print(f"  {difference}", file=sys.stderr)
+            code = 1
+    if args.publish:
+        count = publish(recording, args.endpoint, args.speed)
+        print(f"published {count} messages on {args.endpoint}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(summary))
+    elif not args.check and not args.publish:
+        keys = (
+            "mission",
+            "outcome",
+            "success",
+            "tasks_done",
+            "weight",
+            "remaining_s",
+            "reroutes",
+            "complete",
+        )
+        for key in keys:
+            if key in summary:
+                print(f"{key}: {summary[key]}")
+    return code
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr (CONTRACTS.md), exit code 2."""
 
@@ -399,6 +443,22 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--scenario", type=Path, help="scenario of every mission (default: the paper's)")
     mc.add_argument("--out", type=Path, default=Path("out/montecarlo"), help="output folder")
     mc.set_defaults(func=cmd_montecarlo)
+
+    replay = commands.add_parser("replay", help="a recorded mission: summary, --check, --publish")
+    replay.add_argument("file", type=Path, metavar="FILE.mcap", help="the recording")
+    replay.add_argument(
+        "--check", action="store_true", help="plan the recorded requests again, fail on a difference"
+    )
+    replay.add_argument("--publish", action="store_true", help="publish the recording on the bus at its pace")
+    replay.add_argument(
+        "--speed", type=float, default=1.0, help="--publish this many times faster (default 1)"
+    )
+    replay.add_argument(
+        "--endpoint", default=DEFAULT_ROUTER, help=f"--publish to this router ({DEFAULT_ROUTER})"
+    )
+    replay.add_argument("--summary", type=Path, help="write the mission's summary.json here")
+    replay.add_argument("--json", action="store_true", help="print the summary as one JSON document")
+    replay.set_defaults(func=cmd_replay)
 
     up = commands.add_parser("up", help="start the supervisor: router and the four services")
     up.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"where the router listens ({DEFAULT_ROUTER})")

@@ -7,8 +7,10 @@ supervisor (router and the four services) on a port of its own; each mission is 
 :func:`auv_mission.run.run_mission` (recorded to ``DIR/missions/seed-N/mission.mcap``), so what is
 measured is the system over the bus. For each mission the study also solves the *offline
 optimum*: the exact route planner (HiGHS MILP) on the same graph with perfect knowledge of the
-current (each edge's straight leg through the true current, the slower direction) and the whole
-budget, so the report can say how much of the best possible weight each mission obtained.
+current and the whole budget (no reserve), each edge at its straight leg through the true current
+in the faster of its two directions (optimistic, so nearly an upper bound: a route must take each
+edge one way, and paths detour), so the report can say how much of the best possible weight each
+mission obtained.
 
 Rows are appended to ``DIR/runs.csv`` and ``DIR/edges.csv`` as each mission ends, so an
 interrupted study resumes where it stopped (seeds already in ``runs.csv`` are skipped). At the
@@ -99,7 +101,7 @@ def offline_optimum(
 
     world = build_world(scenario)
     problem = world.route_problem()
-    problem = replace(problem, travel_s=travel_through_current_s(problem, world.currents))
+    problem = replace(problem, travel_s=travel_through_current_s(problem, world.currents, slower=False))
     graph = RouteGraph.from_problem(problem)
     result = solve_exact(graph, time_limit_s)
     route = np.asarray(result.route, dtype=np.intp)

@@ -190,7 +190,8 @@ def report(
             else f"Each mission: scenario `{scenario}`, one seed per mission,"
         ),
         "flown through the four services over the Zenoh bus. Offline optimum: the exact route planner with",
-        "perfect knowledge of the current and the whole budget"
+        "perfect knowledge of the current and the whole budget, each edge at its faster direction's"
+        " straight-leg time (optimistic: nearly an upper bound)"
         f" (proved optimal in {proved} of {n}; a 30 s limit).",
         "",
         "| the paper's claim (section 5) | ours | goal |",

@@ -80,21 +80,22 @@ class MissionSetup:
 
 
 def travel_through_current_s(
-    problem: RouteProblem, currents: LambField, samples: int = 24
+    problem: RouteProblem, currents: LambField, samples: int = 24, slower: bool = True
 ) -> NDArray[np.float64]:
-    """Each edge's straight leg through ``currents``, the slower of its two directions (s).
+    """Each edge's straight leg through ``currents``, the slower (or faster) of its two directions (s).
 
     All edges at once, as paths of ``samples`` points (:func:`common.kinematics.along_path`); a
     leg the current makes impossible counts at a tenth of the speed, as the path cost prices it.
     """
     a, b = problem.nodes_m[problem.edges[:, 0]], problem.nodes_m[problem.edges[:, 1]]
     frac = np.linspace(0.0, 1.0, samples)[None, :, None]
-    worst = np.zeros(len(problem.edges))
+    times = []
     for p0, p1 in ((a, b), (b, a)):
         k = along_path(p0[:, None, :] + frac * (p1 - p0)[:, None, :], currents, problem.speed_mps)
         slow = k.piece_length_m / (0.1 * problem.speed_mps)
-        worst = np.maximum(worst, np.where(k.feasible, k.piece_time_s, slow).sum(axis=1))
-    return np.maximum(worst, 1e-6)
+        times.append(np.where(k.feasible, k.piece_time_s, slow).sum(axis=1))
+    pick = np.maximum if slower else np.minimum
+    return np.asarray(np.maximum(pick(times[0], times[1]), 1e-6), dtype=np.float64)
 
 
 class PlannerError(RuntimeError):

@@ -1,0 +1,199 @@
+"""``auv-mission replay FILE.mcap``: a recorded mission as evidence and as a test case.
+
+- :func:`mission_summary`: the mission's ``summary.json`` from the recording alone (the vehicle
+  publishes it at the end); a recording cut short has none, and gets a partial summary built
+  from the events and states it holds (``"complete": false``).
+- :func:`check`: every recorded route and path planner request is planned again, in this
+  process, with today's code, and each reply is compared with the recorded one (every field but
+  the measured CPU times); the differences come back readable, first ones first.
+- :func:`publish`: the recording put back on the bus at its recorded pace (``speed`` times
+  faster), so services and tools can consume it as if it were live.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auv_mission.recording import RecordedMessage, Recording, read_recording
+from common.bus import Bus, BusOptions
+from common.messages import Message, decode, encode
+
+PLANNERS = ("route_planner", "path_planner")
+IGNORED = frozenset({"cpu_s"})
+"""Reply fields that are measurements, not results."""
+RTOL = 1e-9
+ATOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Difference:
+    """One field of one reply that differs from the recording."""
+
+    service: str
+    index: int
+    request_id: str
+    field: str
+    recorded: str
+    now: str
+
+    def __str__(self) -> str:
+        return (
+            f"{self.service} request #{self.index} (id {self.request_id}): {self.field}: "
+            f"recorded {self.recorded}, now {self.now}"
+        )
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    checked: dict[str, int]
+    differences: list[Difference]
+
+    @property
+    def ok(self) -> bool:
+        return not self.differences
+
+
+def load(path: Path) -> Recording:
+    """The recording (raises :class:`common.validation.InputError` if it is not MCAP)."""
+    return read_recording(path)
+
+
+def planner_pairs(recording: Recording) -> Iterator[tuple[str, Message, str, Message]]:
+    """``(service, request, key, recorded reply)`` for every answered planner query, in order."""
+    replies: dict[tuple[str, str], Message] = {}
+    requests: list[tuple[str, str, Message]] = []
+    for m in recording.messages:
+        parts = m.key.split("/")
+        if len(parts) != 5 or parts[2] not in PLANNERS or parts[3] != "plan":
+            continue
+        message = m.message
+        if message is None:
+            continue
+        base = "/".join(parts[:4])
+        if parts[4] == "request":
+            requests.append((parts[2], base, message))
+        elif parts[4] == "reply":
+            replies[(base, message.id)] = message
+    for service, base, request in requests:
+        reply = replies.get((base, request.id))
+        if reply is not None:
+            yield service, request, base, reply
+
+
+def _compare(recorded: Any, now: Any, where: str) -> Iterator[tuple[str, str, str]]:
+    """``(field, recorded, now)`` for each leaf that differs (floats and arrays to 1e-9)."""
+    if isinstance(recorded, dict) and isinstance(now, dict):
+        yield from _compare_maps(recorded, now, where)
+    elif isinstance(recorded, np.ndarray) or isinstance(now, np.ndarray):
+        yield from _compare_arrays(np.asarray(recorded), np.asarray(now), where)
+    elif isinstance(recorded, list) and isinstance(now, list):
+        if len(recorded) != len(now):
+            yield f"{where} (length)", str(len(recorded)), str(len(now))
+            return
+        for i, (x, y) in enumerate(zip(recorded, now, strict=True)):
+            yield from _compare(x, y, f"{where}[{i}]")
+    elif isinstance(recorded, float) and isinstance(now, (int, float)) and not isinstance(now, bool):
+        if not np.isclose(recorded, now, rtol=RTOL, atol=ATOL):
+            yield where, _show(recorded), _show(now)
+    elif recorded != now:
+        yield where, _show(recorded), _show(now)
+
+
+def _compare_maps(
+    recorded: dict[str, Any], now: dict[str, Any], where: str
+) -> Iterator[tuple[str, str, str]]:
+    for key in sorted(set(recorded) | set(now)):
+        if key in IGNORED:
+            continue
+        if key not in recorded or key not in now:
+            yield f"{where}.{key}", _show(recorded.get(key, "(missing)")), _show(now.get(key, "(missing)"))
+        else:
+            yield from _compare(recorded[key], now[key], f"{where}.{key}")
+
+
+def _compare_arrays(a: np.ndarray, b: np.ndarray, where: str) -> Iterator[tuple[str, str, str]]:
+    if a.shape != b.shape:
+        yield f"{where} (shape)", str(a.shape), str(b.shape)
+    elif a.size and not np.allclose(a, b, rtol=RTOL, atol=ATOL):
+        i = int(np.argmax(~np.isclose(a, b, rtol=RTOL, atol=ATOL).ravel()))
+        yield f"{where}[{np.unravel_index(i, a.shape)}]", _show(a.ravel()[i]), _show(b.ravel()[i])
+
+
+def _show(value: Any) -> str:
+    text = repr(value.item() if isinstance(value, np.generic) else value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def check(recording: Recording, limit: int = 20) -> CheckResult:
+    """Plan every recorded planner request again and compare (module docstring)."""
+    from services.path_planner.service import PathPlannerService
+    from services.route_planner.service import RoutePlannerService
+
+    handlers = {"route_planner": RoutePlannerService().plan, "path_planner": PathPlannerService().plan}
+    checked = {s: 0 for s in PLANNERS}
+    differences: list[Difference] = []
+    for service, request, key, recorded in planner_pairs(recording):
+        index = checked[service]
+        checked[service] += 1
+        try:
+            now = decode(encode(handlers[service](request, key)))  # compared as it would travel
+        except Exception as exc:  # the service would answer an error: that is a difference too
+            now = Message("error", {"error": f"{type(exc).__name__}: {exc}"}, request.time_s, request.id)
+        found = [("type", recorded.type, now.type)] if recorded.type != now.type else []
+        found += list(_compare(recorded.body, now.body, "body"))
+        for field, was, is_now in found:
+            if len(differences) < limit:
+                differences.append(Difference(service, index, request.id, field, was, is_now))
+    return CheckResult(checked, differences)
+
+
+def mission_summary(recording: Recording) -> dict[str, Any]:
+    """The mission's summary (module docstring)."""
+    summaries = [m.message for m in recording.messages if m.type == "mission.summary"]
+    found = [s for s in summaries if s is not None]
+    if found:
+        return {**dict(found[-1].body["summary"]), "complete": recording.complete}
+    events = [m.message for m in recording.messages if m.type == "mission.event"]
+    states = [m.message for m in recording.messages if m.type == "vehicle.state"]
+    done = [e.body["detail"] for e in events if e is not None and e.body["kind"] == "edge"]
+    routes = [e.body["detail"] for e in events if e is not None and e.body["kind"] == "route"]
+    last = [s for s in states if s is not None]
+    return {
+        "complete": False,
+        "outcome": "incomplete",
+        "success": False,
+        "mission": last[-1].body["mission"] if last else "",
+        "end_time_s": last[-1].time_s if last else 0.0,
+        "remaining_s": last[-1].body["remaining_s"] if last else None,
+        "edges_done": [d["edge"] for d in done],
+        "tasks_done": sum(bool(d.get("task")) for d in done),
+        "routes": [{"nodes": r["nodes"], "reason": r["reason"]} for r in routes],
+        "events": len(events),
+        "states": len(last),
+        "warning": recording.warning,
+    }
+
+
+def publish(recording: Recording, endpoint: str, speed: float = 1.0, on_message: Any = None) -> int:
+    """Publish every recorded message on its key at the recorded pace; returns how many."""
+    messages: list[RecordedMessage] = sorted(recording.messages, key=lambda m: m.log_time_ns)
+    if not messages:
+        return 0
+    with Bus(BusOptions(connect=(endpoint,))) as bus:
+        time.sleep(0.2)  # let the router learn of this session before the first put
+        t0, started = messages[0].log_time_ns, time.perf_counter()
+        for m in messages:
+            due = (m.log_time_ns - t0) / 1e9 / speed
+            wait = due - (time.perf_counter() - started)
+            if wait > 0:
+                time.sleep(wait)
+            bus.publish_bytes(m.key, m.payload)
+            if on_message is not None:
+                on_message(m)
+    return len(messages)
