@@ -4,6 +4,8 @@
     python3 dev.py run    [ARGS...]   the main job: fly the default mission (ARGS go to auv-mission run)
     python3 dev.py test   [ARGS...]   the test suite (pytest; ARGS go to pytest)
     python3 dev.py lint               ruff (lint and format check) and mypy
+    python3 dev.py golden             re-record the golden missions (tests/golden/), after changing
+                                      a planner on purpose
     python3 dev.py setup              only create or update .venv
 
 Needs only Python 3.11+. ``.venv`` is rebuilt whenever ``requirements.lock`` or
@@ -53,12 +55,35 @@ def setup() -> None:
     STAMP.write_text(_fingerprint() + "\n")
 
 
+GOLDEN = (("small", 7), ("late", 3))
+"""The golden missions: (scenario in scenarios/, seed) -> tests/golden/<scenario>-<seed>.mcap."""
+
+
+def _golden() -> int:
+    import shutil
+    import tempfile
+
+    for name, seed in GOLDEN:
+        with tempfile.TemporaryDirectory() as tmp:
+            code = _run(
+                BIN / "auv-mission", "run", "--scenario", ROOT / "scenarios" / f"{name}.toml",
+                "--seed", str(seed), "--out", tmp, "--quiet",
+            )  # fmt: skip
+            if code:
+                return code
+            target = ROOT / "tests" / "golden" / f"{name}-{seed}.mcap"
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(Path(tmp) / "mission.mcap", target)
+            print(f"dev.py: recorded {target.relative_to(ROOT)}", file=sys.stderr)
+    return 0
+
+
 def _run(*command: str | Path) -> int:
     return subprocess.run([str(c) for c in command], cwd=ROOT).returncode
 
 
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in {"run", "test", "lint", "setup"}:
+    if not argv or argv[0] not in {"run", "test", "lint", "setup", "golden"}:
         print(__doc__, file=sys.stderr)
         return 2
     action, rest = argv[0], argv[1:]
@@ -70,6 +95,8 @@ def main(argv: list[str]) -> int:
         return _run(BIN / "auv-mission", "run", *args)
     if action == "test":
         return _run(PYTHON, "-m", "pytest", *rest)
+    if action == "golden":
+        return _golden()
     for command in (
         (BIN / "ruff", "check", "."),
         (BIN / "ruff", "format", "--check", "."),

@@ -9,8 +9,9 @@ measured is the system over the bus. For each mission the study also solves the 
 optimum*: the exact route planner (HiGHS MILP) on the same graph with perfect knowledge of the
 current and the whole budget (no reserve), each edge at its straight leg through the true current
 in the faster of its two directions (optimistic, so nearly an upper bound: a route must take each
-edge one way, and paths detour), so the report can say how much of the best possible weight each
-mission obtained.
+edge one way and paths detour, though a curved path can beat the straight leg), so the report can
+say how much of the best possible weight each mission obtained; and the same with the slower
+direction (the *conservative* optimum: what an undirected route model can promise).
 
 Rows are appended to ``DIR/runs.csv`` and ``DIR/edges.csv`` as each mission ends, so an
 interrupted study resumes where it stopped (seeds already in ``runs.csv`` are skipped). At the
@@ -48,6 +49,9 @@ RUN_COLUMNS = (
     "optimum_weight",
     "optimum_proved",
     "weight_share",
+    "conservative_weight",
+    "conservative_proved",
+    "conservative_share",
     "route_cost_s",
     "path_cost",
     "route_violation_s",
@@ -91,9 +95,13 @@ def free_endpoint() -> str:
 
 
 def offline_optimum(
-    scenario: Scenario, time_limit_s: float = OPTIMUM_TIME_LIMIT_S
+    scenario: Scenario, time_limit_s: float = OPTIMUM_TIME_LIMIT_S, faster: bool = True
 ) -> tuple[float, bool, int, int]:
-    """The best weight with perfect knowledge (module docstring): ``(weight, proved, nodes, edges)``."""
+    """The best weight with perfect knowledge (module docstring): ``(weight, proved, nodes, edges)``.
+
+    ``faster``: each edge at the faster of its two directions (the optimistic bound); else at the
+    slower one (what an undirected route model can promise, as the vehicle plans).
+    """
     from services.route_planner.exact import solve_exact
     from services.route_planner.routes import RouteGraph
     from services.vehicle.mission import travel_through_current_s
@@ -101,7 +109,8 @@ def offline_optimum(
 
     world = build_world(scenario)
     problem = world.route_problem()
-    problem = replace(problem, travel_s=travel_through_current_s(problem, world.currents, slower=False))
+    travel = travel_through_current_s(problem, world.currents, slower=not faster)
+    problem = replace(problem, travel_s=travel)
     graph = RouteGraph.from_problem(problem)
     result = solve_exact(graph, time_limit_s)
     route = np.asarray(result.route, dtype=np.intp)
@@ -109,9 +118,15 @@ def offline_optimum(
     return weight, bool(result.optimal), problem.node_count, problem.edge_count
 
 
-def mission_row(seed: int, summary: dict[str, Any], optimum: tuple[float, bool, int, int]) -> dict[str, Any]:
-    """One line of ``runs.csv`` from a mission's summary."""
+def mission_row(
+    seed: int,
+    summary: dict[str, Any],
+    optimum: tuple[float, bool, int, int],
+    conservative: tuple[float, bool, int, int] = (0.0, False, 0, 0),
+) -> dict[str, Any]:
+    """One line of ``runs.csv`` from a mission's summary and its two offline optima."""
     weight, proved, nodes, edges = optimum
+    obtained = float(summary.get("weight", 0.0))
     calls = summary.get("planner_calls", [])
     route_calls = [c for c in calls if c["service"] == "route_planner"]
     path_calls = [c for c in calls if c["service"] == "path_planner"]
@@ -129,7 +144,10 @@ def mission_row(seed: int, summary: dict[str, Any], optimum: tuple[float, bool, 
         "tasks_done": int(summary.get("tasks_done", 0)),
         "optimum_weight": round(weight, 4),
         "optimum_proved": proved,
-        "weight_share": round(float(summary.get("weight", 0.0)) / weight, 4) if weight > 0 else "",
+        "weight_share": round(obtained / weight, 4) if weight > 0 else "",
+        "conservative_weight": round(conservative[0], 4),
+        "conservative_proved": conservative[1],
+        "conservative_share": round(obtained / conservative[0], 4) if conservative[0] > 0 else "",
         "route_cost_s": round(statistics.mean(r["expected_s"] for r in routes), 2) if routes else "",
         "path_cost": round(statistics.mean(e["path_cost"] for e in flown), 2) if flown else "",
         "route_violation_s": round(sum(r.get("violation_s", 0.0) for r in routes), 4),
@@ -220,8 +238,9 @@ def run_study(
                     figure=False,
                 )
                 optimum = offline_optimum(replace(base, seed=mission_seed))
+                conservative = offline_optimum(replace(base, seed=mission_seed), faster=False)
                 summary["tasks_available"] = base.tasks.count
-                row = mission_row(mission_seed, summary, optimum)
+                row = mission_row(mission_seed, summary, optimum, conservative)
                 appender.add([row])
                 edges_appender.add(edge_rows(mission_seed, summary))
                 on_mission(row)

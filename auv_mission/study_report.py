@@ -153,7 +153,10 @@ def report(
     success = sum(r["success"] in ("True", True) for r in rows)
     collisions = sum(int(r["collisions"]) for r in rows)
     left = column(rows, "remaining_s")
-    share = column(rows, "weight_share")
+    proved_rows = [r for r in rows if r["optimum_proved"] in ("True", True)]
+    share = column(proved_rows, "weight_share")
+    kept = [r for r in rows if r["conservative_proved"] in ("True", True)]
+    conservative = column(kept, "conservative_share")
     cpu = column(rows, "planner_cpu_s")
     route_v, path_v = column(rows, "route_violation_s"), column(rows, "path_violation")
     t_path, t_exp = column(edges, "t_path_s"), column(edges, "t_exp_s")
@@ -207,8 +210,11 @@ def report(
         f"| CPU time in the order of 100 s per mission | planner CPU {_fmt(cpu)} s per mission |"
         f" {mark(float(np.median(cpu)) <= 5.0 if len(cpu) else False)} (median <= 5 s) |",
         f"| T_path close to T_exp | T_path / T_exp over {len(ratio)} edges: {_fmt(ratio, 3)} | - |",
-        f"| (ours) weight against the offline optimum | {_fmt(share, 3)} |"
-        f" {mark(float(np.median(share)) >= 0.9 if len(share) else False)} (median >= 0.90) |",
+        f"| (ours) weight against the offline optimum (optimistic bound; the {len(share)} proved) |"
+        f" {_fmt(share, 3)} | {mark(float(np.median(share)) >= 0.9 if len(share) else False)}"
+        " (median >= 0.90) |",
+        f"| (ours) weight against the conservative optimum (the {len(conservative)} proved) |"
+        f" {_fmt(conservative, 3)} | - |",
         "",
         f"Weight per mission: {_fmt(column(rows, 'weight'))};"
         f" tasks done: {_fmt(column(rows, 'tasks_done'), 1)};"
@@ -230,7 +236,7 @@ def report(
             f"- seed {r['seed']}: {r['outcome']}, remaining {float(r['remaining_s']):.0f} s" for r in failed
         ]
         lines.append("")
-    lowest = sorted(rows, key=lambda r: float(r["weight_share"] or 1.0))[:5]
+    lowest = sorted(proved_rows, key=lambda r: float(r["weight_share"] or 1.0))[:5]
     lines += ["## Lowest shares of the offline optimum", ""]
     lines += [
         f"- seed {r['seed']}: {float(r['weight']):.2f} of {float(r['optimum_weight']):.2f}"
@@ -260,9 +266,13 @@ def write_all(
 
 def summary_line(rows: list[dict[str, Any]]) -> str:
     ok = sum(r["success"] in ("True", True) for r in rows)
-    share = column(rows, "weight_share")
+    proved_rows = [r for r in rows if r["optimum_proved"] in ("True", True)]
+    share = column(proved_rows, "weight_share")
+    kept = [r for r in rows if r["conservative_proved"] in ("True", True)]
+    conservative = column(kept, "conservative_share")
     cpu = column(rows, "planner_cpu_s")
     return (
-        f"{ok}/{len(rows)} on time; weight share median {statistics.median(share) if len(share) else 0:.3f};"
+        f"{ok}/{len(rows)} on time; weight share median {statistics.median(share) if len(share) else 0:.3f}"
+        f" (conservative {statistics.median(conservative) if len(conservative) else 0:.3f});"
         f" planner CPU median {statistics.median(cpu) if len(cpu) else 0:.2f} s"
     )
