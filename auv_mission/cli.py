@@ -360,6 +360,20 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return code
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from auv_mission.foxglove_export import export
+    from auv_mission.replay import load
+
+    recording = load(args.input)
+    if not recording.complete:
+        print(f"{PROG}: warning: {recording.warning}", file=sys.stderr)
+    if args.output.resolve() == args.input.resolve():
+        raise InputError("OUT.mcap", str(args.output), "must not be the input file")
+    counts = export(recording, args.output)
+    print(f"wrote {args.output}: " + ", ".join(f"{t} {n}" for t, n in counts.items() if n))
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr (CONTRACTS.md), exit code 2."""
 
@@ -459,6 +473,13 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--summary", type=Path, help="write the mission's summary.json here")
     replay.add_argument("--json", action="store_true", help="print the summary as one JSON document")
     replay.set_defaults(func=cmd_replay)
+
+    export = commands.add_parser("export", help="a recording in another tool's format")
+    export_to = export.add_subparsers(dest="export_format", required=True, metavar="FORMAT")
+    fox = export_to.add_parser("foxglove", help="Foxglove schemas (map, currents, obstacles, paths, pose)")
+    fox.add_argument("input", type=Path, metavar="IN.mcap", help="a recorded mission")
+    fox.add_argument("output", type=Path, metavar="OUT.mcap", help="the MCAP file to write")
+    fox.set_defaults(func=cmd_export)
 
     up = commands.add_parser("up", help="start the supervisor: router and the four services")
     up.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"where the router listens ({DEFAULT_ROUTER})")

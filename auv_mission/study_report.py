@@ -42,11 +42,12 @@ def figure9(rows: list[dict[str, Any]], out: Path) -> Path:
         "weight",
     )
     _box(axes[0, 1], [column(rows, "tasks_done")], ["tasks done"], "completed tasks per mission", "tasks")
+    proved = [r for r in rows if r["optimum_proved"] in ("True", True)]
     _box(
         axes[0, 2],
-        [column(rows, "weight_share")],
-        ["obtained / optimum"],
-        "share of the best weight",
+        [column(proved, "weight_share"), column(proved, "conservative_share")],
+        ["optimistic bound", "conservative"],
+        "obtained / offline optimum (proved ones)",
         "ratio",
     )
     _box(axes[1, 0], [column(rows, "route_cost_s")], ["route"], "route cost: expected route time", "s")
