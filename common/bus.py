@@ -130,6 +130,16 @@ def options_from_args(args: argparse.Namespace) -> BusOptions:
 
 Handler = Callable[[Message, str], Message]
 """``handler(request, key)``: ``key`` is the concrete key queried (its second chunk names the vehicle)."""
+Handlers = dict[str, tuple[Handler, tuple[str, ...]]]
+"""A service's handlers by topic, each with the request types it accepts."""
+
+
+def serve_until(bus: Bus, service: str, handlers: Handlers, stop: threading.Event) -> None:
+    """Serve every topic on ``auv/*/<service>/<topic>``, announce the service, block until ``stop``."""
+    for topic, (handler, expect) in handlers.items():
+        bus.serve(key("*", service, topic), handler, expect)
+    bus.announce(service)
+    stop.wait()
 
 
 @dataclass

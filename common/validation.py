@@ -9,8 +9,10 @@ messages) is read through :class:`Fields`, so a bad input always fails with an
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 
 class InputError(ValueError):
@@ -179,3 +181,27 @@ def check_vector(field: str, value: object, length: int) -> tuple[float, ...]:
     if not isinstance(value, list | tuple) or len(value) != length:
         raise InputError(field, value, f"must be a list of {length} numbers")
     return tuple(check_number(f"{field}[{i}]", v) for i, v in enumerate(value))
+
+
+def within(prefix: str, strip: str, read: Callable[[Any], T], data: object) -> T:
+    """``read(data)``, an :class:`InputError` renamed from the message's root.
+
+    E.g. a path problem read from a request's ``body.problem``: its ``start`` becomes
+    ``body.problem.start``; ``strip`` drops a prefix the reader adds (``"path_planner."``).
+    """
+    try:
+        return read(data)
+    except InputError as exc:
+        inner = "" if strip and exc.field == strip.rstrip(".") else exc.field.removeprefix(strip)
+        name = prefix if inner in ("", "<root>") else f"{prefix}.{inner}"
+        raise InputError(name, exc.value, exc.expected) from exc
+
+
+def seed_of(body: Mapping[str, Any], name: str = "body.seed") -> int:
+    """A request's optional ``seed`` (default 0), an integer >= 0."""
+    seed = body.get("seed")
+    if seed is None:
+        return 0
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(name, seed, "must be an integer >= 0")
+    return seed

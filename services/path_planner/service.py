@@ -10,22 +10,18 @@ reply naming it under ``body.`` (a start on land: ``body.problem.start``).
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
-from common.bus import QUERIES, Bus, key
+from common.bus import QUERIES, Bus, Handlers, serve_until
 from common.messages import Message
 from common.path_problem import path_problem_from_dict
 from common.scenario import PathPlannerConfig, scenario_from_dict
-from common.validation import InputError
+from common.validation import InputError, seed_of, within
 from services.path_planner.planner import PLANNERS, plan_path
 
 SERVICE = "path_planner"
 DEFAULT_ALTERNATIVES = 2
-
-Handler = Callable[[Message, str], Message]
 
 
 class PathPlannerService:
@@ -34,8 +30,8 @@ class PathPlannerService:
     def plan(self, request: Message, key_expr: str) -> Message:
         """path.request -> path.reply."""
         body = request.body
-        problem = _within("body.problem", "", path_problem_from_dict, body["problem"])
-        config: PathPlannerConfig = _within(
+        problem = within("body.problem", "", path_problem_from_dict, body["problem"])
+        config: PathPlannerConfig = within(
             "body.config",
             "path_planner.",
             lambda c: scenario_from_dict({"path_planner": c}).path_planner,
@@ -44,10 +40,7 @@ class PathPlannerService:
         planner = body.get("planner") or "firefly"
         if planner not in PLANNERS:
             raise InputError("body.planner", planner, f"must be one of {', '.join(PLANNERS)}")
-        seed = body.get("seed")
-        seed = 0 if seed is None else seed
-        if seed < 0:
-            raise InputError("body.seed", seed, "must be >= 0")
+        seed = seed_of(body)
         alternatives = body.get("alternatives")
         alternatives = DEFAULT_ALTERNATIVES if alternatives is None else alternatives
         if alternatives < 0:
@@ -69,17 +62,7 @@ class PathPlannerService:
         )
 
 
-def _within(prefix: str, strip: str, read: Callable[[Any], Any], data: object) -> Any:
-    """``read(data)``, with the field of an :class:`InputError` named from the message's root."""
-    try:
-        return read(data)
-    except InputError as exc:
-        inner = "" if strip and exc.field == strip.rstrip(".") else exc.field.removeprefix(strip)
-        name = prefix if inner in ("", "<root>") else f"{prefix}.{inner}"
-        raise InputError(name, exc.value, exc.expected) from exc
-
-
-def handlers(service: PathPlannerService | None = None) -> dict[str, tuple[Handler, tuple[str, ...]]]:
+def handlers(service: PathPlannerService | None = None) -> Handlers:
     """Each topic's handler and the request types it accepts (from :data:`common.bus.QUERIES`)."""
     s = service if service is not None else PathPlannerService()
     return {"plan": (s.plan, (QUERIES[(SERVICE, "plan")][0],))}
@@ -87,7 +70,4 @@ def handlers(service: PathPlannerService | None = None) -> dict[str, tuple[Handl
 
 def run(bus: Bus, stop: threading.Event) -> None:
     """Serve ``auv/*/path_planner/plan``, announce the service, block until ``stop`` is set."""
-    for topic, (handler, expect) in handlers().items():
-        bus.serve(key("*", SERVICE, topic), handler, expect)
-    bus.announce(SERVICE)
-    stop.wait()
+    serve_until(bus, SERVICE, handlers(), stop)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from common.bus import QUERIES, Bus, key
+from common.bus import QUERIES, Bus, Handler, Handlers, key, serve_until
 from common.messages import Message
 from common.scenario import scenario_from_dict
 from common.validation import InputError, check_number, check_vector
@@ -29,7 +29,6 @@ SERVICE = "world"
 SONAR_STREAM = zlib.crc32(b"sonar")
 
 Publish = Callable[[str, Message], None]
-Handler = Callable[[Message, str], Message]
 
 
 class WorldService:
@@ -172,7 +171,7 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def handlers(service: WorldService | None = None) -> dict[str, tuple[Handler, tuple[str, ...]]]:
+def handlers(service: WorldService | None = None) -> Handlers:
     """Each topic's handler and the request types it accepts (from :data:`common.bus.QUERIES`)."""
     s = service if service is not None else WorldService()
     table: dict[str, Handler] = {
@@ -188,8 +187,4 @@ def handlers(service: WorldService | None = None) -> dict[str, tuple[Handler, tu
 
 def run(bus: Bus, stop: threading.Event) -> None:
     """Serve every topic on ``auv/*/world/<topic>``, announce the service, block until ``stop``."""
-    service = WorldService(publish=bus.publish)
-    for topic, (handler, expect) in handlers(service).items():
-        bus.serve(key("*", SERVICE, topic), handler, expect)
-    bus.announce(SERVICE)
-    stop.wait()
+    serve_until(bus, SERVICE, handlers(WorldService(publish=bus.publish)), stop)
