@@ -6,7 +6,7 @@ costs the time to fly it through the current at its midpoint (:func:`common.kine
 the vehicle holding its water speed and steering along the move) and does not exist where the
 current beats the vehicle, where the current along or across it pushes surge or sway past the
 vehicle's limits (the limits the Firefly planner pays for; dropped if no path keeps them), or
-where the move's cells or its quarter, half and three-quarter points are on land or within an
+where the move's cells or its midpoint (a knight's move: its quarter points too) are on land or within an
 obstacle (obstacles taken as vertical cylinders of their radius plus half a cell: the grid plans
 in the horizontal plane, depth running linearly from start to goal). Dijkstra (scipy) gives the
 fastest chain of moves from the start's cell to the goal's; the path is that chain, from the exact
@@ -75,7 +75,8 @@ def grid_path(
         start = np.column_stack([gx[a], gy[a]])
         end = np.column_stack([gx[b], gy[b]])
         ok_mid = np.ones(len(start), dtype=bool)
-        for f in (0.25, 0.5, 0.75):  # a knight's move crosses two cells besides its ends
+        knight = abs(dc) + abs(dr) == 3  # a knight's move crosses two cells besides its ends
+        for f in (0.25, 0.5, 0.75) if knight else (0.5,):
             point = start + f * (end - start)
             ok_mid &= ~_blocked(problem, evaluator, point[:, 0], point[:, 1], cell_m)
         moves = np.zeros((len(start), 2, 3))

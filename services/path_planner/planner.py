@@ -49,11 +49,16 @@ class PathResult:
         }
 
 
-def fine_samples(control: NDArray[np.float64], problem: PathProblem) -> NDArray[np.float64]:
-    """The path of ``control`` sampled at most :data:`MAX_SPACING_M` apart."""
+def fine_sample_count(control: NDArray[np.float64], problem: PathProblem) -> int:
+    """How many uniform parameter samples keep the path of ``control`` within :data:`MAX_SPACING_M`."""
     coarse = curves(control, problem.start_m, problem.goal_m, 64)[0]
     length = float(np.linalg.norm(np.diff(coarse, axis=0), axis=1).sum())
-    samples = max(int(np.ceil(length / (0.5 * MAX_SPACING_M))) + 1, 2)
+    return max(int(np.ceil(length / (0.5 * MAX_SPACING_M))) + 1, 2)
+
+
+def fine_samples(control: NDArray[np.float64], problem: PathProblem) -> NDArray[np.float64]:
+    """The path of ``control`` sampled at most :data:`MAX_SPACING_M` apart."""
+    samples = fine_sample_count(control, problem)
     return np.asarray(curves(control, problem.start_m, problem.goal_m, samples)[0], dtype=np.float64)
 
 
@@ -86,9 +91,9 @@ def plan_path(
     # The swarm was judged on SEARCH_SAMPLES points per path; judge its best few again on the
     # fine samples the vehicle flies (a corner of land can hide between coarse samples).
     top = result.control_m[:RECHECK]
-    fine = [fine_samples(c, problem) for c in top]
-    costs = [float(evaluator.evaluate(f[np.newaxis]).cost[0]) for f in fine]
-    order = np.argsort(costs, kind="stable")
+    samples = max(fine_sample_count(c, problem) for c in top)  # one batch, as many samples for all
+    fine = curves(top, problem.start_m, problem.goal_m, samples)
+    order = np.argsort(evaluator.evaluate(fine).cost, kind="stable")
     best = int(order[0])
     return _result(
         fine[best],
