@@ -316,8 +316,23 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _replay_check(recording: Any) -> int:
+    """``replay --check``: 0 when every reply comes back as recorded, else 1 with the differences."""
+    from auv_mission.replay import check
+
+    result = check(recording)
+    counts = ", ".join(f"{n} {s} requests" for s, n in result.checked.items())
+    if result.ok:
+        print(f"replay --check: {counts} planned again: every reply as recorded", file=sys.stderr)
+        return 0
+    print(f"replay --check: {counts} planned again; differences (first ones):", file=sys.stderr)
+    for difference in result.differences:
+        print(f"  {difference}", file=sys.stderr)
+    return 1
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
-    from auv_mission.replay import check, load, mission_summary, publish
+    from auv_mission.replay import load, mission_summary, publish
 
     recording = load(args.file)
     if not recording.complete:
@@ -327,18 +342,16 @@ def cmd_replay(args: argparse.Namespace) -> int:
     summary = mission_summary(recording)
     if args.summary:
         args.summary.write_text(json.dumps(summary, indent=1) + "\n")
-    code = 0
-    if args.check:
-        result = check(recording)
-        counts = ", ".join(f"{n} {s} requests" for s, n in result.checked.items())
-        if result.ok:
-            print(f"replay --check: {counts} planned again: every reply as recorded", file=sys.stderr)
-        else:
-            print(f"replay --check: {counts} planned again; differences (first ones):", file=sys.stderr)
-            for difference in result.differences:
-                print(f"  {difference}", file=sys.stderr)
-            code = 1
+    code = _replay_check(recording) if args.check else 0
     if args.publish:
+        from auv_mission.run import endpoint_reachable
+
+        if args.endpoint.startswith("tcp/") and not endpoint_reachable(args.endpoint):
+            print(
+                f"{PROG}: error: nothing listens on {args.endpoint} (start a router: auv-mission up)",
+                file=sys.stderr,
+            )
+            return 1
         count = publish(recording, args.endpoint, args.speed)
         print(f"published {count} messages on {args.endpoint}", file=sys.stderr)
     if args.json:

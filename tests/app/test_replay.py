@@ -124,3 +124,13 @@ def test_publish_puts_every_message_back_on_the_bus() -> None:
             time.sleep(0.05)
     assert sent == len(recording.messages)
     assert sorted(got) == sorted(m.key for m in recording.messages)
+
+
+def test_publish_with_no_router_says_so_at_once(capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"  # closed again: nothing listens there
+    started = time.monotonic()
+    assert main(["replay", str(GOLDEN[0]), "--publish", "--endpoint", endpoint]) == 1
+    assert time.monotonic() - started < 10.0
+    assert "nothing listens" in capsys.readouterr().err
