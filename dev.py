@@ -57,6 +57,12 @@ def setup() -> None:
 
 GOLDEN = (("small", 7), ("late", 3))
 """The golden missions: (scenario in scenarios/, seed) -> tests/golden/<scenario>-<seed>.mcap."""
+GOLDEN_ENV = {
+    "NPY_DISABLE_CPU_FEATURES": "AVX512_ICL AVX512_SPR X86_V4",
+    "OPENBLAS_CORETYPE": "Haswell",
+    "OPENBLAS_NUM_THREADS": "1",
+}
+"""= auv_mission.replay.PORTABLE_ENV (a test keeps them equal): recorded where they are checked."""
 
 
 def _golden() -> int:
@@ -67,7 +73,7 @@ def _golden() -> int:
         with tempfile.TemporaryDirectory() as tmp:
             code = _run(
                 BIN / "auv-mission", "run", "--scenario", ROOT / "scenarios" / f"{name}.toml",
-                "--seed", str(seed), "--out", tmp, "--quiet",
+                "--seed", str(seed), "--out", tmp, "--quiet", env=GOLDEN_ENV,
             )  # fmt: skip
             if code:
                 return code
@@ -78,8 +84,9 @@ def _golden() -> int:
     return 0
 
 
-def _run(*command: str | Path) -> int:
-    return subprocess.run([str(c) for c in command], cwd=ROOT).returncode
+def _run(*command: str | Path, env: dict[str, str] | None = None) -> int:
+    full = {**os.environ, **env} if env else None
+    return subprocess.run([str(c) for c in command], cwd=ROOT, env=full).returncode
 
 
 def main(argv: list[str]) -> int:

@@ -24,6 +24,14 @@ from auv_mission.recording import RecordedMessage, Recording, read_recording
 from common.bus import Bus, BusOptions
 from common.messages import Message, decode, encode
 
+PORTABLE_ENV = {
+    "NPY_DISABLE_CPU_FEATURES": "AVX512_ICL AVX512_SPR X86_V4",
+    "OPENBLAS_CORETYPE": "Haswell",
+    "OPENBLAS_NUM_THREADS": "1",
+}
+"""The environment the golden missions are recorded and checked in: numpy without its AVX-512
+kernels and OpenBLAS with one fixed kernel, so any x86-64-v3 machine computes the same bits (the
+searches amplify a last-bit difference into another path)."""
 PLANNERS = ("route_planner", "path_planner")
 IGNORED = frozenset({"cpu_s"})
 """Reply fields that are measurements, not results."""
@@ -122,7 +130,8 @@ def _compare_arrays(a: np.ndarray, b: np.ndarray, where: str) -> Iterator[tuple[
         yield f"{where} (shape)", str(a.shape), str(b.shape)
     elif a.size and not np.allclose(a, b, rtol=RTOL, atol=ATOL):
         i = int(np.argmax(~np.isclose(a, b, rtol=RTOL, atol=ATOL).ravel()))
-        yield f"{where}[{np.unravel_index(i, a.shape)}]", _show(a.ravel()[i]), _show(b.ravel()[i])
+        index = ", ".join(str(int(j)) for j in np.unravel_index(i, a.shape))
+        yield f"{where}[{index}]", _show(a.ravel()[i]), _show(b.ravel()[i])
 
 
 def _show(value: Any) -> str:

@@ -8,8 +8,9 @@ import networkx as nx
 import numpy as np
 
 from auv_mission.figures import render_mission
+from auv_mission.inprocess import setup_of
 from common.scenario import load_scenario
-from services.vehicle.flight import Terrain, fly
+from services.vehicle.flight import fly
 from services.world.model import build_world
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -21,14 +22,7 @@ def test_render_mission_writes_a_png(tmp_path: Path) -> None:
     final = [int(n) for n in nx.shortest_path(world.graph, world.start, world.goal, weight="length_m")]
     others = list(nx.shortest_simple_paths(world.graph, world.start, world.goal))
     discarded = [int(n) for n in next(p for p in others if p != final)]
-    terrain = Terrain(
-        world.currents,
-        world.seamap.navigable,
-        world.seamap.cell_m,
-        world.obstacles.centers_m,
-        world.obstacles.radii_m,
-        world.obstacles.appear_time_s,
-    )
+    terrain = setup_of(world).terrain
     flight = fly(world.nodes_m[final], terrain, world.scenario.vehicle.speed_mps, 0.0)
     assert len(flight.points_m) > 2
     out = render_mission(

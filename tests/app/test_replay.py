@@ -6,8 +6,12 @@ The golden recordings in ``tests/golden/`` are short missions flown through the 
 
 from __future__ import annotations
 
+import importlib.util
 import json
+import os
 import socket
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -31,28 +35,55 @@ def test_there_are_golden_missions() -> None:
         assert {"route.request", "route.reply", "path.request", "path.reply", "mission.summary"} <= kinds
 
 
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def portable(code: str) -> subprocess.CompletedProcess[str]:
+    """Python ``code`` in the environment the golden missions were recorded in (PORTABLE_ENV)."""
+    return subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, **replay.PORTABLE_ENV},
+        cwd=ROOT,
+    )
+
+
+def check_code(path: Path, before: str = "") -> str:
+    run = f"raise SystemExit(main(['replay', {str(path)!r}, '--check']))"
+    return f"{before}\nfrom auv_mission.cli import main\n{run}"
+
+
+def test_golden_missions_are_recorded_where_they_are_checked() -> None:
+    spec = importlib.util.spec_from_file_location("dev", ROOT / "dev.py")
+    assert spec is not None
+    assert spec.loader is not None
+    dev = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(dev)
+    assert dev.GOLDEN_ENV == replay.PORTABLE_ENV
+    assert {f"{name}-{seed}.mcap" for name, seed in dev.GOLDEN} == {p.name for p in GOLDEN}
+
+
 @pytest.mark.parametrize("path", GOLDEN, ids=[p.stem for p in GOLDEN])
-def test_golden_missions_replay_with_check(path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["replay", str(path), "--check"]) == 0
-    err = capsys.readouterr().err
-    assert "every reply as recorded" in err
-    result = replay.check(read_recording(path))
-    assert result.checked["route_planner"] >= 1
-    assert result.checked["path_planner"] >= 2
+def test_golden_missions_replay_with_check(path: Path) -> None:
+    done = portable(check_code(path))
+    assert done.returncode == 0, done.stderr
+    assert "every reply as recorded" in done.stderr
+    pairs = list(replay.planner_pairs(read_recording(path)))
+    assert sum(service == "route_planner" for service, *_ in pairs) >= 1
+    assert sum(service == "path_planner" for service, *_ in pairs) >= 2
 
 
-def test_a_changed_planner_parameter_fails_the_check(
-    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
-    import services.path_planner.firefly as firefly
-
-    monkeypatch.setattr(firefly, "SEARCH_SAMPLES", firefly.SEARCH_SAMPLES - 8)
-    assert main(["replay", str(GOLDEN[0]), "--check"]) == 1
-    err = capsys.readouterr().err
-    assert "differences (first ones)" in err
-    assert "path_planner request #0" in err
-    assert "recorded" in err
-    assert "now" in err
+def test_a_changed_planner_parameter_fails_the_check() -> None:
+    change = "import services.path_planner.firefly as f\nf.SEARCH_SAMPLES -= 8"
+    done = portable(check_code(GOLDEN[0], change))
+    assert done.returncode == 1
+    assert "differences (first ones)" in done.stderr
+    assert "path_planner request #0" in done.stderr
+    assert "recorded" in done.stderr
+    assert "now" in done.stderr
+    assert "route_planner request #" not in done.stderr  # only what was changed differs
 
 
 def test_the_summary_comes_from_the_recording_alone(
@@ -83,7 +114,9 @@ def test_a_recording_cut_short_replays_its_complete_part(
     data = GOLDEN[0].read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: int(len(data) * 0.6)])
-    assert main(["replay", str(cut), "--json", "--check"]) == 0
+    done = portable(check_code(cut))
+    assert done.returncode == 0, done.stderr  # the complete part checks out
+    assert main(["replay", str(cut), "--json"]) == 0
     captured = capsys.readouterr()
     assert "warning" in captured.err
     assert "cut short" in captured.err
