@@ -306,6 +306,25 @@ def load_scenario(path: Path | str | None = None, seed: int | None = None) -> Sc
     return scenario
 
 
+def scenario_from_toml(
+    text: str, seed: int | None = None, field_name: str = "body.scenario_toml"
+) -> Scenario:
+    """The scenario of a TOML text (empty: the paper's), with the seed overridden if given.
+
+    What a request carries (``world.load``, ``mission.start``); errors name ``field_name``.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(field_name, str(exc).splitlines()[0], "not valid TOML") from None
+    scenario = scenario_from_dict(data)
+    if seed is not None:
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise InputError("body.seed", seed, "must be an integer >= 0")
+        scenario = replace(scenario, seed=seed)
+    return scenario
+
+
 def scenario_from_dict(data: object) -> Scenario:
     """A :class:`Scenario` from the parsed TOML document (validated, see module docstring)."""
     root = Fields(data)

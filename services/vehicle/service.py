@@ -15,10 +15,8 @@ from __future__ import annotations
 
 import threading
 import time
-import tomllib
 import traceback
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -28,26 +26,12 @@ from common.bus import Bus, key
 from common.messages import Message
 from common.path_problem import currents_from_dict
 from common.route_problem import route_problem_from_dict
-from common.scenario import Scenario, scenario_from_dict
+from common.scenario import Scenario, scenario_from_toml
 from common.validation import InputError
 from services.vehicle.flight import Terrain
 from services.vehicle.mission import Mission, MissionSetup
 
 SERVICE = "vehicle"
-
-
-def scenario_from_toml(text: str, seed: int | None, field_name: str = "body.scenario_toml") -> Scenario:
-    """The scenario of a TOML text (empty: the paper's), with the seed overridden if given."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(field_name, str(exc).splitlines()[0], "not valid TOML") from None
-    scenario = scenario_from_dict(data)
-    if seed is not None:
-        if seed < 0:
-            raise InputError("body.seed", seed, "must be >= 0")
-        scenario = replace(scenario, seed=seed)
-    return scenario
 
 
 class BusPlanners:

@@ -9,9 +9,7 @@ the scenario seed and the ping's time, so the same ping gives the same contacts 
 
 from __future__ import annotations
 
-import dataclasses
 import threading
-import tomllib
 import zlib
 from collections.abc import Callable
 from typing import Any
@@ -20,7 +18,7 @@ import numpy as np
 
 from common.bus import QUERIES, Bus, Handler, Handlers, key, serve_until
 from common.messages import Message
-from common.scenario import scenario_from_dict
+from common.scenario import scenario_from_toml
 from common.validation import InputError, check_number, check_vector
 from services.world.model import World, build_world
 from services.world.obstacles import sonar_contacts
@@ -43,16 +41,7 @@ class WorldService:
         """world.load -> world.loaded: build the scenario's world and keep it for the vehicle."""
         vehicle = vehicle_of(key_expr)
         body = request.body
-        try:
-            document = tomllib.loads(body["scenario_toml"])
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError("body.scenario_toml", str(exc).splitlines()[0], "not valid TOML") from exc
-        scenario = scenario_from_dict(document)
-        seed = body.get("seed")
-        if seed is not None:
-            if seed < 0:
-                raise InputError("body.seed", seed, "must be >= 0")
-            scenario = dataclasses.replace(scenario, seed=seed)
+        scenario = scenario_from_toml(body["scenario_toml"], body.get("seed"))
         world = build_world(scenario)
         with self._lock:
             self._worlds[vehicle] = world
