@@ -8,10 +8,10 @@ supervisor (router and the four services) on a port of its own; each mission is 
 measured is the system over the bus. For each mission the study also solves the *offline
 optimum*: the exact route planner (HiGHS MILP) on the same graph with perfect knowledge of the
 current and the whole budget (no reserve), each edge at its straight leg through the true current
-in the faster of its two directions (optimistic, so nearly an upper bound: a route must take each
-edge one way and paths detour, though a curved path can beat the straight leg), so the report can
-say how much of the best possible weight each mission obtained; and the same with the slower
-direction (the *conservative* optimum: what an undirected route model can promise).
+in the direction the route takes it (the exact planner over directed arcs; paths detour round
+obstacles, though a curved path can also beat the straight leg), so the report can say how much of
+the best possible weight each mission obtained; and the same with each edge at the slower of its
+directions (the *conservative* optimum: what an undirected route model can promise).
 
 Rows are appended to ``DIR/runs.csv`` and ``DIR/edges.csv`` as each mission ends, so an
 interrupted study resumes where it stopped (seeds already in ``runs.csv`` are skipped). At the
@@ -95,24 +95,31 @@ def free_endpoint() -> str:
 
 
 def offline_optimum(
-    scenario: Scenario, time_limit_s: float = OPTIMUM_TIME_LIMIT_S, faster: bool = True
+    scenario: Scenario, time_limit_s: float = OPTIMUM_TIME_LIMIT_S, directed: bool = True
 ) -> tuple[float, bool, int, int]:
     """The best weight with perfect knowledge (module docstring): ``(weight, proved, nodes, edges)``.
 
-    ``faster``: each edge at the faster of its two directions (the optimistic bound); else at the
-    slower one (what an undirected route model can promise, as the vehicle plans).
+    ``directed``: each edge at its straight leg through the true current in the direction the
+    route takes it (the exact planner over directed arcs); else at the slower of its two
+    directions (what an undirected route model can promise, as the vehicle plans).
     """
     from services.route_planner.exact import solve_exact
     from services.route_planner.routes import RouteGraph
-    from services.vehicle.mission import travel_through_current_s
+    from services.vehicle.mission import straight_leg_times_s
     from services.world.model import build_world
 
     world = build_world(scenario)
     problem = world.route_problem()
-    travel = travel_through_current_s(problem, world.currents, slower=not faster)
-    problem = replace(problem, travel_s=travel)
-    graph = RouteGraph.from_problem(problem)
-    result = solve_exact(graph, time_limit_s)
+    there, back = straight_leg_times_s(problem, world.currents)
+    if directed:
+        problem = replace(problem, travel_s=np.minimum(there, back))  # lower bounds for the pruning
+        times = (there + problem.duration_s, back + problem.duration_s)
+        graph = RouteGraph.from_problem(problem)
+        result = solve_exact(graph, time_limit_s, directed_times_s=times)
+    else:
+        problem = replace(problem, travel_s=np.maximum(there, back))
+        graph = RouteGraph.from_problem(problem)
+        result = solve_exact(graph, time_limit_s)
     route = np.asarray(result.route, dtype=np.intp)
     weight = float(graph.weight[route[:-1], route[1:]].sum()) if len(route) > 1 else 0.0
     return weight, bool(result.optimal), problem.node_count, problem.edge_count
@@ -238,7 +245,7 @@ def run_study(
                     figure=False,
                 )
                 optimum = offline_optimum(replace(base, seed=mission_seed))
-                conservative = offline_optimum(replace(base, seed=mission_seed), faster=False)
+                conservative = offline_optimum(replace(base, seed=mission_seed), directed=False)
                 summary["tasks_available"] = base.tasks.count
                 row = mission_row(mission_seed, summary, optimum, conservative)
                 appender.add([row])

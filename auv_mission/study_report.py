@@ -46,7 +46,7 @@ def figure9(rows: list[dict[str, Any]], out: Path) -> Path:
     _box(
         axes[0, 2],
         [column(proved, "weight_share"), column(proved, "conservative_share")],
-        ["optimistic bound", "conservative"],
+        ["offline optimum", "conservative"],
         "obtained / offline optimum (proved ones)",
         "ratio",
     )
@@ -194,8 +194,8 @@ def report(
             else f"Each mission: scenario `{scenario}`, one seed per mission,"
         ),
         "flown through the four services over the Zenoh bus. Offline optimum: the exact route planner with",
-        "perfect knowledge of the current and the whole budget, each edge at its faster direction's"
-        " straight-leg time (optimistic: nearly an upper bound)"
+        "perfect knowledge of the current and the whole budget, each edge at its straight leg through the"
+        " true current in the direction the route takes it"
         f" (proved optimal in {proved} of {n}; a 30 s limit).",
         "",
         "| the paper's claim (section 5) | ours | goal |",
@@ -211,7 +211,7 @@ def report(
         f"| CPU time in the order of 100 s per mission | planner CPU {_fmt(cpu)} s per mission |"
         f" {mark(float(np.median(cpu)) <= 5.0 if len(cpu) else False)} (median <= 5 s) |",
         f"| T_path close to T_exp | T_path / T_exp over {len(ratio)} edges: {_fmt(ratio, 3)} | - |",
-        f"| (ours) weight against the offline optimum (optimistic bound; the {len(share)} proved) |"
+        f"| (ours) weight against the offline optimum (the {len(share)} proved) |"
         f" {_fmt(share, 3)} | {mark(float(np.median(share)) >= 0.9 if len(share) else False)}"
         " (median >= 0.90) |",
         f"| (ours) weight against the conservative optimum (the {len(conservative)} proved) |"

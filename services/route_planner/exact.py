@@ -49,28 +49,33 @@ class ExactResult:
     message: str
 
 
-def _arcs(graph: RouteGraph) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """Tails, heads and edge index of the arcs that can lie on a route within the budget.
+def _arcs(
+    graph: RouteGraph, forward_s: NDArray[np.float64], backward_s: NDArray[np.float64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """Tails, heads, edge index and time of the arcs that can lie on a route within the budget.
 
     Arc ``i -> j`` of a usable edge is kept only if ``d(start, i) + t_ij + d(j, goal) <= budget``
     (shortest times): no route within the budget can use another. Both directions of an edge
-    are kept together (the "each edge once" rows pair them).
+    are kept together (the "each edge once" rows pair them). ``forward_s``/``backward_s``: each
+    edge's time from ``u`` to ``v`` and back (the graph's own times must not exceed either, so
+    that its shortest times stay lower bounds).
     """
     p = graph.problem
     usable = np.flatnonzero(~p.excluded)
     u, v = p.edges[usable, 0], p.edges[usable, 1]
-    t = p.times_s[usable]
+    t_uv, t_vu = forward_s[usable], backward_s[usable]
     from_start = graph.from_start_s
     limit = p.time_budget_s + TIME_TOLERANCE_S
-    forward = from_start[u] + t + graph.to_goal_s[v] <= limit
-    backward = from_start[v] + t + graph.to_goal_s[u] <= limit
+    forward = from_start[u] + t_uv + graph.to_goal_s[v] <= limit
+    backward = from_start[v] + t_vu + graph.to_goal_s[u] <= limit
     keep = forward | backward
     u, v, usable = u[keep], v[keep], usable[keep]
-    return np.concatenate([u, v]), np.concatenate([v, u]), np.concatenate([usable, usable])
+    times = np.concatenate([t_uv[keep], t_vu[keep]])
+    return np.concatenate([u, v]), np.concatenate([v, u]), np.concatenate([usable, usable]), times
 
 
 def _base_constraints(
-    graph: RouteGraph, tail: NDArray[np.int64], head: NDArray[np.int64], edge: NDArray[np.int64]
+    graph: RouteGraph, tail: NDArray[np.int64], head: NDArray[np.int64], times: NDArray[np.float64]
 ) -> list[LinearConstraint]:
     p = graph.problem
     n, arcs = p.node_count, len(tail)
@@ -86,7 +91,6 @@ def _base_constraints(
     out_cap[p.goal] = 0.0
     half = arcs // 2
     once = csr_matrix((np.ones(arcs), (np.concatenate([np.arange(half)] * 2), cols)), shape=(half, arcs))
-    times = p.times_s[edge]
     return [
         LinearConstraint(out_m - in_m, balance, balance),
         LinearConstraint(in_m, 0.0, in_cap),
@@ -155,19 +159,27 @@ def solve_exact(
     graph: RouteGraph,
     time_limit_s: float = 60.0,
     max_rounds: int = 500,
+    directed_times_s: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> ExactResult:
-    """The optimal route (module docstring), or the best found within ``time_limit_s``."""
+    """The optimal route (module docstring), or the best found within ``time_limit_s``.
+
+    ``directed_times_s``: each edge's time (task included) from ``u`` to ``v`` and from ``v`` to
+    ``u``, when they differ (a current); the problem's own times must be at most the smaller.
+    """
     p = graph.problem
     if p.start == p.goal:
         return ExactResult([p.start], True, 0, 0, "start is the goal")
-    tail, head, edge = _arcs(graph)
+    forward_s, backward_s = directed_times_s if directed_times_s is not None else (p.times_s, p.times_s)
+    if np.any(p.times_s > np.minimum(forward_s, backward_s) + 1e-9):
+        raise ValueError("directed_times_s: the problem's edge times must not exceed either direction's")
+    tail, head, edge, arc_times = _arcs(graph, forward_s, backward_s)
     if len(tail) == 0 or not np.isfinite(graph.to_goal_s[p.start]):
         return ExactResult([], True, 0, 0, "the goal cannot be reached")
     if graph.to_goal_s[p.start] > p.time_budget_s + TIME_TOLERANCE_S:
         return ExactResult([], True, 0, 0, "the goal cannot be reached within the budget")
     arcs = len(tail)
-    objective = -(p.weights[edge] + (TIE_BREAK / p.time_budget_s) * p.times_s[edge])
-    constraints = _base_constraints(graph, tail, head, edge)
+    objective = -(p.weights[edge] + (TIE_BREAK / p.time_budget_s) * arc_times)
+    constraints = _base_constraints(graph, tail, head, arc_times)
 
     cut_rows: list[tuple[csr_matrix, NDArray[np.float64]]] = []
     deadline = time.monotonic() + time_limit_s

@@ -79,10 +79,10 @@ class MissionSetup:
     cell_m: float = 50.0
 
 
-def travel_through_current_s(
-    problem: RouteProblem, currents: LambField, samples: int = 24, slower: bool = True
-) -> NDArray[np.float64]:
-    """Each edge's straight leg through ``currents``, the slower (or faster) of its two directions (s).
+def straight_leg_times_s(
+    problem: RouteProblem, currents: LambField, samples: int = 24
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Each edge's straight leg through ``currents``, from ``u`` to ``v`` and back (s).
 
     All edges at once, as paths of ``samples`` points (:func:`common.kinematics.along_path`); a
     leg the current makes impossible counts at a tenth of the speed, as the path cost prices it.
@@ -93,9 +93,16 @@ def travel_through_current_s(
     for p0, p1 in ((a, b), (b, a)):
         k = along_path(p0[:, None, :] + frac * (p1 - p0)[:, None, :], currents, problem.speed_mps)
         slow = k.piece_length_m / (0.1 * problem.speed_mps)
-        times.append(np.where(k.feasible, k.piece_time_s, slow).sum(axis=1))
-    pick = np.maximum if slower else np.minimum
-    return np.asarray(np.maximum(pick(times[0], times[1]), 1e-6), dtype=np.float64)
+        times.append(np.maximum(np.where(k.feasible, k.piece_time_s, slow).sum(axis=1), 1e-6))
+    return times[0], times[1]
+
+
+def travel_through_current_s(
+    problem: RouteProblem, currents: LambField, samples: int = 24, slower: bool = True
+) -> NDArray[np.float64]:
+    """Each edge's straight leg through ``currents``, the slower (or faster) of its two directions (s)."""
+    there, back = straight_leg_times_s(problem, currents, samples)
+    return np.asarray(np.maximum(there, back) if slower else np.minimum(there, back), dtype=np.float64)
 
 
 class PlannerError(RuntimeError):
