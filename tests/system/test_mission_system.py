@@ -351,3 +351,28 @@ def test_run_with_a_missing_scenario_exits_2_and_starts_nothing(tmp_path: Path) 
     assert done.stdout == ""
     assert not out.exists(), "the output folder was created"
     assert not endpoint_reachable(endpoint), "something listens on the endpoint"
+
+
+def test_up_detach_serves_a_mission_and_down_stops_everything(tmp_path: Path) -> None:
+    endpoint = free_endpoint()
+    command = [sys.executable, "-m", "auv_mission"]
+    up = subprocess.run(
+        [*command, "up", "--detach", "--endpoint", endpoint], capture_output=True, text=True, timeout=90
+    )
+    try:
+        assert up.returncode == 0, up.stderr
+        assert endpoint_reachable(endpoint)
+        again = subprocess.run(
+            [*command, "up", "--endpoint", endpoint], capture_output=True, text=True, timeout=30
+        )
+        assert again.returncode == 2  # the endpoint is taken: said at once, nothing started
+        assert "--endpoint" in again.stderr
+        summary = run_mission(ROOT / "scenarios" / "small.toml", 7, tmp_path, endpoint, show_progress=False)
+        assert summary["success"] is True
+        assert endpoint_reachable(endpoint)  # the mission used the running supervisor and left it up
+    finally:
+        down = subprocess.run(
+            [*command, "down", "--endpoint", endpoint], capture_output=True, text=True, timeout=60
+        )
+    assert down.returncode == 0, down.stderr
+    assert not endpoint_reachable(endpoint)
