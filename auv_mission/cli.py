@@ -200,8 +200,14 @@ def cmd_up(args: argparse.Namespace) -> int:
     import subprocess
     import time
 
-    from auv_mission.run import endpoint_reachable
-    from auv_mission.supervisor import Supervisor, pid_file, read_pid_file, until_signalled, write_pid_file
+    from auv_mission.supervisor import (
+        Supervisor,
+        endpoint_reachable,
+        pid_file,
+        read_pid_file,
+        until_signalled,
+        write_pid_file,
+    )
 
     if read_pid_file(args.endpoint) is not None or endpoint_reachable(args.endpoint):
         raise InputError("--endpoint", args.endpoint, "is in use (a supervisor runs there? auv-mission down)")
@@ -316,6 +322,16 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _recording(path: Path) -> Any:
+    """The recording at ``path`` (not MCAP: exit 2), with a warning when it was cut short."""
+    from auv_mission.recording import read_recording
+
+    recording = read_recording(path)
+    if not recording.complete:
+        print(f"{PROG}: warning: {recording.warning}", file=sys.stderr)
+    return recording
+
+
 def _replay_check(recording: Any) -> int:
     """``replay --check``: 0 when every reply comes back as recorded, else 1 with the differences."""
     from auv_mission.replay import check
@@ -332,11 +348,9 @@ def _replay_check(recording: Any) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from auv_mission.replay import load, mission_summary, publish
+    from auv_mission.replay import mission_summary, publish
 
-    recording = load(args.file)
-    if not recording.complete:
-        print(f"{PROG}: warning: {recording.warning}", file=sys.stderr)
+    recording = _recording(args.file)
     if args.speed <= 0:
         raise InputError("--speed", args.speed, "must be > 0")
     summary = mission_summary(recording)
@@ -344,7 +358,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         args.summary.write_text(json.dumps(summary, indent=1) + "\n")
     code = _replay_check(recording) if args.check else 0
     if args.publish:
-        from auv_mission.run import endpoint_reachable
+        from auv_mission.supervisor import endpoint_reachable
 
         if args.endpoint.startswith("tcp/") and not endpoint_reachable(args.endpoint):
             print(
@@ -375,11 +389,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from auv_mission.foxglove_export import export
-    from auv_mission.replay import load
 
-    recording = load(args.input)
-    if not recording.complete:
-        print(f"{PROG}: warning: {recording.warning}", file=sys.stderr)
+    recording = _recording(args.input)
     if args.output.resolve() == args.input.resolve():
         raise InputError("OUT.mcap", str(args.output), "must not be the input file")
     counts = export(recording, args.output)

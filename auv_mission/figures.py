@@ -7,6 +7,7 @@ Drawn with matplotlib's object API (``Figure``, no pyplot), so no global backend
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib import colormaps
@@ -141,41 +142,14 @@ def render_world(world: World, out: Path) -> Path:
     draw_currents(ax, world)
     draw_obstacles(ax, world)
     draw_graph(ax, world)
-    x0, x1, y0, y1 = world.seamap.extent_m
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
-    ticks = np.arange(0, max(x1, y1) + 1, 1000)
-    ax.set_xticks(ticks[ticks <= x1], [f"{t / 1000:g}" for t in ticks[ticks <= x1]])
-    ax.set_yticks(ticks[ticks <= y1], [f"{t / 1000:g}" for t in ticks[ticks <= y1]])
-    west, _, south, _ = world.frame.bounds_deg()
-    ax.set_xlabel(f"east (km) from {abs(west):.4f}° {'E' if west >= 0 else 'W'}")
-    ax.set_ylabel(f"north (km) from {abs(south):.4f}° {'S' if south < 0 else 'N'}")
+    _map_axes(ax, world)
     s = world.scenario
     ax.set_title(
         f"{s.name} (seed {s.seed}): {world.graph.number_of_nodes()} waypoints, "
         f"{len(world.task_edges())} tasks, {world.obstacles.count} obstacles, "
         f"{world.currents.count} vortices"
     )
-    ax.legend(
-        handles=[
-            Patch(color=LAND_RGB, label="land"),
-            Patch(color=BAND_RGB, label="uncertain coast band"),
-            Patch(color="#c0392b", alpha=0.7, label="obstacle (faint: appears later)"),
-            Line2D([], [], ls="--", color="#c0392b", label="sonar uncertainty"),
-            Line2D([], [], color="0.35", label="edge"),
-            Line2D([], [], marker="s", ls="", color="#e74c3c", mec="black", label="start"),
-            Line2D([], [], marker="s", ls="", color="#27ae60", mec="black", label="goal"),
-        ],
-        loc="upper left",
-        bbox_to_anchor=(1.01, 1.0),
-        fontsize=8,
-        framealpha=0.9,
-    )
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, bbox_inches="tight")
-    return out
+    return _legend_and_save(fig, ax, [Patch(color=BAND_RGB, label="uncertain coast band")], [], out)
 
 
 def render_path(problem: PathProblem, best: PathResult, grid: PathResult | None, out: Path) -> Path:
@@ -227,8 +201,8 @@ def render_path(problem: PathProblem, best: PathResult, grid: PathResult | None,
     return out
 
 
-def _mission_axes(ax: Axes, world: World) -> None:
-    """Limits, kilometre ticks and labels of the whole map (as :func:`render_world` sets them)."""
+def _map_axes(ax: Axes, world: World) -> None:
+    """Limits, kilometre ticks and labels of the whole map."""
     x0, x1, y0, y1 = world.seamap.extent_m
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
@@ -239,6 +213,25 @@ def _mission_axes(ax: Axes, world: World) -> None:
     west, _, south, _ = world.frame.bounds_deg()
     ax.set_xlabel(f"east (km) from {abs(west):.4f}° {'E' if west >= 0 else 'W'}")
     ax.set_ylabel(f"north (km) from {abs(south):.4f}° {'S' if south < 0 else 'N'}")
+
+
+def _legend_and_save(fig: Figure, ax: Axes, after_land: list[Any], before_ends: list[Any], out: Path) -> Path:
+    """The map's legend (land, obstacles, sonar, edges, start, goal) with extra entries, then the PNG."""
+    handles = [
+        Patch(color=LAND_RGB, label="land"),
+        *after_land,
+        Patch(color="#c0392b", alpha=0.7, label="obstacle (faint: appears later)"),
+        Line2D([], [], ls="--", color="#c0392b", label="sonar uncertainty"),
+        Line2D([], [], color="0.35", label="edge"),
+        *before_ends,
+        Line2D([], [], marker="s", ls="", color="#e74c3c", mec="black", label="start"),
+        Line2D([], [], marker="s", ls="", color="#27ae60", mec="black", label="goal"),
+    ]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, framealpha=0.9)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, bbox_inches="tight")
+    return out
 
 
 def render_mission(
@@ -278,32 +271,17 @@ def render_mission(
         ax.plot(flown[:, 0], flown[:, 1], lw=3.2, color="#0b3d91", solid_capstyle="round", zorder=11)
         ax.plot(*flown[0, :2], "o", ms=8, color="white", mec="#0b3d91", mew=2.0, zorder=12)
         ax.plot(*flown[-1, :2], "X", ms=11, color="#0b3d91", mec="white", zorder=12)
-    _mission_axes(ax, world)
+    _map_axes(ax, world)
     s = world.scenario
     if title is None:
         planned = f"{len(routes)} routes planned ({discarded} discarded)"
         title = f"{s.name} (seed {s.seed}): mission flown, {planned}"
     ax.set_title(title)
-    ax.legend(
-        handles=[
-            Patch(color=LAND_RGB, label="land"),
-            Patch(color="#c0392b", alpha=0.7, label="obstacle (faint: appears later)"),
-            Line2D([], [], ls="--", color="#c0392b", label="sonar uncertainty"),
-            Line2D([], [], color="0.35", label="edge"),
-            Line2D([], [], ls="--", lw=1.6, color="0.45", label="discarded route"),
-            Line2D([], [], lw=2.2, color="#17becf", label="final route"),
-            Line2D([], [], lw=3.2, color="#0b3d91", label="flown path"),
-            Line2D([], [], marker="o", ls="", color="white", mec="#0b3d91", mew=2.0, label="flight start"),
-            Line2D([], [], marker="X", ls="", color="#0b3d91", mec="white", ms=10, label="flight end"),
-            Line2D([], [], marker="s", ls="", color="#e74c3c", mec="black", label="start"),
-            Line2D([], [], marker="s", ls="", color="#27ae60", mec="black", label="goal"),
-        ],
-        loc="upper left",
-        bbox_to_anchor=(1.01, 1.0),
-        fontsize=8,
-        framealpha=0.9,
-    )
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, bbox_inches="tight")
-    return out
+    flown_handles = [
+        Line2D([], [], ls="--", lw=1.6, color="0.45", label="discarded route"),
+        Line2D([], [], lw=2.2, color="#17becf", label="final route"),
+        Line2D([], [], lw=3.2, color="#0b3d91", label="flown path"),
+        Line2D([], [], marker="o", ls="", color="white", mec="#0b3d91", mew=2.0, label="flight start"),
+        Line2D([], [], marker="X", ls="", color="#0b3d91", mec="white", ms=10, label="flight end"),
+    ]
+    return _legend_and_save(fig, ax, [], flown_handles, out)

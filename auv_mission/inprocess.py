@@ -5,74 +5,75 @@ against) and studies that need no recording.
 
 from __future__ import annotations
 
-import zlib
+from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any
 
-import numpy as np
-
-from common.path_problem import path_problem_from_dict
-from common.route_problem import route_problem_from_dict
-from common.scenario import Scenario, scenario_from_dict
-from services.path_planner.planner import plan_path
-from services.route_planner.planner import plan_route
+from common.bus import Handler
+from common.messages import Message
+from common.scenario import Scenario
+from services.path_planner.service import PathPlannerService
+from services.route_planner.service import RoutePlannerService
 from services.vehicle.flight import Terrain
 from services.vehicle.mission import Mission, MissionSetup
 from services.world.model import World, build_world
-from services.world.obstacles import sonar_contacts
+from services.world.service import WorldService
 
-
-def _done(value: dict[str, Any]) -> Future[dict[str, Any]]:
-    future: Future[dict[str, Any]] = Future()
-    future.set_result(value)
-    return future
+VEHICLE = "inprocess"
 
 
 class InProcessPlanners:
-    """:class:`services.vehicle.mission.Planners` calling the pure planners and the world directly.
+    """:class:`services.vehicle.mission.Planners` calling the services' own handlers in this process.
 
-    The replies are the bodies the services send (``route.reply``, ``path.reply``,
-    ``sonar.contacts``); the sonar draws from the same per-ping streams as the world service.
+    The same request and reply bodies as over the bus (``route.request`` -> ``route.reply``, ...),
+    answered by the same code (:class:`RoutePlannerService`, :class:`PathPlannerService` and
+    :class:`WorldService`'s sonar, with ``world`` put in as the vehicle's), without encoding them.
+    An error reply raises :class:`RuntimeError`, as a bus query would.
     """
 
     def __init__(self, world: World) -> None:
-        self.world = world
+        self.world_service = WorldService()
+        self.world_service.put(VEHICLE, world)
+        self.route_service = RoutePlannerService()
+        self.path_service = PathPlannerService()
+
+    @staticmethod
+    def _body(reply: Message) -> dict[str, Any]:
+        if reply.type == "error":
+            raise RuntimeError(reply.body["error"])
+        return reply.body
 
     def route(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]:
-        problem = route_problem_from_dict(request["problem"])
-        config = scenario_from_dict({"route_planner": request.get("config") or {}}).route_planner
-        rng = np.random.default_rng(request.get("seed") or 0)
-        result = plan_route(problem, request.get("planner") or "de", rng, config)
         return _done(
-            {"result": {**result.to_dict(), "message": result.message}, "edge_times_s": result.edge_times_s}
+            lambda: self._call(
+                self.route_service.plan, "route.request", request, time_s, "route_planner/plan"
+            )
         )
 
     def path(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]:
-        problem = path_problem_from_dict(request["problem"])
-        config = scenario_from_dict({"path_planner": request.get("config") or {}}).path_planner
-        rng = np.random.default_rng(request.get("seed") or 0)
-        r = plan_path(problem, rng, config, alternatives=2, planner=request.get("planner") or "firefly")
         return _done(
-            {
-                "points": r.points,
-                "time_s": r.time_s,
-                "length_m": r.length_m,
-                "violation": r.violation,
-                "violations": r.violations,
-                "safe": r.safe,
-                "cpu_s": r.cpu_s,
-                "reason": r.reason,
-                "alternatives": r.alternatives,
-            }
+            lambda: self._call(self.path_service.plan, "path.request", request, time_s, "path_planner/plan")
         )
 
     def sonar(self, position_m: list[float], time_s: float) -> dict[str, Any]:
-        s = self.world.scenario
-        seed = np.random.SeedSequence(s.seed, spawn_key=(zlib.crc32(b"sonar"), round(time_s * 1000)))
-        c = sonar_contacts(
-            self.world.obstacles, np.asarray(position_m), time_s, s.sonar, np.random.default_rng(seed)
+        return self._call(
+            self.world_service.sonar, "sonar.ping", {"position_m": position_m}, time_s, "world/sonar"
         )
-        return {"ids": c.ids, "centers_m": c.centers_m, "radii_m": c.radii_m}
+
+    def _call(
+        self, handler: Handler, kind: str, body: dict[str, Any], time_s: float, topic: str
+    ) -> dict[str, Any]:
+        return self._body(handler(Message(kind, body, time_s), f"auv/{VEHICLE}/{topic}"))
+
+
+def _done(compute: Callable[[], dict[str, Any]]) -> Future[dict[str, Any]]:
+    """A future already holding ``compute()``'s value, or the exception it raised."""
+    future: Future[dict[str, Any]] = Future()
+    try:
+        future.set_result(compute())
+    except Exception as exc:
+        future.set_exception(exc)
+    return future
 
 
 def setup_of(world: World) -> MissionSetup:

@@ -21,10 +21,8 @@ end: ``DIR/fig9.png``, ``fig10.png``, ``fig11.png`` (the paper's Fig. 9-11) and 
 from __future__ import annotations
 
 import csv
-import socket
 import statistics
 import threading
-import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
@@ -34,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from auv_mission.run import run_mission
-from auv_mission.supervisor import Supervisor
+from auv_mission.supervisor import Supervisor, free_endpoint
 from common.scenario import Scenario, load_scenario
 
 RUN_COLUMNS = (
@@ -88,20 +86,17 @@ EDGE_COLUMNS = (
 OPTIMUM_TIME_LIMIT_S = 30.0
 
 
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+Optimum = tuple[float, bool, int, int]
+"""``(weight, proved, nodes, edges)`` of one offline optimum."""
 
 
-def offline_optimum(
-    scenario: Scenario, time_limit_s: float = OPTIMUM_TIME_LIMIT_S, directed: bool = True
-) -> tuple[float, bool, int, int]:
-    """The best weight with perfect knowledge (module docstring): ``(weight, proved, nodes, edges)``.
+def offline_optima(scenario: Scenario, time_limit_s: float = OPTIMUM_TIME_LIMIT_S) -> tuple[Optimum, Optimum]:
+    """The best weight with perfect knowledge (module docstring), two ways: ``(directed, conservative)``.
 
-    ``directed``: each edge at its straight leg through the true current in the direction the
-    route takes it (the exact planner over directed arcs); else at the slower of its two
-    directions (what an undirected route model can promise, as the vehicle plans).
+    Directed: each edge at its straight leg through the true current in the direction the route
+    takes it (the exact planner over directed arcs). Conservative: each edge at the slower of its
+    two directions (what an undirected route model can promise, as the vehicle plans). One world
+    and one set of straight-leg times serve both.
     """
     from services.route_planner.exact import solve_exact
     from services.route_planner.routes import RouteGraph
@@ -111,25 +106,24 @@ def offline_optimum(
     world = build_world(scenario)
     problem = world.route_problem()
     there, back = straight_leg_times_s(problem, world.currents)
-    if directed:
-        problem = replace(problem, travel_s=np.minimum(there, back))  # lower bounds for the pruning
-        times = (there + problem.duration_s, back + problem.duration_s)
-        graph = RouteGraph.from_problem(problem)
-        result = solve_exact(graph, time_limit_s, directed_times_s=times)
-    else:
-        problem = replace(problem, travel_s=np.maximum(there, back))
-        graph = RouteGraph.from_problem(problem)
-        result = solve_exact(graph, time_limit_s)
-    route = np.asarray(result.route, dtype=np.intp)
-    weight = float(graph.weight[route[:-1], route[1:]].sum()) if len(route) > 1 else 0.0
-    return weight, bool(result.optimal), problem.node_count, problem.edge_count
+
+    def solve(travel_s: np.ndarray, directed: tuple[np.ndarray, np.ndarray] | None) -> Optimum:
+        graph = RouteGraph.from_problem(replace(problem, travel_s=travel_s))
+        result = solve_exact(graph, time_limit_s, directed_times_s=directed)
+        route = np.asarray(result.route, dtype=np.intp)
+        weight = float(graph.weight[route[:-1], route[1:]].sum()) if len(route) > 1 else 0.0
+        return weight, bool(result.optimal), problem.node_count, problem.edge_count
+
+    # Directed: the undirected times are the faster direction's, lower bounds for the pruning.
+    directed = solve(np.minimum(there, back), (there + problem.duration_s, back + problem.duration_s))
+    return directed, solve(np.maximum(there, back), None)
 
 
 def mission_row(
     seed: int,
     summary: dict[str, Any],
-    optimum: tuple[float, bool, int, int],
-    conservative: tuple[float, bool, int, int] = (0.0, False, 0, 0),
+    optimum: Optimum,
+    conservative: Optimum = (0.0, False, 0, 0),
 ) -> dict[str, Any]:
     """One line of ``runs.csv`` from a mission's summary and its two offline optima."""
     weight, proved, nodes, edges = optimum
@@ -244,8 +238,7 @@ def run_study(
                     show_progress=False,
                     figure=False,
                 )
-                optimum = offline_optimum(replace(base, seed=mission_seed))
-                conservative = offline_optimum(replace(base, seed=mission_seed), directed=False)
+                optimum, conservative = offline_optima(replace(base, seed=mission_seed))
                 summary["tasks_available"] = base.tasks.count
                 row = mission_row(mission_seed, summary, optimum, conservative)
                 appender.add([row])
@@ -255,8 +248,9 @@ def run_study(
             supervisor.stop()
 
     if todo:
-        with ThreadPoolExecutor(max_workers=max(1, min(jobs, len(todo)))) as pool:
-            list(pool.map(worker, range(max(1, min(jobs, len(todo))))))
+        workers = max(1, min(jobs, len(todo)))
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(worker, range(workers)))
     rows = read_rows(runs_csv)
     wanted = set(range(seed, seed + runs))
     return [r for r in rows if int(r["seed"]) in wanted]
@@ -265,21 +259,3 @@ def run_study(
 def read_rows(path: Path) -> list[dict[str, Any]]:
     with path.open(newline="") as f:
         return list(csv.DictReader(f))
-
-
-def numbers(rows: list[dict[str, Any]], column: str) -> np.ndarray:
-    values = [float(r[column]) for r in rows if r.get(column) not in ("", None)]
-    return np.asarray(values, dtype=float)
-
-
-def timed_study(
-    runs: int,
-    seed: int,
-    jobs: int,
-    out: Path,
-    scenario_file: Path | None,
-    on_mission: Callable[[dict[str, Any]], None],
-) -> tuple[list[dict[str, Any]], float]:
-    started = time.perf_counter()
-    rows = run_study(runs, seed, jobs, out, scenario_file, on_mission)
-    return rows, time.perf_counter() - started

@@ -15,12 +15,11 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from auv_mission.recording import RecordedMessage, Recording, read_recording
+from auv_mission.recording import RecordedMessage, Recording
 from common.bus import Bus, BusOptions
 from common.messages import Message, decode, encode
 
@@ -65,11 +64,6 @@ class CheckResult:
     @property
     def ok(self) -> bool:
         return not self.differences
-
-
-def load(path: Path) -> Recording:
-    """The recording (raises :class:`common.validation.InputError` if it is not MCAP)."""
-    return read_recording(path)
 
 
 def planner_pairs(recording: Recording) -> Iterator[tuple[str, Message, str, Message]]:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import queue
-import socket
 import sys
 import time
 from dataclasses import dataclass, field
@@ -20,24 +19,13 @@ from typing import Any
 
 from tqdm import tqdm
 
-from auv_mission.supervisor import Child, Supervisor, read_pid_file
-from common.bus import Bus, BusOptions, key
+from auv_mission.supervisor import Child, Supervisor, endpoint_reachable, read_pid_file, serve_command
+from common.bus import SERVICES, Bus, BusOptions, key
 from common.messages import Message, decode
 from common.scenario import Scenario, load_scenario
+from common.validation import InputError
 
 MISSION_TIMEOUT_S = 1800.0
-
-
-def endpoint_reachable(endpoint: str) -> bool:
-    """Whether something listens on a ``tcp/host:port`` endpoint."""
-    if not endpoint.startswith("tcp/"):
-        return False
-    host, _, port = endpoint[4:].rpartition(":")
-    try:
-        with socket.create_connection((host.strip("[]"), int(port)), timeout=0.5):
-            return True
-    except (OSError, ValueError):
-        return False
 
 
 @dataclass
@@ -97,10 +85,10 @@ def run_mission(
     try:
         bus = Bus(BusOptions(connect=(endpoint,), vehicle=vehicle))
         if own is None:  # a running supervisor: add a recorder for this mission
-            command = Supervisor(endpoint)._command("recorder", recorder_args)
+            command = serve_command("recorder", endpoint, recorder_args)
             extra = Child("recorder", command, out / "logs" / "recorder.log")
             extra.start()
-        _wait_for(bus, ("world", "route_planner", "path_planner", "vehicle", "recorder"))
+        bus.wait_for({*SERVICES, "recorder"})
         ready_s = time.perf_counter() - started
         summary = _fly(bus, scenario, text, mission, show_progress)
         _wait_for_recording(out / "mission.mcap", mission)
@@ -108,7 +96,7 @@ def run_mission(
         if bus is not None:
             bus.close()
         if extra is not None:
-            _stop_child(extra)
+            extra.stop(grace_s=10.0)
         if own is not None:
             own.stop()
     summary["wall_s_total"] = time.perf_counter() - started
@@ -132,25 +120,10 @@ def _wait_for_recording(path: Path, mission: str, timeout_s: float = 10.0) -> bo
                     message = m.message
                     if message is not None and message.body.get("mission") == mission:
                         return True
-        except Exception:  # not written yet, or mid-chunk: try again
+        except InputError:  # the recorder has not created the file yet
             pass
         time.sleep(0.25)
     return False
-
-
-def _wait_for(bus: Bus, names: tuple[str, ...], timeout_s: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        up = set()
-        for r in bus.session.liveliness().get("auv/@alive/**", timeout=1.0):
-            if r.ok is not None:
-                up.add(str(r.ok.key_expr).split("/")[2])
-        missing = set(names) - up
-        if not missing:
-            return
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"services not up after {timeout_s:g} s: {', '.join(sorted(missing))}")
-        time.sleep(0.1)
 
 
 def _fly(bus: Bus, scenario: Scenario, text: str, mission: str, show_progress: bool) -> dict[str, Any]:
@@ -188,18 +161,6 @@ def _fly(bus: Bus, scenario: Scenario, text: str, mission: str, show_progress: b
             elif message.type == "mission.summary":
                 return dict(message.body["summary"])
     raise TimeoutError(f"mission {mission} did not end within {MISSION_TIMEOUT_S:g} s of wall time")
-
-
-def _stop_child(child: Child) -> None:
-    import signal
-
-    child.signal(signal.SIGTERM)
-    if child.process is not None:
-        try:
-            child.process.wait(timeout=10.0)
-        except Exception:
-            child.signal(signal.SIGKILL)
-    child.close_log()
 
 
 def _figure(scenario: Scenario, summary: dict[str, Any], out: Path) -> None:

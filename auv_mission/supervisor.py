@@ -14,6 +14,7 @@ import contextlib
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -24,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from common.bus import SERVICES, Bus, BusOptions, alive_key
+from common.bus import SERVICES, Bus, BusOptions
 
 GRACE_S = 5.0
 
@@ -35,6 +36,30 @@ def runtime_dir() -> Path:
     path = Path(base) / f"auv-mission-{os.getuid()}"
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def free_endpoint() -> str:
+    """A ``tcp/127.0.0.1:<port>`` endpoint on a port free right now (for tests and studies)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def endpoint_reachable(endpoint: str) -> bool:
+    """Whether something listens on a ``tcp/host:port`` endpoint."""
+    if not endpoint.startswith("tcp/"):
+        return False
+    host, _, port = endpoint[4:].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=0.5):
+            return True
+    except (OSError, ValueError):
+        return False
+
+
+def serve_command(name: str, endpoint: str, extra: list[str] | None = None) -> list[str]:
+    """The command line of one child: ``python -m auv_mission serve NAME --connect ENDPOINT ...``."""
+    return [sys.executable, "-m", "auv_mission", "serve", name, "--connect", endpoint, *(extra or [])]
 
 
 def pid_file(endpoint: str) -> Path:
@@ -73,6 +98,25 @@ class Child:
             self._log_file.close()
             self._log_file = None
 
+    def stop(self, grace_s: float = GRACE_S) -> None:
+        """SIGTERM, SIGKILL if it still runs after ``grace_s``; its log closed."""
+        stop_all([self], grace_s)
+
+
+def stop_all(children: list[Child], grace_s: float = GRACE_S) -> None:
+    """SIGTERM every child at once, SIGKILL what is left after ``grace_s``, close the logs."""
+    for child in children:
+        child.signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for child in children:
+        while child.alive() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        child.signal(signal.SIGKILL)
+        if child.process is not None:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                child.process.wait(timeout=2.0)
+        child.close_log()
+
 
 @dataclass
 class Supervisor:
@@ -89,9 +133,6 @@ class Supervisor:
     _stopping: threading.Event = field(default_factory=threading.Event)
     _watcher: threading.Thread | None = None
 
-    def _command(self, name: str, extra: list[str]) -> list[str]:
-        return [sys.executable, "-m", "auv_mission", "serve", name, "--connect", self.endpoint, *extra]
-
     def start(self) -> None:
         """Open the router, start the children and the watcher."""
         self.bus = Bus(BusOptions(mode="router", connect=(), listen=(self.endpoint,)))
@@ -101,7 +142,7 @@ class Supervisor:
         for name in names:
             extra = (self.recorder_args or []) if name == "recorder" else []
             log = self.log_dir / f"{name}.log" if self.log_dir else None
-            child = Child(name, self._command(name, extra), log)
+            child = Child(name, serve_command(name, self.endpoint, extra), log)
             child.start()
             self.children.append(child)
         self._watcher = threading.Thread(target=self._watch, name="supervisor-watch", daemon=True)
@@ -118,22 +159,13 @@ class Supervisor:
 
     def alive(self) -> list[str]:
         """The services whose liveliness token is up."""
-        if self.bus is None:
-            return []
-        replies = self.bus.session.liveliness().get(alive_key("*"), timeout=1.0)
-        return sorted({str(r.ok.key_expr).split("/")[2] for r in replies if r.ok is not None})
+        return sorted(self.bus.alive()) if self.bus is not None else []
 
     def wait_ready(self, timeout_s: float = 60.0) -> None:
         """Block until every child announced itself; raises ``TimeoutError`` naming the missing ones."""
-        wanted = {c.name for c in self.children}
-        deadline = time.monotonic() + timeout_s
-        while True:
-            missing = wanted - set(self.alive())
-            if not missing:
-                return
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"services not up after {timeout_s:g} s: {', '.join(sorted(missing))}")
-            time.sleep(0.1)
+        if self.bus is None:
+            raise RuntimeError("the supervisor is not started")
+        self.bus.wait_for({c.name for c in self.children}, timeout_s)
 
     def child(self, name: str) -> Child:
         return next(c for c in self.children if c.name == name)
@@ -146,17 +178,7 @@ class Supervisor:
         services = [c for c in self.children if c.name != "recorder"]
         recorder = [c for c in self.children if c.name == "recorder"]
         for group in (services, recorder):  # the recorder last, so it sees everything
-            for child in group:
-                child.signal(signal.SIGTERM)
-            deadline = time.monotonic() + GRACE_S
-            for child in group:
-                while child.alive() and time.monotonic() < deadline:
-                    time.sleep(0.05)
-                child.signal(signal.SIGKILL)
-                if child.process is not None:
-                    with contextlib.suppress(subprocess.TimeoutExpired):
-                        child.process.wait(timeout=2.0)
-                child.close_log()
+            stop_all(group)
         if self.bus is not None:
             self.bus.close()
             self.bus = None

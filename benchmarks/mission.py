@@ -15,7 +15,6 @@ Prints (wall time, this machine):
 from __future__ import annotations
 
 import argparse
-import socket
 import statistics
 import tempfile
 import time
@@ -25,16 +24,10 @@ import numpy as np
 
 from auv_mission.inprocess import fly_in_process
 from auv_mission.run import run_mission
-from auv_mission.supervisor import Supervisor
+from auv_mission.supervisor import Supervisor, free_endpoint
 from common.bus import Bus, BusOptions, key
 from common.messages import Message
 from common.scenario import load_scenario
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def latency(endpoint: str, queries: int) -> dict[str, list[float]]:

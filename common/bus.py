@@ -166,9 +166,6 @@ class Bus:
         if self.session is not None and not self.session.is_closed():
             self.session.close()
 
-    def key(self, service: str, topic: str) -> str:
-        return key(self.options.vehicle, service, topic)
-
     def publish_bytes(self, key_expr: str, payload: bytes) -> None:
         with self._lock:
             publisher = self._publishers.get(key_expr)
@@ -198,10 +195,18 @@ class Bus:
         token = self.session.liveliness().declare_token(alive_key(service, f"{service}-{os.getpid()}"))
         self._keep.append(token)
 
-    def alive(self, service: str = "*", timeout_s: float = 1.0) -> list[str]:
-        """The live instances of ``service`` (their token keys' last chunk)."""
-        replies = self.session.liveliness().get(alive_key(service), timeout=timeout_s)
-        return sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok is not None)
+    def alive(self, timeout_s: float = 1.0) -> set[str]:
+        """The services (and the recorder) that have a live process: their liveliness tokens."""
+        replies = self.session.liveliness().get(alive_key("*"), timeout=timeout_s)
+        return {str(r.ok.key_expr).split("/")[2] for r in replies if r.ok is not None}
+
+    def wait_for(self, names: set[str], timeout_s: float = 60.0) -> None:
+        """Block until each of ``names`` is alive; ``TimeoutError`` names the missing ones."""
+        deadline = time.monotonic() + timeout_s
+        while missing := names - self.alive():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"services not up after {timeout_s:g} s: {', '.join(sorted(missing))}")
+            time.sleep(0.1)
 
     def serve(self, key_expr: str, handler: Handler, expect: tuple[str, ...] = ()) -> None:
         """Answer queries on ``key_expr`` with ``handler`` (module docstring)."""

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import tomllib
 import zlib
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -299,11 +300,7 @@ def load_scenario(path: Path | str | None = None, seed: int | None = None) -> Sc
         except tomllib.TOMLDecodeError as exc:
             raise InputError("--scenario", str(path), f"is not valid TOML ({exc})") from exc
         scenario = scenario_from_dict(data)
-    if seed is not None:
-        if seed < 0:
-            raise InputError("--seed", seed, "must be >= 0")
-        scenario = replace(scenario, seed=seed)
-    return scenario
+    return seeded(scenario, seed, "--seed")
 
 
 def scenario_from_toml(
@@ -317,12 +314,21 @@ def scenario_from_toml(
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(field_name, str(exc).splitlines()[0], "not valid TOML") from None
-    scenario = scenario_from_dict(data)
-    if seed is not None:
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise InputError("body.seed", seed, "must be an integer >= 0")
-        scenario = replace(scenario, seed=seed)
-    return scenario
+    return seeded(scenario_from_dict(data), seed, "body.seed")
+
+
+def seeded(scenario: Scenario, seed: int | None, field_name: str) -> Scenario:
+    """``scenario`` with its seed overridden (``None``: kept); a bad seed names ``field_name``."""
+    if seed is None:
+        return scenario
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(field_name, seed, "must be an integer >= 0")
+    return replace(scenario, seed=seed)
+
+
+def config_table(config: Any) -> dict[str, Any]:
+    """A config dataclass (flat, as ``[route_planner]``) as the TOML table that reads back to it."""
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(config).items()}
 
 
 def scenario_from_dict(data: object) -> Scenario:

@@ -43,7 +43,7 @@ from common.currents import LambField
 from common.kinematics import along_path
 from common.path_problem import currents_from_dict
 from common.route_problem import RouteProblem
-from common.scenario import Scenario
+from common.scenario import Scenario, config_table
 from common.tracks import Contacts, ObstacleTracks
 from services.vehicle.flight import Flight, Terrain, fly, positions_at
 
@@ -139,9 +139,11 @@ class Mission:
     _requests: int = 0
     _next_ping_s: float = 0.0
     _next_state_s: float = 0.0
+    _edge_of: dict[tuple[int, int], int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         s = self.setup
+        self._edge_of = {(min(a, b), max(a, b)): e for e, (a, b) in enumerate(s.problem.edges.tolist())}
         if s.scenario.mission.current_aware_times and s.problem.travel_s is None:
             known = currents_from_dict(s.currents_known)
             travel = travel_through_current_s(s.problem, known)
@@ -170,9 +172,7 @@ class Mission:
         return np.asarray(self.setup.problem.nodes_m[n], dtype=np.float64)
 
     def _edge_index(self, u: int, v: int) -> int:
-        e = self.setup.problem.edges
-        hit = np.flatnonzero(((e[:, 0] == u) & (e[:, 1] == v)) | ((e[:, 0] == v) & (e[:, 1] == u)))
-        return int(hit[0])
+        return self._edge_of[(min(u, v), max(u, v))]
 
     def _ping(self, position: NDArray[np.float64], time_s: float) -> None:
         body = self.planners.sonar([float(x) for x in position], time_s)
@@ -232,7 +232,7 @@ class Mission:
             and ring[:, 1].min() <= hi[1]
         ]
         v = s.vehicle
-        limits = {k: val for k, val in dataclasses.asdict(v).items() if k != "speed_mps"}
+        limits = {k: val for k, val in config_table(v).items() if k != "speed_mps"}
         blocked = self._map_window(lo, hi)
         problem = {
             "start": start.tolist(),
@@ -246,10 +246,7 @@ class Mission:
         }
         if blocked is not None:
             problem["map"] = blocked
-        config = {
-            k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(s.path_planner).items()
-        }
-        return {"problem": problem, "seed": self._seed(), "config": config}
+        return {"problem": problem, "seed": self._seed(), "config": config_table(s.path_planner)}
 
     def _map_window(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> dict[str, Any] | None:
         """The map's non-navigable cells over the box ``lo``-``hi`` (one cell more each side)."""
@@ -266,10 +263,8 @@ class Mission:
 
     def _route_request(self, node: int) -> dict[str, Any]:
         problem = self.setup.problem.rerouted(node, self.used, self.plannable_s)
-        body = problem.to_dict()
-        rp = self.setup.scenario.route_planner
-        config = {k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(rp).items()}
-        return {"problem": body, "planner": "de", "seed": self._seed(), "config": config}
+        config = config_table(self.setup.scenario.route_planner)
+        return {"problem": problem.to_dict(), "planner": "de", "seed": self._seed(), "config": config}
 
     def _ask(self, service: str, request: dict[str, Any]) -> Future[dict[str, Any]]:
         """Send a request; a planner that raises at once gives a failed future, like a bus error."""

@@ -43,8 +43,7 @@ class WorldService:
         body = request.body
         scenario = scenario_from_toml(body["scenario_toml"], body.get("seed"))
         world = build_world(scenario)
-        with self._lock:
-            self._worlds[vehicle] = world
+        self.put(vehicle, world)
         return request.reply(
             "world.loaded",
             {"scenario": scenario.name, "seed": scenario.seed, "summary": _plain(world.summary())},
@@ -126,6 +125,11 @@ class WorldService:
         if self._publish is not None:
             self._publish(key(vehicle, SERVICE, "contacts"), reply)
         return reply
+
+    def put(self, vehicle: str, world: World) -> None:
+        """Keep ``world`` as the world of ``vehicle`` (what ``load`` does once it is built)."""
+        with self._lock:
+            self._worlds[vehicle] = world
 
     def world(self, key_expr: str) -> World:
         """The world loaded for the vehicle of ``key_expr``, else an error naming the vehicle."""

@@ -9,7 +9,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
-import socket
 import subprocess
 import sys
 import threading
@@ -21,6 +20,7 @@ import pytest
 from auv_mission import replay
 from auv_mission.cli import main
 from auv_mission.recording import read_recording
+from auv_mission.supervisor import free_endpoint
 from common.bus import Bus, BusOptions
 
 GOLDEN = sorted((Path(__file__).resolve().parents[1] / "golden").glob("*.mcap"))
@@ -138,9 +138,7 @@ def test_a_file_that_is_not_mcap_exits_2(tmp_path: Path, capsys: pytest.CaptureF
 
 
 def test_publish_puts_every_message_back_on_the_bus() -> None:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    endpoint = free_endpoint()
     recording = read_recording(GOLDEN[0])
     got: list[str] = []
     lock = threading.Lock()
@@ -160,9 +158,7 @@ def test_publish_puts_every_message_back_on_the_bus() -> None:
 
 
 def test_publish_with_no_router_says_so_at_once(capsys: pytest.CaptureFixture[str]) -> None:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"  # closed again: nothing listens there
+    endpoint = free_endpoint()  # nothing listens there
     started = time.monotonic()
     assert main(["replay", str(GOLDEN[0]), "--publish", "--endpoint", endpoint]) == 1
     assert time.monotonic() - started < 10.0

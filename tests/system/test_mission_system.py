@@ -12,7 +12,6 @@ import json
 import os
 import queue
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -24,8 +23,8 @@ import numpy as np
 import pytest
 
 from auv_mission.recording import UNDECODABLE, read_recording
-from auv_mission.run import endpoint_reachable, run_mission
-from auv_mission.supervisor import Supervisor
+from auv_mission.run import run_mission
+from auv_mission.supervisor import Supervisor, endpoint_reachable, free_endpoint
 from common.bus import QUERIES, Bus, BusOptions, key
 from common.messages import Message, decode, encode
 
@@ -67,14 +66,6 @@ PATH_PROBLEM: dict[str, Any] = {
     "speed_mps": 2.0,
     "bounds": {"x_m": [0.0, 3500.0], "y_m": [0.0, 3500.0], "z_m": [0.0, 100.0]},
 }
-
-
-def free_endpoint() -> str:
-    """A ``tcp/127.0.0.1:<port>`` endpoint on a port nobody listens on now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = int(probe.getsockname()[1])
-    return f"tcp/127.0.0.1:{port}"
 
 
 def started_supervisor(supervisor: Supervisor) -> Supervisor:
