@@ -1,4 +1,4 @@
-# Deployment of auv-mission with Docker Compose: the layout of ../DESIGN.md on real machines.
+# Deployment of auv-mission with Docker Compose: the layout of docs/architecture.md on real machines.
 # A zenohd router (the official eclipse/zenoh image) and one container per service and the
 # recorder, all from the project image (Dockerfile, entry point `auv-mission`; `command:` is its
 # arguments), all connecting to the router with the same options. `mission` flies one mission

@@ -104,15 +104,46 @@ def main(argv: list[str]) -> int:
         return _run(PYTHON, "-m", "pytest", *rest)
     if action == "golden":
         return _golden()
-    for command in (
-        (BIN / "ruff", "check", "."),
-        (BIN / "ruff", "format", "--check", "."),
-        (BIN / "mypy",),
-    ):
+    for command in ((BIN / "ruff", "check", "."), (BIN / "ruff", "format", "--check", ".")):
         code = _run(*command)
         if code:
             return code
-    return 0
+    return _mypy()
+
+
+TYPECHECK = VENV / "typecheck"
+"""Where :func:`_mypy` lays the package out as it is installed (``pyproject.toml``'s package-dir)."""
+LAYOUT = {"auv_mission/common": "common", "auv_mission/services": "services"}
+
+
+def _typecheck_tree() -> Path:
+    """``.venv/typecheck/auv_mission``: links to each entry of ``auv_mission/`` plus ``common`` and
+    ``services`` under their import names. mypy cannot follow setuptools' editable import hook,
+    so it checks the package through this tree (made anew each time: new files are seen)."""
+    import shutil
+
+    shutil.rmtree(TYPECHECK, ignore_errors=True)
+    package = TYPECHECK / "auv_mission"
+    package.mkdir(parents=True)
+    for entry in (ROOT / "auv_mission").iterdir():
+        if entry.name != "__pycache__":
+            (package / entry.name).symlink_to(entry)
+    for name, folder in LAYOUT.items():
+        (TYPECHECK / name).symlink_to(ROOT / folder, target_is_directory=True)
+    return package
+
+
+def _mypy() -> int:
+    """mypy over the package (through :func:`_typecheck_tree`), tests, benchmarks and this file;
+    paths in its report are shown as the repository's own."""
+    _typecheck_tree()
+    result = subprocess.run([str(BIN / "mypy")], cwd=ROOT, capture_output=True, text=True)
+    prefix = f"{TYPECHECK.relative_to(ROOT)}/"
+    report = result.stdout + result.stderr
+    for name, folder in LAYOUT.items():
+        report = report.replace(prefix + name + "/", folder + "/")
+    print(report.replace(prefix, ""), end="")
+    return result.returncode
 
 
 if __name__ == "__main__":

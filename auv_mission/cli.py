@@ -1,4 +1,4 @@
-"""The ``auv-mission`` command (CONTRACTS.md).
+"""The ``auv-mission`` command (docs/contracts.md).
 
 Exit codes: 0 success, 2 bad input (one line on stderr naming the field and the value), 1 any
 other failure. ``--json`` prints one JSON document on stdout and nothing else there.
@@ -15,10 +15,10 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
-from common.validation import InputError, check_number
+from auv_mission.common.validation import InputError, check_number
 
 if TYPE_CHECKING:
-    from services.world.model import World
+    from auv_mission.services.world.model import World
 
 PROG = "auv-mission"
 PLANNER_NAMES = ("de", "exact")
@@ -30,8 +30,8 @@ def _scenario_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _world(args: argparse.Namespace) -> World:
-    from common.scenario import load_scenario
-    from services.world.model import build_world
+    from auv_mission.common.scenario import load_scenario
+    from auv_mission.services.world.model import build_world
 
     return build_world(load_scenario(args.scenario, args.seed))
 
@@ -70,7 +70,7 @@ def cmd_world_route_problem(args: argparse.Namespace) -> int:
 
 
 def cmd_world_extract_coastline(args: argparse.Namespace) -> int:
-    from services.world import coastline
+    from auv_mission.services.world import coastline
 
     data = coastline.extract((args.west, args.east, args.south, args.north), args.gshhg, args.max_level)
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -92,9 +92,9 @@ def json_lines(document: dict[str, Any]) -> str:
 
 
 def cmd_route(args: argparse.Namespace) -> int:
-    from common.route_problem import route_problem_from_dict
-    from common.scenario import load_scenario
-    from services.route_planner.planner import plan_route
+    from auv_mission.common.route_problem import route_problem_from_dict
+    from auv_mission.common.scenario import load_scenario
+    from auv_mission.services.route_planner.planner import plan_route
 
     problem = route_problem_from_dict(read_json(args.problem, "PROBLEM.json"))
     if args.seed is not None and args.seed < 0:
@@ -120,9 +120,9 @@ def cmd_route(args: argparse.Namespace) -> int:
 
 
 def cmd_path(args: argparse.Namespace) -> int:
-    from common.path_problem import path_problem_from_dict
-    from common.scenario import load_scenario
-    from services.path_planner.planner import plan_path
+    from auv_mission.common.path_problem import path_problem_from_dict
+    from auv_mission.common.scenario import load_scenario
+    from auv_mission.services.path_planner.planner import plan_path
 
     problem = path_problem_from_dict(read_json(args.problem, "PROBLEM.json"))
     if args.seed is not None and args.seed < 0:
@@ -180,8 +180,8 @@ def format_summary(summary: dict[str, Any]) -> str:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
+    from auv_mission.common.bus import options_from_args
     from auv_mission.supervisor import serve
-    from common.bus import options_from_args
 
     recorder: dict[str, Any] | None = None
     if args.name == "recorder":
@@ -311,7 +311,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         rows = run_study(args.runs, args.seed, args.jobs, args.out, args.scenario, progress)
     wall = time.perf_counter() - started if not already else None
     edges = [e for e in read_rows(args.out / "edges.csv") if int(e["seed"]) in {int(r["seed"]) for r in rows}]
-    from common.scenario import load_scenario
+    from auv_mission.common.scenario import load_scenario
 
     words = ["auv-mission", "montecarlo", "--runs", str(args.runs), "--seed", str(args.seed)]
     words += ["--jobs", str(args.jobs)] + (["--scenario", str(args.scenario)] if args.scenario else [])
@@ -399,7 +399,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line on stderr (CONTRACTS.md), exit code 2."""
+    """argparse, but a usage error is one line on stderr (docs/contracts.md), exit code 2."""
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
@@ -425,7 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--json", action="store_true", help="print one JSON document")
     render.set_defaults(func=cmd_world_render)
 
-    problem = world_commands.add_parser("route-problem", help="print the route problem (CONTRACTS.md)")
+    problem = world_commands.add_parser("route-problem", help="print the route problem (docs/contracts.md)")
     _scenario_options(problem)
     problem.add_argument("--out", type=Path, help="write it to this file instead of stdout")
     problem.set_defaults(func=cmd_world_route_problem)
@@ -444,7 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
     extract.add_argument("--out", type=Path, required=True, help="extract file to write (.npz)")
     extract.set_defaults(func=cmd_world_extract_coastline)
 
-    route = commands.add_parser("route", help="solve one route problem (CONTRACTS.md) in-process")
+    route = commands.add_parser("route", help="solve one route problem (docs/contracts.md) in-process")
     route.add_argument("problem", type=Path, metavar="PROBLEM.json", help="the route problem")
     route.add_argument("--planner", choices=PLANNER_NAMES, default="de", help="de (default) or exact")
     route.add_argument("--seed", type=int, help="seed of the DE planner (default 0)")
@@ -453,7 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
     route.add_argument("--json", action="store_true", help="print one JSON document")
     route.set_defaults(func=cmd_route)
 
-    path = commands.add_parser("path", help="solve one path problem (CONTRACTS.md) in-process")
+    path = commands.add_parser("path", help="solve one path problem (docs/contracts.md) in-process")
     path.add_argument("problem", type=Path, metavar="PROBLEM.json", help="the path problem")
     path.add_argument(
         "--planner", choices=("firefly", "grid"), default="firefly", help="firefly (default) or grid"
@@ -463,7 +463,7 @@ def build_parser() -> argparse.ArgumentParser:
     path.add_argument("--json", action="store_true", help="print one JSON document")
     path.set_defaults(func=cmd_path)
 
-    from common.bus import DEFAULT_ROUTER, add_bus_arguments
+    from auv_mission.common.bus import DEFAULT_ROUTER, add_bus_arguments
 
     run = commands.add_parser("run", help="fly one mission through the services (bus, recording, figure)")
     _scenario_options(run)
@@ -530,7 +530,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse ``argv`` and run the command; returns the exit code."""
-    from services.world.coastline import CoastlineDataError
+    from auv_mission.services.world.coastline import CoastlineDataError
 
     args = build_parser().parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func

@@ -19,10 +19,10 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
 from numpy.typing import NDArray
 
-from common.path_problem import PathProblem
-from services.path_planner.planner import PathResult
-from services.world.model import World
-from services.world.seamap import SeaMap
+from auv_mission.common.path_problem import PathProblem
+from auv_mission.services.path_planner.planner import PathResult
+from auv_mission.services.world.model import World
+from auv_mission.services.world.seamap import SeaMap
 
 LAND_RGB = (0.80, 0.74, 0.58)
 WATER_RGB = (0.86, 0.93, 1.00)

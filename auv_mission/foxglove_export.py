@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.recording import Recording
-from common.path_problem import currents_from_dict
 
 FRAME = "map"
 TOPICS = {

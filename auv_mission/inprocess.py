@@ -1,4 +1,4 @@
-"""The mission without the bus: the same :class:`services.vehicle.mission.Mission`, with the world
+"""The mission without the bus: the same :class:`auv_mission.services.vehicle.mission.Mission`, with the world
 and the planners called in this process. For tests, benchmarks (the reference the bus is measured
 against) and studies that need no recording.
 """
@@ -9,21 +9,21 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any
 
-from common.bus import Handler
-from common.messages import Message
-from common.scenario import Scenario
-from services.path_planner.service import PathPlannerService
-from services.route_planner.service import RoutePlannerService
-from services.vehicle.flight import Terrain
-from services.vehicle.mission import Mission, MissionSetup
-from services.world.model import World, build_world
-from services.world.service import WorldService
+from auv_mission.common.bus import Handler
+from auv_mission.common.messages import Message
+from auv_mission.common.scenario import Scenario
+from auv_mission.services.path_planner.service import PathPlannerService
+from auv_mission.services.route_planner.service import RoutePlannerService
+from auv_mission.services.vehicle.flight import Terrain
+from auv_mission.services.vehicle.mission import Mission, MissionSetup
+from auv_mission.services.world.model import World, build_world
+from auv_mission.services.world.service import WorldService
 
 VEHICLE = "inprocess"
 
 
 class InProcessPlanners:
-    """:class:`services.vehicle.mission.Planners` calling the services' own handlers in this process.
+    """:class:`~auv_mission.services.vehicle.mission.Planners` calling the services' handlers in-process.
 
     The same request and reply bodies as over the bus (``route.request`` -> ``route.reply``, ...),
     answered by the same code (:class:`RoutePlannerService`, :class:`PathPlannerService` and

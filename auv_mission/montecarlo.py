@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
+from auv_mission.common.scenario import Scenario, load_scenario
 from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, free_endpoint
-from common.scenario import Scenario, load_scenario
 
 RUN_COLUMNS = (
     "seed",
@@ -98,10 +98,10 @@ def offline_optima(scenario: Scenario, time_limit_s: float = OPTIMUM_TIME_LIMIT_
     two directions (what an undirected route model can promise, as the vehicle plans). One world
     and one set of straight-leg times serve both.
     """
-    from services.route_planner.exact import solve_exact
-    from services.route_planner.routes import RouteGraph
-    from services.vehicle.mission import straight_leg_times_s
-    from services.world.model import build_world
+    from auv_mission.services.route_planner.exact import solve_exact
+    from auv_mission.services.route_planner.routes import RouteGraph
+    from auv_mission.services.vehicle.mission import straight_leg_times_s
+    from auv_mission.services.world.model import build_world
 
     world = build_world(scenario)
     problem = world.route_problem()

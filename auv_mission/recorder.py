@@ -2,7 +2,7 @@
 into one MCAP file.
 
 Publications, and the requests and replies of every query (the services publish a copy of each on
-``<key>/request`` and ``<key>/reply``, :mod:`common.bus`), arrive here through one subscription
+``<key>/request`` and ``<key>/reply``, :mod:`auv_mission.common.bus`), arrive here through one subscription
 and go to :class:`auv_mission.recording.McapRecorder`, which flushes at least every second. The
 file's metadata holds the scenario (name, seed, file), the versions of the project and its main
 libraries and the git commit; the scenario file itself is an attachment.
@@ -17,8 +17,8 @@ import threading
 import time
 from pathlib import Path
 
+from auv_mission.common.bus import PREFIX, Bus
 from auv_mission.recording import McapRecorder
-from common.bus import PREFIX, Bus
 
 ROOT = Path(__file__).resolve().parent.parent
 

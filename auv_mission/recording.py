@@ -2,7 +2,8 @@
 
 :class:`McapRecorder` writes every payload it is given (a Zenoh key, the msgpack bytes, a log time)
 into an MCAP file: one channel per (key, message type) pair with the key as topic and ``msgpack`` as
-message encoding, one ``jsonschema`` schema per message type (:func:`common.messages.schema_json`).
+message encoding, one ``jsonschema`` schema per message type
+(:func:`auv_mission.common.messages.schema_json`).
 Payloads that are not valid messages (garbage a service answered with an error) are recorded too,
 on a ``(key, "undecodable")`` channel. A background thread ends the current chunk every
 ``flush_interval_s`` when something new was written, so a process killed with SIGKILL loses at
@@ -28,8 +29,8 @@ from mcap.records import Message as McapMessage
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
-from common.messages import Message, MessageError, decode, schema_json
-from common.validation import InputError
+from auv_mission.common.messages import Message, MessageError, decode, schema_json
+from auv_mission.common.validation import InputError
 
 _log = logging.getLogger(__name__)
 
@@ -313,7 +314,7 @@ def read_recording(path: Path) -> Recording:
     first error (end of file inside a record, a bad chunk) stops the reading: everything before
     it is kept, ``complete`` is False and ``warning`` says how many messages and bytes were read.
     A file that does not start with the MCAP magic, or cannot be opened, raises
-    :class:`common.validation.InputError`.
+    :class:`auv_mission.common.validation.InputError`.
     """
     path = Path(path)
     try:

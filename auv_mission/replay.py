@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from auv_mission.common.bus import Bus, BusOptions
+from auv_mission.common.messages import Message, decode, encode
 from auv_mission.recording import RecordedMessage, Recording
-from common.bus import Bus, BusOptions
-from common.messages import Message, decode, encode
 
 PORTABLE_ENV = {
     "NPY_DISABLE_CPU_FEATURES": "AVX512_ICL AVX512_SPR X86_V4",
@@ -135,8 +135,8 @@ def _show(value: Any) -> str:
 
 def check(recording: Recording, limit: int = 20) -> CheckResult:
     """Plan every recorded planner request again and compare (module docstring)."""
-    from services.path_planner.service import PathPlannerService
-    from services.route_planner.service import RoutePlannerService
+    from auv_mission.services.path_planner.service import PathPlannerService
+    from auv_mission.services.route_planner.service import RoutePlannerService
 
     handlers = {"route_planner": RoutePlannerService().plan, "path_planner": PathPlannerService().plan}
     checked = {s: 0 for s in PLANNERS}

@@ -19,11 +19,11 @@ from typing import Any
 
 from tqdm import tqdm
 
+from auv_mission.common.bus import SERVICES, Bus, BusOptions, key
+from auv_mission.common.messages import Message, decode
+from auv_mission.common.scenario import Scenario, load_scenario
+from auv_mission.common.validation import InputError
 from auv_mission.supervisor import Child, Supervisor, endpoint_reachable, read_pid_file, serve_command
-from common.bus import SERVICES, Bus, BusOptions, key
-from common.messages import Message, decode
-from common.scenario import Scenario, load_scenario
-from common.validation import InputError
 
 MISSION_TIMEOUT_S = 1800.0
 
@@ -167,7 +167,7 @@ def _figure(scenario: Scenario, summary: dict[str, Any], out: Path) -> None:
     import numpy as np
 
     from auv_mission.figures import render_mission
-    from services.world.model import build_world
+    from auv_mission.services.world.model import build_world
 
     world = build_world(scenario)
     routes = [(list(r["nodes"]), bool(r["discarded"])) for r in summary.get("routes", [])]

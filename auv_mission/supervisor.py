@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from common.bus import SERVICES, Bus, BusOptions
+from auv_mission.common.bus import SERVICES, Bus, BusOptions
 
 GRACE_S = 5.0
 
@@ -236,12 +236,12 @@ def serve(name: str, options: BusOptions, recorder_args: dict[str, Any] | None =
             run_recorder(bus, stop, **(recorder_args or {}))
             return 0
         if name == "world":
-            from services.world.service import run
+            from auv_mission.services.world.service import run
         elif name == "route_planner":
-            from services.route_planner.service import run
+            from auv_mission.services.route_planner.service import run
         elif name == "path_planner":
-            from services.path_planner.service import run
+            from auv_mission.services.path_planner.service import run
         else:
-            from services.vehicle.service import run
+            from auv_mission.services.vehicle.service import run
         run(bus, stop)
     return 0

@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
+from auv_mission.common.bus import Bus, BusOptions, key
+from auv_mission.common.messages import Message
+from auv_mission.common.scenario import load_scenario
 from auv_mission.inprocess import fly_in_process
 from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, free_endpoint
-from common.bus import Bus, BusOptions, key
-from common.messages import Message
-from common.scenario import load_scenario
 
 
 def latency(endpoint: str, queries: int) -> dict[str, list[float]]:

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from common.path_problem import PathProblem
-from common.scenario import CurrentsConfig
-from services.path_planner.planner import PathResult, plan_path
-from services.world.ocean import true_field
+from auv_mission.common.path_problem import PathProblem
+from auv_mission.common.scenario import CurrentsConfig
+from auv_mission.services.path_planner.planner import PathResult, plan_path
+from auv_mission.services.world.ocean import true_field
 
 BOX_M = 3500.0
 CURRENTS = replace(CurrentsConfig(), radius_m=(150.0, 500.0), center_margin_m=300.0)

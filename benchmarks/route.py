@@ -20,10 +20,10 @@ from dataclasses import replace
 import numpy as np
 from tqdm import tqdm
 
-from common.route_problem import RouteProblem
-from common.scenario import GraphConfig, RoutePlannerConfig, Scenario, TasksConfig
-from services.route_planner.planner import RouteResult, plan_route
-from services.world.model import build_world
+from auv_mission.common.route_problem import RouteProblem
+from auv_mission.common.scenario import GraphConfig, RoutePlannerConfig, Scenario, TasksConfig
+from auv_mission.services.route_planner.planner import RouteResult, plan_route
+from auv_mission.services.world.model import build_world
 
 PAPER = RoutePlannerConfig(greed=0.0, budget_aware=False, polish=False, patience=10**6, restarts=0)
 VARIANTS = [

@@ -18,14 +18,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from common.currents import LambField
-from common.geo import LocalFrame
-from common.scenario import WEIGHT_MODELS, load_scenario
-from services.world import coastline
-from services.world.graph import assign_tasks, edge_weight
-from services.world.model import build_world
-from services.world.ocean import true_field
-from services.world.seamap import rasterise
+from auv_mission.common.currents import LambField
+from auv_mission.common.geo import LocalFrame
+from auv_mission.common.scenario import WEIGHT_MODELS, load_scenario
+from auv_mission.services.world import coastline
+from auv_mission.services.world.graph import assign_tasks, edge_weight
+from auv_mission.services.world.model import build_world
+from auv_mission.services.world.ocean import true_field
+from auv_mission.services.world.seamap import rasterise
 
 POINTS = 1_000_000
 

@@ -31,8 +31,8 @@ from typing import Any
 
 import zenoh
 
-from common.messages import Message, MessageError, decode, encode, error_reply
-from common.validation import InputError
+from auv_mission.common.messages import Message, MessageError, decode, encode, error_reply
+from auv_mission.common.validation import InputError
 
 PREFIX = "auv"
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"

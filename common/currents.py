@@ -109,7 +109,7 @@ class LambField:
         )
 
     def to_dict(self) -> dict[str, object]:
-        """The ``currents`` object of CONTRACTS.md's path problem."""
+        """The ``currents`` object of docs/contracts.md's path problem."""
         out: dict[str, object] = {
             "lamb_vortices": [
                 {"center": [float(c[0]), float(c[1])], "radius_m": float(r), "strength": float(s)}

@@ -2,7 +2,7 @@
 
 The operating field is a box of a few kilometres, so the system works in a local tangent-plane
 frame: ``x`` east and ``y`` north in metres from the box's south-west corner, ``z`` depth in
-metres, positive down (CONTRACTS.md). The conversion is an equirectangular projection about the
+metres, positive down (docs/contracts.md). The conversion is an equirectangular projection about the
 box centre with the WGS84 radii of curvature at the centre latitude: over a 10 km box it keeps
 distances to within about 2 parts in 10^5 (well under a metre), far below the 50 m map cell.
 """

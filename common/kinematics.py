@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from common.currents import LambField
+from auv_mission.common.currents import LambField
 
 
 @dataclass(frozen=True, eq=False)

@@ -6,8 +6,9 @@ pairs a query with its reply. numpy arrays travel as ``{"__ndarray__": [dtype, s
 (numeric and boolean dtypes only, little-endian). :func:`decode` checks the envelope, that the type
 is known and of a supported version, and that the body has every required field with the right
 kind of value; it raises :class:`MessageError` naming the field and the value, never anything else.
-Deeper checks (a route or path problem) are the domain decoders' (``common.route_problem``,
-``common.path_problem``), which raise :class:`common.validation.InputError` the same way.
+Deeper checks (a route or path problem) are the domain decoders'
+(``auv_mission.common.route_problem``, ``auv_mission.common.path_problem``), which raise
+:class:`auv_mission.common.validation.InputError` the same way.
 
 :data:`TYPES` is the schema table: one entry per message type with its version, the fields of its
 body and what each holds. The recorder writes it into each MCAP file as the schema of the channels.
@@ -147,19 +148,19 @@ TYPES: dict[str, MessageType] = _types(
         "route.request",
         1,
         {"problem": "map", "planner": "str?", "seed": "int?", "config": "map?", "time_limit_s": "number?"},
-        "Plan a route (CONTRACTS.md route problem).",
+        "Plan a route (docs/contracts.md route problem).",
     ),
     MessageType(
         "route.reply",
         1,
         {"result": "map", "edge_times_s": "list"},
-        "A route (CONTRACTS.md output) and the expected time of each of its edges.",
+        "A route (docs/contracts.md output) and the expected time of each of its edges.",
     ),
     MessageType(
         "path.request",
         1,
         {"problem": "map", "planner": "str?", "seed": "int?", "config": "map?", "alternatives": "int?"},
-        "Plan a path (CONTRACTS.md path problem).",
+        "Plan a path (docs/contracts.md path problem).",
     ),
     MessageType(
         "path.reply",

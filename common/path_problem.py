@@ -1,9 +1,9 @@
-"""The path problem of CONTRACTS.md: read, validated and held as arrays.
+"""The path problem of docs/contracts.md: read, validated and held as arrays.
 
 Start and goal waypoints, the vehicle's speed through the water, the bounds of the search box,
 the current (Lamb vortices of eq. 5, optionally a uniform stream), spherical obstacles (already
 grown by their uncertainty, if the caller wants them avoided with a margin) and optional land
-polygons. Beyond CONTRACTS.md a problem may carry ``"cell_m"`` (the land raster's cell, default
+polygons. Beyond docs/contracts.md a problem may carry ``"cell_m"`` (the land raster's cell, default
 25 m), ``"limits"`` (the vehicle limits of section 3.3, as in a scenario's ``[vehicle]``) and
 ``"map"``: a raster of cells the path must keep out of (the world's land *and* uncertain coastal
 band, what the vehicle's simulator treats as a collision), as ``{"origin_m": [x, y], "cell_m": c,
@@ -18,10 +18,10 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
-from common.currents import LambField
-from common.geometry import land_mask
-from common.scenario import VehicleConfig, vehicle_config
-from common.validation import Fields, InputError, check_vector
+from auv_mission.common.currents import LambField
+from auv_mission.common.geometry import land_mask
+from auv_mission.common.scenario import VehicleConfig, vehicle_config
+from auv_mission.common.validation import Fields, InputError, check_vector
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,7 +80,7 @@ class PathProblem:
 
 
 def path_problem_from_dict(data: object) -> PathProblem:
-    """Validate the JSON document of CONTRACTS.md; a bad field raises :class:`InputError`."""
+    """Validate the JSON document of docs/contracts.md; a bad field raises :class:`InputError`."""
     root = Fields(data)
     start = np.array(root.vector("start", 3))
     goal = np.array(root.vector("goal", 3))
@@ -146,7 +146,7 @@ def _map(root: Fields) -> tuple[NDArray[np.bool_] | None, tuple[float, float], f
 
 
 def currents_from_dict(data: object, name: str = "currents") -> LambField:
-    """The ``currents`` object of CONTRACTS.md's path problem, validated."""
+    """The ``currents`` object of docs/contracts.md's path problem, validated."""
     return _currents(Fields(data, name))
 
 

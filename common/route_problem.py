@@ -1,9 +1,9 @@
-"""The route problem of CONTRACTS.md: read, validated and held as arrays.
+"""The route problem of docs/contracts.md: read, validated and held as arrays.
 
 The world writes it, the route planners solve it, the vehicle sends it again (from where it is,
 without the edges already used, with the time that is left) when it re-routes (section 4.3).
 
-Beyond CONTRACTS.md a problem may carry ``"excluded_edges": [[u, v], ...]``: edges a route must
+Beyond docs/contracts.md a problem may carry ``"excluded_edges": [[u, v], ...]``: edges a route must
 not use (those already flown). Edge weights are the problem's own: an edge's explicit
 ``"weight"``, else eq. 3 (``priority / risk`` for a task edge, ``plain_edge_weight`` otherwise).
 Edge times are eq. 3 too: ``length / speed + duration``.
@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from common.validation import Fields, InputError, check_vector
+from auv_mission.common.validation import Fields, InputError, check_vector
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,7 @@ class RouteProblem:
         return np.array([(int(a), int(b)) in keys for a, b in zip(lo, hi, strict=True)], dtype=bool)
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON document of CONTRACTS.md (with every edge's explicit weight)."""
+        """The JSON document of docs/contracts.md (with every edge's explicit weight)."""
         edges = []
         for e, (u, v) in enumerate(self.edges):
             task = (
@@ -119,7 +119,7 @@ class RouteProblem:
 
 
 def route_problem_from_dict(data: object) -> RouteProblem:
-    """Validate the JSON document of CONTRACTS.md; a bad field raises :class:`InputError`."""
+    """Validate the JSON document of docs/contracts.md; a bad field raises :class:`InputError`."""
     root = Fields(data)
     raw_nodes = root.raw("nodes")
     if not isinstance(raw_nodes, list) or not raw_nodes:

@@ -7,7 +7,7 @@ the paper's setting (sections 2-5), so an empty file is the paper's mission; ``s
 spells them all out. The format is documented field by field in ``docs/scenario.md``.
 
 Reading validates everything: an unknown field, a wrong type or a value out of range raises
-:class:`common.validation.InputError` naming the dotted field and the value (exit code 2).
+:class:`auv_mission.common.validation.InputError` naming the dotted field and the value (exit code 2).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from common.validation import Fields, InputError, check_vector
+from auv_mission.common.validation import Fields, InputError, check_vector
 
 Interval = tuple[float, float]
 Point2 = tuple[float, float]

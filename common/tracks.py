@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from common.scenario import SonarConfig
+from auv_mission.common.scenario import SonarConfig
 
 
 @dataclass(frozen=True, eq=False)

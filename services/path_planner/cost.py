@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from common.kinematics import along_path
-from common.path_problem import PathProblem
+from auv_mission.common.kinematics import along_path
+from auv_mission.common.path_problem import PathProblem
 
 TERMS = ("depth", "surge", "sway", "pitch", "yaw_rate", "current", "land", "obstacle")
 WEIGHTS = np.array([1e3, 1e4, 1e4, 1e4, 1e5, 1e6, 1e6, 1e6])
@@ -47,7 +47,7 @@ class PathCosts:
 
     @property
     def violation(self) -> NDArray[np.float64]:
-        """The total weighted violation (CONTRACTS.md's ``violation``)."""
+        """The total weighted violation (docs/contracts.md's ``violation``)."""
         return np.asarray(self.violations @ WEIGHTS, dtype=np.float64)
 
     @property

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from common.scenario import PathPlannerConfig
-from services.path_planner.bspline import curves
-from services.path_planner.cost import PathCosts, PathEvaluator
+from auv_mission.common.scenario import PathPlannerConfig
+from auv_mission.services.path_planner.bspline import curves
+from auv_mission.services.path_planner.cost import PathCosts, PathEvaluator
 
 SEARCH_SAMPLES = 48
 """Samples per path while optimising (the result is resampled finer)."""

@@ -2,7 +2,8 @@
 
 The bounds are covered by square cells (``cell_m``, default 25 m); the vehicle may move from a
 cell centre to any of its 16 neighbours (the 8 adjacent and the 8 a knight's move away). A move
-costs the time to fly it through the current at its midpoint (:func:`common.kinematics.along_path`,
+costs the time to fly it through the current at its midpoint
+(:func:`auv_mission.common.kinematics.along_path`,
 the vehicle holding its water speed and steering along the move) and does not exist where the
 current beats the vehicle, where the current along or across it pushes surge or sway past the
 vehicle's limits (the limits the Firefly planner pays for; dropped if no path keeps them), or
@@ -20,9 +21,9 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from common.kinematics import along_path
-from common.path_problem import PathProblem
-from services.path_planner.cost import PathEvaluator
+from auv_mission.common.kinematics import along_path
+from auv_mission.common.path_problem import PathProblem
+from auv_mission.services.path_planner.cost import PathEvaluator
 
 MOVES = np.array(
     [

@@ -13,15 +13,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from common.path_problem import PathProblem
-from common.scenario import PathPlannerConfig
-from services.path_planner.bspline import curves, fit_inner
-from services.path_planner.cost import TERMS, PathEvaluator
-from services.path_planner.firefly import optimise
-from services.path_planner.grid import grid_path
+from auv_mission.common.path_problem import PathProblem
+from auv_mission.common.scenario import PathPlannerConfig
+from auv_mission.services.path_planner.bspline import curves, fit_inner
+from auv_mission.services.path_planner.cost import TERMS, PathEvaluator
+from auv_mission.services.path_planner.firefly import optimise
+from auv_mission.services.path_planner.grid import grid_path
 
 MAX_SPACING_M = 10.0
-"""CONTRACTS.md: the returned path is sampled at most this far apart."""
+"""docs/contracts.md: the returned path is sampled at most this far apart."""
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ class PathResult:
     alternatives: list[NDArray[np.float64]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON document of CONTRACTS.md (``auv-mission path --json``)."""
+        """The JSON document of docs/contracts.md (``auv-mission path --json``)."""
         return {
             "points": np.round(self.points, 3).tolist(),
             "time_s": self.time_s,

@@ -1,6 +1,6 @@
 """The path planner on the bus: ``auv/*/path_planner/plan``, stateless.
 
-A ``path.request`` carries the path problem of CONTRACTS.md, and optionally the planner
+A ``path.request`` carries the path problem of docs/contracts.md, and optionally the planner
 (``"firefly"`` or ``"grid"``), a seed, a ``[path_planner]`` config table and how many next-best
 alternatives to return (default 2); the ``path.reply`` carries the path sampled at most 10 m apart,
 its time through the current, its violation terms and the alternatives. A bad field is an error
@@ -13,12 +13,12 @@ import threading
 
 import numpy as np
 
-from common.bus import QUERIES, Bus, Handlers, serve_until
-from common.messages import Message
-from common.path_problem import path_problem_from_dict
-from common.scenario import PathPlannerConfig, scenario_from_dict
-from common.validation import InputError, seed_of, within
-from services.path_planner.planner import PLANNERS, plan_path
+from auv_mission.common.bus import QUERIES, Bus, Handlers, serve_until
+from auv_mission.common.messages import Message
+from auv_mission.common.path_problem import path_problem_from_dict
+from auv_mission.common.scenario import PathPlannerConfig, scenario_from_dict
+from auv_mission.common.validation import InputError, seed_of, within
+from auv_mission.services.path_planner.planner import PLANNERS, plan_path
 
 SERVICE = "path_planner"
 DEFAULT_ALTERNATIVES = 2
@@ -63,7 +63,7 @@ class PathPlannerService:
 
 
 def handlers(service: PathPlannerService | None = None) -> Handlers:
-    """Each topic's handler and the request types it accepts (from :data:`common.bus.QUERIES`)."""
+    """Each topic's handler and the request types it accepts (from :data:`auv_mission.common.bus.QUERIES`)."""
     s = service if service is not None else PathPlannerService()
     return {"plan": (s.plan, (QUERIES[(SERVICE, "plan")][0],))}
 

@@ -11,7 +11,7 @@ turns the whole population into routes at once. One generation, all individuals 
 - **selection (eq. 21):** the mutant and the trial are each compared with the parent, and the
   best of the three goes on (the paper's Fig. 7), ties to the newcomer.
 
-Our additions, each switchable for the benchmark (:class:`common.scenario.RoutePlannerConfig`):
+Our additions, each switchable for the benchmark (:class:`auv_mission.common.scenario.RoutePlannerConfig`):
 the budget-aware decoder (``budget_aware``), a decoder that leans towards edges with much weight
 per second (``greed``), local improvement of the final best routes (``polish``,
 :mod:`local_search`), and after ``patience`` generations without improvement a restart that keeps
@@ -26,9 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from common.scenario import RoutePlannerConfig
-from services.route_planner.local_search import improve
-from services.route_planner.routes import (
+from auv_mission.common.scenario import RoutePlannerConfig
+from auv_mission.services.route_planner.local_search import improve
+from auv_mission.services.route_planner.routes import (
     Decoded,
     RouteGraph,
     better,

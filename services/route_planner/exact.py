@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import csr_matrix, vstack
 
-from services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph
+from auv_mission.services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph
 
 TIE_BREAK = 1e-4
 """Weight the whole budget is worth in the objective: breaks ties towards using more of it."""

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph, objective_value
+from auv_mission.services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph, objective_value
 
 MAX_PAIR_SIDE = 300
 """Moves per side (time-freeing, gaining) considered for pairs: at most 300 x 300 pairs a round."""

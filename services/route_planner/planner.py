@@ -12,18 +12,18 @@ from typing import Any
 
 import numpy as np
 
-from common.route_problem import RouteProblem
-from common.scenario import RoutePlannerConfig
-from services.route_planner.de import DifferentialEvolution
-from services.route_planner.exact import solve_exact
-from services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph
+from auv_mission.common.route_problem import RouteProblem
+from auv_mission.common.scenario import RoutePlannerConfig
+from auv_mission.services.route_planner.de import DifferentialEvolution
+from auv_mission.services.route_planner.exact import solve_exact
+from auv_mission.services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph
 
 PLANNERS = ("de", "exact")
 
 
 @dataclass(frozen=True)
 class RouteResult:
-    """A planned route and how it was found (the output of CONTRACTS.md, plus diagnostics).
+    """A planned route and how it was found (the output of docs/contracts.md, plus diagnostics).
 
     ``edge_times_s`` are the expected times of the route's edges (eq. 3): the vehicle's ``T_exp``.
     """
@@ -42,7 +42,7 @@ class RouteResult:
     message: str = ""
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON document of CONTRACTS.md (``auv-mission route --json``)."""
+        """The JSON document of docs/contracts.md (``auv-mission route --json``)."""
         return {
             "nodes": self.nodes,
             "weight": self.weight,

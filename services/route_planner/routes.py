@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from common.route_problem import RouteProblem
+from auv_mission.common.route_problem import RouteProblem
 
 TIME_TOLERANCE_S = 1e-6
 """Route times within this of the budget count as within it (float sums)."""

@@ -1,8 +1,8 @@
 """The route planner on the bus: ``auv/*/route_planner/plan``, stateless.
 
-A ``route.request`` carries the route problem of CONTRACTS.md, and optionally the planner
+A ``route.request`` carries the route problem of docs/contracts.md, and optionally the planner
 (``"de"`` or ``"exact"``), a seed, a ``[route_planner]`` config table and the exact planner's time
-limit; the ``route.reply`` carries the route (CONTRACTS.md output plus the planner's message) and
+limit; the ``route.reply`` carries the route (docs/contracts.md output plus the planner's message) and
 the expected time of each of its edges. A bad field is an error reply naming it under ``body.``.
 """
 
@@ -12,12 +12,12 @@ import threading
 
 import numpy as np
 
-from common.bus import QUERIES, Bus, Handlers, serve_until
-from common.messages import Message
-from common.route_problem import route_problem_from_dict
-from common.scenario import RoutePlannerConfig, scenario_from_dict
-from common.validation import InputError, check_number, seed_of, within
-from services.route_planner.planner import PLANNERS, plan_route
+from auv_mission.common.bus import QUERIES, Bus, Handlers, serve_until
+from auv_mission.common.messages import Message
+from auv_mission.common.route_problem import route_problem_from_dict
+from auv_mission.common.scenario import RoutePlannerConfig, scenario_from_dict
+from auv_mission.common.validation import InputError, check_number, seed_of, within
+from auv_mission.services.route_planner.planner import PLANNERS, plan_route
 
 SERVICE = "route_planner"
 
@@ -52,7 +52,7 @@ class RoutePlannerService:
 
 
 def handlers(service: RoutePlannerService | None = None) -> Handlers:
-    """Each topic's handler and the request types it accepts (from :data:`common.bus.QUERIES`)."""
+    """Each topic's handler and the request types it accepts (from :data:`auv_mission.common.bus.QUERIES`)."""
     s = service if service is not None else RoutePlannerService()
     return {"plan": (s.plan, (QUERIES[(SERVICE, "plan")][0],))}
 

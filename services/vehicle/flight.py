@@ -3,7 +3,7 @@
 The planners see the vehicle's estimate of the current and the obstacles it knows of; the
 vehicle flies through the truth. :func:`fly` takes a polyline (any spacing: it is first densified
 so that no step exceeds :data:`MAX_STEP_M`) and moves along it piece by piece as
-:func:`common.kinematics.along_path` does (eq. 6, 7, 9-11): the vehicle holds its speed through
+:func:`auv_mission.common.kinematics.along_path` does (eq. 6, 7, 9-11): the vehicle holds its speed through
 the water ``V`` and steers so that its ground track follows the piece, and on a piece with unit
 tangent ``T`` in the true current ``c`` its ground speed is
 
@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from common.currents import LambField
-from common.kinematics import along_path
+from auv_mission.common.currents import LambField
+from auv_mission.common.kinematics import along_path
 
 MAX_STEP_M = 10.0
 """The longest step (m) between two samples the simulator flies; coarser input is densified."""
@@ -202,7 +202,7 @@ def fly(points_m: ArrayLike, terrain: Terrain, speed_mps: float, start_time_s: f
     """Fly the polyline ``points_m (M, 3)`` through ``terrain`` at water speed ``speed_mps``.
 
     The path is densified to steps of at most :data:`MAX_STEP_M`, flown piece by piece in the
-    true current (eq. 9-11 through :func:`common.kinematics.along_path`), starting at mission time
+    true current (eq. 9-11 through :func:`auv_mission.common.kinematics.along_path`), starting at mission time
     ``start_time_s``, and cut at the first collision sample (module docstring).
     """
     if not np.isfinite(start_time_s):

@@ -10,7 +10,7 @@ goal within the time budget, then, edge by edge:
    already used, takes the remaining time, and asks for a new route from the waypoint it is at
    (at most once per waypoint; the paper's re-routing);
 3. it asks for the next edge's path and flies this one through the *true* world
-   (:func:`services.vehicle.flight.fly`), pinging the sonar as it goes: a ping that shows an
+   (:func:`auv_mission.services.vehicle.flight.fly`), pinging the sonar as it goes: a ping that shows an
    obstacle across the rest of the path stops it there and the rest is planned again from where
    it is;
 4. after the edge (and its task) it re-routes if the rest of the route no longer fits the time.
@@ -39,13 +39,13 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from common.currents import LambField
-from common.kinematics import along_path
-from common.path_problem import currents_from_dict
-from common.route_problem import RouteProblem
-from common.scenario import Scenario, config_table
-from common.tracks import Contacts, ObstacleTracks
-from services.vehicle.flight import Flight, Terrain, fly, positions_at
+from auv_mission.common.currents import LambField
+from auv_mission.common.kinematics import along_path
+from auv_mission.common.path_problem import currents_from_dict
+from auv_mission.common.route_problem import RouteProblem
+from auv_mission.common.scenario import Scenario, config_table
+from auv_mission.common.tracks import Contacts, ObstacleTracks
+from auv_mission.services.vehicle.flight import Flight, Terrain, fly, positions_at
 
 
 class Planners(Protocol):
@@ -84,7 +84,7 @@ def straight_leg_times_s(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Each edge's straight leg through ``currents``, from ``u`` to ``v`` and back (s).
 
-    All edges at once, as paths of ``samples`` points (:func:`common.kinematics.along_path`); a
+    All edges at once, as paths of ``samples`` points (:func:`auv_mission.common.kinematics.along_path`); a
     leg the current makes impossible counts at a tenth of the speed, as the path cost prices it.
     """
     a, b = problem.nodes_m[problem.edges[:, 0]], problem.nodes_m[problem.edges[:, 1]]
@@ -210,7 +210,7 @@ class Mission:
     def path_request(
         self, start: NDArray[np.float64], goal: NDArray[np.float64], time_s: float
     ) -> dict[str, Any]:
-        """The path problem of CONTRACTS.md for one leg, with what the vehicle knows at ``time_s``."""
+        """The path problem of docs/contracts.md for one leg, with what the vehicle knows at ``time_s``."""
         s = self.setup.scenario
         width, height = self.setup.size_m
         margin = s.mission.path_margin_m

@@ -5,7 +5,7 @@ A ``mission.start`` request carries the scenario (TOML text; empty for the paper
 optionally a seed and a mission id. The vehicle answers ``mission.started`` at once and flies the
 mission in a thread of its own (one at a time: a second start while one flies is an error reply):
 it asks the world to build the scenario's world, takes the map, the current estimate, the graph
-and the truth its simulator flies through, and runs :class:`services.vehicle.mission.Mission`
+and the truth its simulator flies through, and runs :class:`auv_mission.services.vehicle.mission.Mission`
 with the planners reached over the bus (queries with a timeout and retries; paths planned ahead
 in a second thread). Events go to ``vehicle/events``, states to ``vehicle/state`` and the summary
 to ``vehicle/summary``; a mission that cannot go on ends with outcome ``"error"`` and the reason.
@@ -22,20 +22,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from common.bus import Bus, key
-from common.messages import Message
-from common.path_problem import currents_from_dict
-from common.route_problem import route_problem_from_dict
-from common.scenario import Scenario, scenario_from_toml
-from common.validation import InputError
-from services.vehicle.flight import Terrain
-from services.vehicle.mission import Mission, MissionSetup
+from auv_mission.common.bus import Bus, key
+from auv_mission.common.messages import Message
+from auv_mission.common.path_problem import currents_from_dict
+from auv_mission.common.route_problem import route_problem_from_dict
+from auv_mission.common.scenario import Scenario, scenario_from_toml
+from auv_mission.common.validation import InputError
+from auv_mission.services.vehicle.flight import Terrain
+from auv_mission.services.vehicle.mission import Mission, MissionSetup
 
 SERVICE = "vehicle"
 
 
 class BusPlanners:
-    """:class:`services.vehicle.mission.Planners` over the bus for one vehicle."""
+    """:class:`auv_mission.services.vehicle.mission.Planners` over the bus for one vehicle."""
 
     def __init__(self, bus: Bus, vehicle: str, timeout_s: float, mission: str) -> None:
         self.bus, self.vehicle, self.timeout_s, self.mission = bus, vehicle, timeout_s, mission

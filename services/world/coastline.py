@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.path import Path as MplPath
 from numpy.typing import NDArray
 
-from common.geo import LocalFrame
+from auv_mission.common.geo import LocalFrame
 
 BUILTIN_EXTRACT = Path(__file__).with_name("data") / "gshhg_f_gulf_st_vincent.npz"
 """The shipped extract: GSHHG 2.3.6 full resolution, levels 1-4, 137.4-138.9 E, 35.8-34.0 S."""

@@ -1,4 +1,4 @@
-"""The waypoint graph with prioritised tasks (eq. 1-4) and its route problem (CONTRACTS.md).
+"""The waypoint graph with prioritised tasks (eq. 1-4) and its route problem (docs/contracts.md).
 
 - **Waypoints (eq. 4):** uniform over the navigable water of the map, depth uniform in a range.
 - **Edges (the connection rule):** the Delaunay triangulation of the waypoints' horizontal
@@ -19,10 +19,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import Delaunay, QhullError
 
-from common.route_problem import RouteProblem, Task
-from common.scenario import GraphConfig, TasksConfig
-from common.validation import InputError
-from services.world.seamap import SeaMap
+from auv_mission.common.route_problem import RouteProblem, Task
+from auv_mission.common.scenario import GraphConfig, TasksConfig
+from auv_mission.common.validation import InputError
+from auv_mission.services.world.seamap import SeaMap
 
 
 def edge_weight(task: Task | None, model: str, plain_edge_weight: float = 1.0) -> float:
@@ -239,7 +239,7 @@ def route_problem(
     speed_mps: float,
     plain_edge_weight: float,
 ) -> RouteProblem:
-    """The route problem of CONTRACTS.md; every edge carries the world's explicit weight."""
+    """The route problem of docs/contracts.md; every edge carries the world's explicit weight."""
     nodes = np.array([graph.nodes[i]["pos"] for i in range(graph.number_of_nodes())], dtype=float)
     edges = sorted(graph.edges(data=True))
     tasks = [data["task"] for _, _, data in edges]

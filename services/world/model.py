@@ -1,7 +1,7 @@
 """The whole operating field of one scenario: the truth the world service owns.
 
-:func:`build_world` assembles, from a :class:`common.scenario.Scenario`, the map raster of the real
-coastline, the true current and the vehicle's estimate of it, the waypoint graph with its tasks,
+:func:`build_world` assembles, from a :class:`auv_mission.common.scenario.Scenario`, the map raster
+of the real coastline, the true current and the vehicle's estimate of it, the waypoint graph with its tasks,
 the start and goal, and the true obstacles. Each part draws from its own named random stream of
 the scenario seed, so the same seed gives the same world.
 """
@@ -15,22 +15,22 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from common.currents import LambField
-from common.geo import LocalFrame
-from common.route_problem import RouteProblem
-from common.scenario import Scenario
-from common.validation import InputError
-from services.world import coastline as coast
-from services.world.graph import (
+from auv_mission.common.currents import LambField
+from auv_mission.common.geo import LocalFrame
+from auv_mission.common.route_problem import RouteProblem
+from auv_mission.common.scenario import Scenario
+from auv_mission.common.validation import InputError
+from auv_mission.services.world import coastline as coast
+from auv_mission.services.world.graph import (
     assign_tasks,
     choose_start_goal,
     generate_nodes_and_edges,
     route_problem,
     task_graph,
 )
-from services.world.obstacles import Obstacles, random_obstacles
-from services.world.ocean import estimated_field, true_field
-from services.world.seamap import SeaMap, rasterise
+from auv_mission.services.world.obstacles import Obstacles, random_obstacles
+from auv_mission.services.world.ocean import estimated_field, true_field
+from auv_mission.services.world.seamap import SeaMap, rasterise
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,7 +56,7 @@ class World:
         return sorted((u, v) for u, v, t in self.graph.edges(data="task") if t is not None)
 
     def route_problem(self) -> RouteProblem:
-        """The route problem of CONTRACTS.md for the whole mission."""
+        """The route problem of docs/contracts.md for the whole mission."""
         s = self.scenario
         return route_problem(
             self.graph,

@@ -7,7 +7,7 @@ what the sonar reported:
 - :func:`sonar_contacts`: every present obstacle whose surface is within the sonar range of the
   vehicle gives a contact with its centre and radius blurred by Gaussian noise. Data association
   is taken as solved: a contact carries the id of the obstacle it came from.
-- :class:`common.tracks.ObstacleTracks` (the vehicle's knowledge, so in ``common``): the running
+- :class:`auv_mission.common.tracks.ObstacleTracks` (the vehicle's knowledge, so in ``common``): the running
   estimate per obstacle and its uncertainty radius, which planners avoid.
 """
 
@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from common.scenario import ObstaclesConfig, SonarConfig
-from common.tracks import Contacts, ObstacleTracks
-from common.validation import InputError
-from services.world.seamap import SeaMap
+from auv_mission.common.scenario import ObstaclesConfig, SonarConfig
+from auv_mission.common.tracks import Contacts, ObstacleTracks
+from auv_mission.common.validation import InputError
+from auv_mission.services.world.seamap import SeaMap
 
 
 @dataclass(frozen=True, eq=False)

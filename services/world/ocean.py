@@ -1,7 +1,7 @@
 """Random current fields as in the paper (12 Lamb vortices, eq. 5) and the vehicle's estimate.
 
 The paper draws "a random distribution of 12 Lamb vortices" without giving ranges; ours are in
-:class:`common.scenario.CurrentsConfig` and docs/world.md. The one rule that matters for the
+:class:`auv_mission.common.scenario.CurrentsConfig` and docs/world.md. The one rule that matters for the
 planners is that the current never beats the vehicle: the sum is capped at ``max_speed_mps``.
 """
 
@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from common.currents import LAMB_PEAK_FACTOR, LambField
-from common.scenario import CurrentsConfig
+from auv_mission.common.currents import LAMB_PEAK_FACTOR, LambField
+from auv_mission.common.scenario import CurrentsConfig
 
 CAP_GRID = 200
 """Points per side of the grid on which the field's peak speed is checked against the cap."""

@@ -23,8 +23,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from common.geo import LocalFrame
-from common.geometry import land_mask
+from auv_mission.common.geo import LocalFrame
+from auv_mission.common.geometry import land_mask
 
 COAST_BAND_MAX_VALUE = 0.3
 """The largest value of an uncertain coastal cell (section 2)."""

@@ -16,12 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from common.bus import QUERIES, Bus, Handler, Handlers, key, serve_until
-from common.messages import Message
-from common.scenario import scenario_from_toml
-from common.validation import InputError, check_number, check_vector
-from services.world.model import World, build_world
-from services.world.obstacles import sonar_contacts
+from auv_mission.common.bus import QUERIES, Bus, Handler, Handlers, key, serve_until
+from auv_mission.common.messages import Message
+from auv_mission.common.scenario import scenario_from_toml
+from auv_mission.common.validation import InputError, check_number, check_vector
+from auv_mission.services.world.model import World, build_world
+from auv_mission.services.world.obstacles import sonar_contacts
 
 SERVICE = "world"
 SONAR_STREAM = zlib.crc32(b"sonar")
@@ -165,7 +165,7 @@ def _plain(value: Any) -> Any:
 
 
 def handlers(service: WorldService | None = None) -> Handlers:
-    """Each topic's handler and the request types it accepts (from :data:`common.bus.QUERIES`)."""
+    """Each topic's handler and the request types it accepts (from :data:`auv_mission.common.bus.QUERIES`)."""
     s = service if service is not None else WorldService()
     table: dict[str, Handler] = {
         "load": s.load,

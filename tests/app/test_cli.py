@@ -1,4 +1,4 @@
-"""The ``auv-mission`` command: what CONTRACTS.md promises of it."""
+"""The ``auv-mission`` command: what docs/contracts.md promises of it."""
 
 from __future__ import annotations
 

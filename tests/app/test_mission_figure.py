@@ -7,11 +7,11 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
+from auv_mission.common.scenario import load_scenario
 from auv_mission.figures import render_mission
 from auv_mission.inprocess import setup_of
-from common.scenario import load_scenario
-from services.vehicle.flight import fly
-from services.world.model import build_world
+from auv_mission.services.vehicle.flight import fly
+from auv_mission.services.world.model import build_world
 
 ROOT = Path(__file__).resolve().parents[2]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

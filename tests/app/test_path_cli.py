@@ -1,4 +1,4 @@
-"""`auv-mission path` and the path problem schema: CONTRACTS.md's output and bad input."""
+"""`auv-mission path` and the path problem schema: docs/contracts.md's output and bad input."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from typing import Any
 import pytest
 
 from auv_mission.cli import main
-from common.path_problem import path_problem_from_dict
-from common.validation import InputError
+from auv_mission.common.path_problem import path_problem_from_dict
+from auv_mission.common.validation import InputError
 
 GOOD: dict[str, Any] = {
     "start": [200.0, 200.0, 10.0],

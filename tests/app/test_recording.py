@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+from auv_mission.common.messages import Message, encode, schema_json
+from auv_mission.common.validation import InputError
 from auv_mission.recording import (
     UNDECODABLE,
     UNDECODABLE_SCHEMA,
@@ -20,8 +22,6 @@ from auv_mission.recording import (
     Recording,
     read_recording,
 )
-from common.messages import Message, encode, schema_json
-from common.validation import InputError
 
 ROOT = Path(__file__).resolve().parents[2]
 T0 = 1_700_000_000_000_000_000
@@ -319,7 +319,7 @@ KILLED_CHILD = """
 import sys, time
 from pathlib import Path
 from auv_mission.recording import McapRecorder
-from common.messages import Message, encode
+from auv_mission.common.messages import Message, encode
 recorder = McapRecorder(Path(sys.argv[1]), {"run": {"kind": "killed"}}, flush_interval_s=0.1)
 for i in range(50):
     recorder.write("auv/vehicle/state", encode(Message("empty", {})), 1000 + i)

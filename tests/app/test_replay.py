@@ -19,9 +19,9 @@ import pytest
 
 from auv_mission import replay
 from auv_mission.cli import main
+from auv_mission.common.bus import Bus, BusOptions
 from auv_mission.recording import read_recording
 from auv_mission.supervisor import free_endpoint
-from common.bus import Bus, BusOptions
 
 GOLDEN = sorted((Path(__file__).resolve().parents[1] / "golden").glob("*.mcap"))
 
@@ -76,7 +76,7 @@ def test_golden_missions_replay_with_check(path: Path) -> None:
 
 
 def test_a_changed_planner_parameter_fails_the_check() -> None:
-    change = "import services.path_planner.firefly as f\nf.SEARCH_SAMPLES -= 8"
+    change = "import auv_mission.services.path_planner.firefly as f\nf.SEARCH_SAMPLES -= 8"
     done = portable(check_code(GOLDEN[0], change))
     assert done.returncode == 1
     assert "differences (first ones)" in done.stderr

@@ -1,4 +1,4 @@
-"""``auv-mission route PROBLEM.json``: what CONTRACTS.md promises of it."""
+"""``auv-mission route PROBLEM.json``: what docs/contracts.md promises of it."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from auv_mission.cli import main
-from common.route_problem import RouteProblem, route_problem_from_dict
+from auv_mission.common.route_problem import RouteProblem, route_problem_from_dict
 
 PLANNERS = ("de", "exact")
 CONTRACT_KEYS = {"nodes", "weight", "time_s", "tasks", "feasible", "cpu_s", "optimal"}

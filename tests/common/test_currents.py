@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common.currents import LAMB_PEAK_FACTOR, LambField, lamb_peak_speed_mps
+from auv_mission.common.currents import LAMB_PEAK_FACTOR, LambField, lamb_peak_speed_mps
 
 
 def single(x0: float = 0.0, y0: float = 0.0, radius: float = 100.0, strength: float = 1000.0) -> LambField:

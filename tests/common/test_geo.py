@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.geo import LocalFrame, radii_of_curvature_m
+from auv_mission.common.geo import LocalFrame, radii_of_curvature_m
 
 FRAME = LocalFrame(-34.85, 138.49, 10_000.0, 10_000.0)
 

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common.currents import LambField
-from common.kinematics import along_path
+from auv_mission.common.currents import LambField
+from auv_mission.common.kinematics import along_path
 
 STILL = LambField(np.zeros((0, 2)), np.zeros(0), np.zeros(0))
 

@@ -1,4 +1,4 @@
-"""The route problem of CONTRACTS.md: ``route_problem_from_dict`` and :class:`RouteProblem`."""
+"""The route problem of docs/contracts.md: ``route_problem_from_dict`` and :class:`RouteProblem`."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from common.route_problem import RouteProblem, route_problem_from_dict
-from common.validation import InputError
+from auv_mission.common.route_problem import RouteProblem, route_problem_from_dict
+from auv_mission.common.validation import InputError
 
 Doc = dict[str, Any]
 Mutation = Callable[[Doc], None]

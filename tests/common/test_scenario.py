@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from auv_mission.cli import main
-from common.scenario import (
+from auv_mission.common.scenario import (
     GraphConfig,
     ObstacleSpec,
     Scenario,
@@ -21,9 +21,9 @@ from common.scenario import (
     load_scenario,
     scenario_from_dict,
 )
-from common.validation import InputError
-from services.world.graph import Task
-from services.world.model import build_world
+from auv_mission.common.validation import InputError
+from auv_mission.services.world.graph import Task
+from auv_mission.services.world.model import build_world
 
 # Three nodes in open water of the default box (its west half is Gulf St Vincent).
 NODES3 = [[500.0, 1000.0, 10.0], [1500.0, 4000.0, 20.0], [2500.0, 8000.0, 30.0]]

@@ -6,7 +6,7 @@ import dataclasses
 import re
 from pathlib import Path
 
-from common.scenario import Scenario, load_scenario
+from auv_mission.common.scenario import Scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 

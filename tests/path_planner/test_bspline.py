@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
-from services.path_planner.bspline import basis_matrix, clamped_knots, curves
+from auv_mission.services.path_planner.bspline import basis_matrix, clamped_knots, curves
 
 
 @settings(max_examples=30, deadline=None)

@@ -8,10 +8,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from common.path_problem import path_problem_from_dict
-from common.scenario import PathPlannerConfig
-from services.path_planner.cost import PathEvaluator
-from services.path_planner.planner import MAX_SPACING_M, plan_path
+from auv_mission.common.path_problem import path_problem_from_dict
+from auv_mission.common.scenario import PathPlannerConfig
+from auv_mission.services.path_planner.cost import PathEvaluator
+from auv_mission.services.path_planner.planner import MAX_SPACING_M, plan_path
 
 BASE: dict[str, Any] = {
     "start": [200.0, 200.0, 10.0],

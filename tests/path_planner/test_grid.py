@@ -7,10 +7,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from common.path_problem import path_problem_from_dict
-from services.path_planner.cost import PathEvaluator
-from services.path_planner.grid import grid_path
-from services.path_planner.planner import MAX_SPACING_M, plan_path
+from auv_mission.common.path_problem import path_problem_from_dict
+from auv_mission.services.path_planner.cost import PathEvaluator
+from auv_mission.services.path_planner.grid import grid_path
+from auv_mission.services.path_planner.planner import MAX_SPACING_M, plan_path
 
 BASE: dict[str, Any] = {
     "start": [200.0, 200.0, 10.0],
@@ -125,7 +125,7 @@ def test_paths_keep_out_of_the_blocked_cells_of_a_map() -> None:
     ],
 )
 def test_a_bad_map_names_its_field(bad: dict[str, Any], field: str) -> None:
-    from common.validation import InputError
+    from auv_mission.common.validation import InputError
 
     with pytest.raises(InputError) as err:
         path_problem_from_dict({**BASE, "map": bad})
@@ -133,7 +133,7 @@ def test_a_bad_map_names_its_field(bad: dict[str, Any], field: str) -> None:
 
 
 def test_a_waypoint_in_a_blocked_map_cell_is_bad_input() -> None:
-    from common.validation import InputError
+    from auv_mission.common.validation import InputError
 
     wall = _walled_map()
     wall["blocked"][4][4] = 1  # the start, (200, 200), is in cell (4, 4)

@@ -8,10 +8,10 @@ import msgpack
 import numpy as np
 import pytest
 
-from common.bus import Bus
-from common.messages import Message, decode, encode
-from services.path_planner.planner import MAX_SPACING_M
-from services.path_planner.service import handlers
+from auv_mission.common.bus import Bus
+from auv_mission.common.messages import Message, decode, encode
+from auv_mission.services.path_planner.planner import MAX_SPACING_M
+from auv_mission.services.path_planner.service import handlers
 
 BUS = Bus(session=object())  # answer() needs no session: nothing is opened
 KEY = "auv/auv1/path_planner/plan"

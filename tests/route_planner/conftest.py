@@ -7,7 +7,7 @@ import itertools
 import networkx as nx
 import numpy as np
 
-from common.route_problem import RouteProblem
+from auv_mission.common.route_problem import RouteProblem
 
 
 def random_problem(

@@ -13,9 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from common.route_problem import RouteProblem
-from services.route_planner.exact import solve_exact
-from services.route_planner.routes import RouteGraph
+from auv_mission.common.route_problem import RouteProblem
+from auv_mission.services.route_planner.exact import solve_exact
+from auv_mission.services.route_planner.routes import RouteGraph
 
 
 def directed_brute_force(

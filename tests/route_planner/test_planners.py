@@ -11,11 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_routes import assert_simple_usable_path
 
-from common.scenario import RoutePlannerConfig
-from services.route_planner.de import DifferentialEvolution
-from services.route_planner.exact import solve_exact
-from services.route_planner.planner import plan_route
-from services.route_planner.routes import RouteGraph
+from auv_mission.common.scenario import RoutePlannerConfig
+from auv_mission.services.route_planner.de import DifferentialEvolution
+from auv_mission.services.route_planner.exact import solve_exact
+from auv_mission.services.route_planner.planner import plan_route
+from auv_mission.services.route_planner.routes import RouteGraph
 
 
 @settings(max_examples=30, deadline=None)

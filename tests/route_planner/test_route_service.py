@@ -8,9 +8,9 @@ import msgpack
 import pytest
 from conftest import random_problem
 
-from common.bus import Bus
-from common.messages import Message, decode, encode
-from services.route_planner.service import handlers
+from auv_mission.common.bus import Bus
+from auv_mission.common.messages import Message, decode, encode
+from auv_mission.services.route_planner.service import handlers
 
 BUS = Bus(session=object())  # answer() needs no session: nothing is opened
 KEY = "auv/auv1/route_planner/plan"

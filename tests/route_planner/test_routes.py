@@ -10,9 +10,9 @@ from conftest import random_problem
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from common.route_problem import RouteProblem
-from services.route_planner.local_search import improve
-from services.route_planner.routes import RouteGraph, decode, feasible, route_totals, scores
+from auv_mission.common.route_problem import RouteProblem
+from auv_mission.services.route_planner.local_search import improve
+from auv_mission.services.route_planner.routes import RouteGraph, decode, feasible, route_totals, scores
 
 
 def assert_simple_usable_path(route: list[int], problem: RouteProblem) -> None:

@@ -1,7 +1,7 @@
 """System tests: the real service processes on loopback, talking through a Zenoh router.
 
 Each supervisor hosts its router on a free TCP port of 127.0.0.1 (multicast scouting and shared
-memory are off in :class:`common.bus.BusOptions`) and starts the services as child processes.
+memory are off in :class:`auv_mission.common.bus.BusOptions`) and starts the services as child processes.
 One supervisor is shared by the tests that do not disturb it (a whole mission, a late mission,
 every queryable); the kill test has its own. Fixtures stop every child even when a test fails.
 """
@@ -22,11 +22,11 @@ from typing import Any
 import numpy as np
 import pytest
 
+from auv_mission.common.bus import QUERIES, Bus, BusOptions, key
+from auv_mission.common.messages import Message, decode, encode
 from auv_mission.recording import UNDECODABLE, read_recording
 from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, endpoint_reachable, free_endpoint
-from common.bus import QUERIES, Bus, BusOptions, key
-from common.messages import Message, decode, encode
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = ROOT / "scenarios" / "small.toml"

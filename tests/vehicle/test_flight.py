@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from common.currents import LambField
-from services.vehicle.flight import MAX_STEP_M, Flight, Terrain, densify, fly, positions_at
+from auv_mission.common.currents import LambField
+from auv_mission.services.vehicle.flight import MAX_STEP_M, Flight, Terrain, densify, fly, positions_at
 
 CELL_M = 100.0
 SPEED = 2.0

@@ -22,14 +22,14 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
+from auv_mission.common.currents import LambField
+from auv_mission.common.path_problem import currents_from_dict
+from auv_mission.common.route_problem import RouteProblem, route_problem_from_dict
+from auv_mission.common.scenario import Scenario, load_scenario
 from auv_mission.inprocess import InProcessPlanners, fly_in_process, setup_of
-from common.currents import LambField
-from common.path_problem import currents_from_dict
-from common.route_problem import RouteProblem, route_problem_from_dict
-from common.scenario import Scenario, load_scenario
-from services.vehicle.flight import Terrain
-from services.vehicle.mission import Mission, MissionSetup, travel_through_current_s
-from services.world.model import World, build_world
+from auv_mission.services.vehicle.flight import Terrain
+from auv_mission.services.vehicle.mission import Mission, MissionSetup, travel_through_current_s
+from auv_mission.services.world.model import World, build_world
 
 SMALL = Path(__file__).resolve().parents[2] / "scenarios" / "small.toml"
 SPEED = 2.0
@@ -120,7 +120,7 @@ MAX_REQUESTS = 50
 
 @dataclass
 class FakePlanners:
-    """:class:`services.vehicle.mission.Planners` from three functions; remembers what it was asked."""
+    """The mission's ``Planners`` from three functions; remembers what it was asked."""
 
     route_fn: Callable[[Reply], Future[Reply]]
     path_fn: Callable[[Reply], Future[Reply]]

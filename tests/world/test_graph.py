@@ -11,9 +11,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from common.scenario import GraphConfig, Scenario, load_scenario
-from services.world.graph import Task, edge_weight, segments_clear
-from services.world.model import World, build_world
+from auv_mission.common.scenario import GraphConfig, Scenario, load_scenario
+from auv_mission.services.world.graph import Task, edge_weight, segments_clear
+from auv_mission.services.world.model import World, build_world
 
 
 @pytest.fixture(scope="module")

@@ -8,10 +8,16 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from common.scenario import ObstaclesConfig, ObstacleSpec, SonarConfig, load_scenario
-from common.validation import InputError
-from services.world.model import World, build_world
-from services.world.obstacles import Contacts, Obstacles, ObstacleTracks, random_obstacles, sonar_contacts
+from auv_mission.common.scenario import ObstaclesConfig, ObstacleSpec, SonarConfig, load_scenario
+from auv_mission.common.validation import InputError
+from auv_mission.services.world.model import World, build_world
+from auv_mission.services.world.obstacles import (
+    Contacts,
+    Obstacles,
+    ObstacleTracks,
+    random_obstacles,
+    sonar_contacts,
+)
 
 EXACT = SonarConfig(range_m=400.0, position_sigma_m=0.0, radius_sigma_m=0.0)
 """A noiseless sonar: contacts carry the true centre and radius."""

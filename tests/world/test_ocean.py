@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from common.currents import lamb_peak_speed_mps
-from common.scenario import CurrentsConfig, VortexSpec
-from services.world.ocean import estimated_field, true_field
+from auv_mission.common.currents import lamb_peak_speed_mps
+from auv_mission.common.scenario import CurrentsConfig, VortexSpec
+from auv_mission.services.world.ocean import estimated_field, true_field
 
 
 def test_random_field_as_in_the_paper() -> None:

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from common.geo import LocalFrame
-from services.world import coastline
-from services.world.seamap import COAST_BAND_MAX_VALUE, SeaMap, rasterise
+from auv_mission.common.geo import LocalFrame
+from auv_mission.services.world import coastline
+from auv_mission.services.world.seamap import COAST_BAND_MAX_VALUE, SeaMap, rasterise
 
 FRAME = LocalFrame(-34.85, 138.49, 10_000.0, 10_000.0)
 
@@ -147,7 +147,7 @@ def test_builtin_extract_covers_the_default_box(shore: coastline.Coastline) -> N
 def test_scanline_fill_matches_matplotlib_point_in_polygon(shore: coastline.Coastline) -> None:
     from matplotlib.path import Path as MplPath
 
-    from common.geometry import land_mask
+    from auv_mission.common.geometry import land_mask
 
     rings = [ring for level, ring in shore.to_local(FRAME) if level == 1]
     x = (np.arange(137, dtype=np.float64) + 0.5) * 73.0  # a cell size that lines up with nothing

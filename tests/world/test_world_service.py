@@ -9,9 +9,9 @@ import msgpack
 import numpy as np
 import pytest
 
-from common.bus import Bus
-from common.messages import Message, decode, encode
-from services.world.service import WorldService, handlers
+from auv_mission.common.bus import Bus
+from auv_mission.common.messages import Message, decode, encode
+from auv_mission.services.world.service import WorldService, handlers
 
 SMALL = (Path(__file__).parents[2] / "scenarios" / "small.toml").read_text(encoding="utf-8")
 BUS = Bus(session=object())  # answer() needs no session: nothing is opened
