@@ -24,6 +24,17 @@ PROG = "auv-mission"
 PLANNER_NAMES = ("de", "exact")
 
 
+def _replace_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--replace",
+        action="append",
+        metavar="NAME=COMMAND",
+        help="run COMMAND in the place of service NAME ({endpoint} in it: the router's endpoint); "
+        "repeatable, e.g. path_planner='python examples/straight_planner/straight_planner.py "
+        "--connect {endpoint}'",
+    )
+
+
 def _scenario_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", type=Path, help="scenario TOML file (default: the paper's setting)")
     parser.add_argument("--seed", type=int, help="override the scenario's seed")
@@ -196,12 +207,31 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return serve(args.name, options_from_args(args), recorder)
 
 
+def replacements(values: list[str] | None) -> dict[str, list[str]]:
+    """``--replace NAME=COMMAND`` options as ``{name: argv}`` (the supervisor runs argv in NAME's place)."""
+    import shlex
+
+    out: dict[str, list[str]] = {}
+    for value in values or []:
+        name, sep, command = value.partition("=")
+        try:
+            argv = shlex.split(command)
+        except ValueError as exc:
+            raise InputError("--replace", value, f"cannot be split into words ({exc})") from None
+        if not sep or not name or not argv:
+            raise InputError("--replace", value, "must be NAME=COMMAND, e.g. path_planner='python p.py'")
+        out[name] = argv
+    return out
+
+
 def cmd_up(args: argparse.Namespace) -> int:
+    import shlex
     import subprocess
     import time
 
     from auv_mission.supervisor import (
         Supervisor,
+        default_log_dir,
         endpoint_reachable,
         pid_file,
         read_pid_file,
@@ -209,12 +239,15 @@ def cmd_up(args: argparse.Namespace) -> int:
         write_pid_file,
     )
 
+    commands = replacements(args.replace)
     if read_pid_file(args.endpoint) is not None or endpoint_reachable(args.endpoint):
         raise InputError("--endpoint", args.endpoint, "is in use (a supervisor runs there? auv-mission down)")
+    log_dir = args.log_dir or default_log_dir(args.endpoint)
     if args.detach:
         command = [sys.executable, "-m", "auv_mission", "up", "--endpoint", args.endpoint]
-        if args.log_dir:
-            command += ["--log-dir", str(args.log_dir)]
+        command += ["--log-dir", str(log_dir)]
+        for name, argv in commands.items():
+            command += ["--replace", f"{name}={shlex.join(argv)}"]
         subprocess.Popen(
             command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
         )
@@ -224,19 +257,20 @@ def cmd_up(args: argparse.Namespace) -> int:
                 print(f"{PROG}: error: the supervisor did not come up within 60 s", file=sys.stderr)
                 return 1
             time.sleep(0.1)
-        print(f"supervisor up on {args.endpoint} ({pid_file(args.endpoint)})")
+        print(f"supervisor up on {args.endpoint} ({pid_file(args.endpoint)}); logs in {log_dir}")
         return 0
     stop = until_signalled()
-    supervisor = Supervisor(
-        args.endpoint,
-        log_dir=args.log_dir,
-        on_restart=lambda name, code: print(f"{PROG}: {name} exited ({code}), restarting", file=sys.stderr),
-    )
-    supervisor.start()
+
+    def restarting(name: str, code: int, delay_s: float) -> None:
+        print(f"{PROG}: {name} exited ({code}), restarting in {delay_s:g} s", file=sys.stderr)
+
+    supervisor = Supervisor(args.endpoint, log_dir=log_dir, commands=commands, on_restart=restarting)
     try:
+        supervisor.start()
         supervisor.wait_ready()
         write_pid_file(supervisor)
-        print(f"supervisor up on {args.endpoint}: {', '.join(supervisor.alive())}", file=sys.stderr)
+        alive = ", ".join(supervisor.alive())
+        print(f"supervisor up on {args.endpoint}: {alive}; logs in {log_dir}", file=sys.stderr)
         stop.wait()
     finally:
         supervisor.stop()
@@ -271,7 +305,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.seed is not None and args.seed < 0:
         raise InputError("--seed", args.seed, "must be >= 0")
-    summary = run_mission(args.scenario, args.seed, args.out, args.endpoint, show_progress=not args.quiet)
+    summary = run_mission(
+        args.scenario,
+        args.seed,
+        args.out,
+        args.endpoint,
+        show_progress=not args.quiet,
+        commands=replacements(args.replace),
+    )
     calls = summary.get("planner_calls", [])
     print(
         f"mission {summary.get('mission')}: {summary.get('outcome')}"
@@ -285,7 +326,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"wrote {args.out / 'mission.mcap'}, {args.out / 'summary.json'}, {args.out / 'mission.png'}")
     if summary.get("outcome") == "error":
         print(f"{PROG}: error: {summary.get('error')}", file=sys.stderr)
-    return 0 if summary.get("success") else 1
+    if not summary.get("recording_complete", True):
+        print(f"{PROG}: error: {summary.get('recording_warning')}", file=sys.stderr)
+    return 0 if summary.get("success") and summary.get("recording_complete", True) else 1
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
@@ -308,7 +351,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             bar.update(1)
             bar.set_postfix_str(f"seed {row['seed']}: {row['outcome']}, {row['remaining_s']:.0f} s left")
 
-        rows = run_study(args.runs, args.seed, args.jobs, args.out, args.scenario, progress)
+        rows = run_study(
+            args.runs, args.seed, args.jobs, args.out, args.scenario, progress, replacements(args.replace)
+        )
     wall = time.perf_counter() - started if not already else None
     edges = [e for e in read_rows(args.out / "edges.csv") if int(e["seed"]) in {int(r["seed"]) for r in rows}]
     from auv_mission.common.scenario import load_scenario
@@ -470,6 +515,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out/)")
     run.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"the router (default {DEFAULT_ROUTER})")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    _replace_option(run)
     run.set_defaults(func=cmd_run)
 
     mc = commands.add_parser(
@@ -480,6 +526,7 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--jobs", type=int, default=2, help="missions flown at a time (default 2)")
     mc.add_argument("--scenario", type=Path, help="scenario of every mission (default: the paper's)")
     mc.add_argument("--out", type=Path, default=Path("out/montecarlo"), help="output folder")
+    _replace_option(mc)
     mc.set_defaults(func=cmd_montecarlo)
 
     replay = commands.add_parser("replay", help="a recorded mission: summary, --check, --publish")
@@ -507,7 +554,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     up = commands.add_parser("up", help="start the supervisor: router and the four services")
     up.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"where the router listens ({DEFAULT_ROUTER})")
-    up.add_argument("--log-dir", type=Path, help="write each service's output to LOG_DIR/<name>.log")
+    up.add_argument(
+        "--log-dir",
+        type=Path,
+        help="each service's output goes to LOG_DIR/<name>.log (default: under $XDG_STATE_HOME/auv-mission)",
+    )
+    _replace_option(up)
     up.add_argument(
         "--detach", action="store_true", help="run in the background (stop with auv-mission down)"
     )

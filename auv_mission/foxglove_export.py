@@ -176,7 +176,7 @@ class _Exporter:
             )
 
     def route_reply(self, body: dict[str, Any], ns: int, key: str) -> None:
-        route = [int(n) for n in body["result"]["nodes"]]
+        route = [int(n) for n in body["nodes"]]
         if route and self.nodes is not None:
             lines = [self.line(self.nodes[route], self.color(0.0, 0.8, 0.9), 4.0)]
             self.log("/route", self.scene("route", ns, lines=lines), ns)

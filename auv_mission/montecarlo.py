@@ -208,6 +208,7 @@ def run_study(
     out: Path,
     scenario_file: Path | None = None,
     on_mission: Callable[[dict[str, Any]], None] = lambda row: None,
+    commands: dict[str, list[str]] | None = None,
 ) -> list[dict[str, Any]]:
     """Fly the study (module docstring); returns every row of ``runs.csv`` (old and new)."""
     base = load_scenario(scenario_file)  # bad input stops here
@@ -221,7 +222,8 @@ def run_study(
 
     def worker(_: int) -> None:
         endpoint = free_endpoint()
-        supervisor = Supervisor(endpoint, log_dir=out / "logs" / endpoint.rsplit(":", 1)[-1])
+        logs = out / "logs" / endpoint.rsplit(":", 1)[-1]
+        supervisor = Supervisor(endpoint, log_dir=logs, commands=commands or {})
         supervisor.start()
         try:
             supervisor.wait_ready()

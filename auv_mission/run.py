@@ -66,8 +66,13 @@ def run_mission(
     vehicle: str = "auv1",
     show_progress: bool = True,
     figure: bool = True,
+    commands: dict[str, list[str]] | None = None,
 ) -> dict[str, Any]:
-    """Fly one mission (module docstring); returns the summary written to ``summary.json``."""
+    """Fly one mission (module docstring); returns the summary written to ``summary.json``.
+
+    ``commands``: processes to run in some services' place (:attr:`Supervisor.commands`), only
+    when this call starts the supervisor itself.
+    """
     scenario = load_scenario(scenario_file, seed)  # bad input stops here, before anything starts
     text = scenario_file.read_text() if scenario_file is not None else ""
     out.mkdir(parents=True, exist_ok=True)
@@ -79,10 +84,13 @@ def run_mission(
     own: Supervisor | None = None
     extra: Child | None = None
     if read_pid_file(endpoint) is None and not endpoint_reachable(endpoint):
-        own = Supervisor(endpoint, log_dir=out / "logs", recorder_args=recorder_args)
-        own.start()
+        own = Supervisor(endpoint, log_dir=out / "logs", recorder_args=recorder_args, commands=commands or {})
+    elif commands:
+        raise InputError("--replace", sorted(commands)[0], f"a supervisor already serves {endpoint}")
     bus: Bus | None = None
     try:
+        if own is not None:
+            own.start()
         bus = Bus(BusOptions(connect=(endpoint,), vehicle=vehicle))
         if own is None:  # a running supervisor: add a recorder for this mission
             command = serve_command("recorder", endpoint, recorder_args)
@@ -91,7 +99,7 @@ def run_mission(
         bus.wait_for({*SERVICES, "recorder"})
         ready_s = time.perf_counter() - started
         summary = _fly(bus, scenario, text, mission, show_progress)
-        _wait_for_recording(out / "mission.mcap", mission)
+        recorded = _wait_for_recording(out / "mission.mcap", mission)
     finally:
         if bus is not None:
             bus.close()
@@ -101,6 +109,12 @@ def run_mission(
             own.stop()
     summary["wall_s_total"] = time.perf_counter() - started
     summary["wall_s_startup"] = ready_s
+    summary["recording_complete"] = recorded
+    if not recorded:
+        summary["recording_warning"] = (
+            f"{out / 'mission.mcap'} does not hold the mission's summary: the recorder missed the end "
+            "of the mission (see logs/recorder.log)"
+        )
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     if figure:
         _figure(scenario, summary, out / "mission.png")

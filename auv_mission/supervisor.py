@@ -2,10 +2,13 @@
 
 :class:`Supervisor` hosts the Zenoh router itself (a Python session in router mode: nothing else to
 install), starts each service as a child process ``python -m auv_mission serve NAME --connect
-ENDPOINT`` (and, when asked, the recorder), watches them (a child that exits is started again; the
-services' liveliness tokens say when they are up) and stops them all on :meth:`stop`: SIGTERM, then
-SIGKILL after a grace period. :func:`serve` is what a child runs: one service on a client session
-until SIGINT/SIGTERM.
+ENDPOINT`` (or any other command that answers the same keys in its place, e.g. the planner of
+``examples/straight_planner/``; and, when asked, the recorder), watches them (a child that exits is
+started again after a back-off that doubles while it keeps crashing; the services' liveliness
+tokens say when they are up), writes each child's output to ``LOG_DIR/<name>.log`` (always: by
+default under the user's state folder, :func:`default_log_dir`) and stops them all on
+:meth:`stop`: SIGTERM, then SIGKILL after a grace period. :func:`serve` is what a child runs: one
+service on a client session until SIGINT/SIGTERM.
 """
 
 from __future__ import annotations
@@ -26,8 +29,13 @@ from pathlib import Path
 from typing import IO, Any
 
 from auv_mission.common.bus import SERVICES, Bus, BusOptions
+from auv_mission.common.validation import InputError
 
 GRACE_S = 5.0
+RESTART_FIRST_S = 0.5
+RESTART_MAX_S = 30.0
+STABLE_S = 30.0
+"""A child that ran this long before it exited is restarted after :data:`RESTART_FIRST_S` again."""
 
 
 def runtime_dir() -> Path:
@@ -36,6 +44,16 @@ def runtime_dir() -> Path:
     path = Path(base) / f"auv-mission-{os.getuid()}"
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def _safe(endpoint: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in endpoint)
+
+
+def default_log_dir(endpoint: str) -> Path:
+    """``$XDG_STATE_HOME/auv-mission/logs/<endpoint>`` (``~/.local/state`` when unset)."""
+    state = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
+    return Path(state) / "auv-mission" / "logs" / _safe(endpoint)
 
 
 def free_endpoint() -> str:
@@ -63,27 +81,50 @@ def serve_command(name: str, endpoint: str, extra: list[str] | None = None) -> l
 
 
 def pid_file(endpoint: str) -> Path:
-    return runtime_dir() / ("supervisor-" + "".join(c if c.isalnum() else "_" for c in endpoint) + ".json")
+    return runtime_dir() / f"supervisor-{_safe(endpoint)}.json"
+
+
+@dataclass
+class Backoff:
+    """The delay before a crashed child is started again: :data:`RESTART_FIRST_S`, doubling with
+    each crash in a row up to :data:`RESTART_MAX_S`; a child that had run :data:`STABLE_S` or
+    longer starts the count again."""
+
+    first_s: float = RESTART_FIRST_S
+    max_s: float = RESTART_MAX_S
+    stable_s: float = STABLE_S
+    crashes: int = 0
+
+    def delay_s(self, ran_s: float) -> float:
+        """The delay after a child that ran ``ran_s`` seconds exited."""
+        if ran_s >= self.stable_s:
+            self.crashes = 0
+        delay = min(self.first_s * 2.0**self.crashes, self.max_s)
+        self.crashes += 1
+        return delay
 
 
 @dataclass
 class Child:
     name: str
     command: list[str]
-    log: Path | None
+    log: Path
     process: subprocess.Popen[bytes] | None = None
     restarts: int = 0
+    started_at: float = 0.0
+    restart_at: float | None = None
+    """When a child that exited is due to start again (monotonic seconds), else ``None``."""
+    backoff: Backoff = field(default_factory=Backoff)
     _log_file: IO[bytes] | None = None
 
     def start(self) -> None:
         self.close_log()  # a restarted child writes on in the same log
-        if self.log is not None:
-            self.log.parent.mkdir(parents=True, exist_ok=True)
-            self._log_file = self.log.open("ab")
-        out = self._log_file if self._log_file is not None else subprocess.DEVNULL
+        self.log.parent.mkdir(parents=True, exist_ok=True)
+        self._log_file = self.log.open("ab")
         self.process = subprocess.Popen(
-            self.command, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
+            self.command, stdout=self._log_file, stderr=subprocess.STDOUT, start_new_session=True
         )
+        self.started_at, self.restart_at = time.monotonic(), None
 
     def alive(self) -> bool:
         return self.process is not None and self.process.poll() is None
@@ -125,9 +166,14 @@ class Supervisor:
     endpoint: str = "tcp/127.0.0.1:7447"
     services: tuple[str, ...] = SERVICES
     log_dir: Path | None = None
+    """Each child's output goes to ``log_dir/<name>.log`` (``None``: :func:`default_log_dir`)."""
     recorder_args: list[str] | None = None
     """Arguments of ``serve recorder`` (``--out FILE ...``), or ``None`` for no recorder."""
-    on_restart: Callable[[str, int], None] = lambda name, code: None
+    commands: dict[str, list[str]] = field(default_factory=dict)
+    """A command to run in a service's place (any process that answers its keys and announces
+    itself under its name); ``{endpoint}`` in an argument is replaced by the router's endpoint."""
+    on_restart: Callable[[str, int, float], None] = lambda name, code, delay_s: None
+    """Called with the child's name, its exit code and the delay before it starts again."""
     children: list[Child] = field(default_factory=list)
     bus: Bus | None = None
     _stopping: threading.Event = field(default_factory=threading.Event)
@@ -135,26 +181,40 @@ class Supervisor:
 
     def start(self) -> None:
         """Open the router, start the children and the watcher."""
+        unknown = sorted(set(self.commands) - set(self.services))
+        if unknown:
+            raise InputError("--replace", unknown[0], f"is not a service ({', '.join(self.services)})")
         self.bus = Bus(BusOptions(mode="router", connect=(), listen=(self.endpoint,)))
+        log_dir = self.log_dir if self.log_dir is not None else default_log_dir(self.endpoint)
         names = list(self.services)
         if self.recorder_args is not None:
             names.insert(0, "recorder")
         for name in names:
-            extra = (self.recorder_args or []) if name == "recorder" else []
-            log = self.log_dir / f"{name}.log" if self.log_dir else None
-            child = Child(name, serve_command(name, self.endpoint, extra), log)
+            if name in self.commands:
+                command = [arg.replace("{endpoint}", self.endpoint) for arg in self.commands[name]]
+            else:
+                extra = (self.recorder_args or []) if name == "recorder" else []
+                command = serve_command(name, self.endpoint, extra)
+            child = Child(name, command, log_dir / f"{name}.log")
             child.start()
             self.children.append(child)
-        self._watcher = threading.Thread(target=self._watch, name="supervisor-watch", daemon=True)
+        self._watcher = threading.Thread(target=self._watch, name="supervisor-watch")
         self._watcher.start()
 
     def _watch(self) -> None:
-        while not self._stopping.wait(0.2):
+        """Start again each child that exited, once its back-off has passed."""
+        while not self._stopping.wait(0.1):
+            now = time.monotonic()
             for child in self.children:
-                if not child.alive() and not self._stopping.is_set():
+                if child.alive() or self._stopping.is_set():
+                    continue
+                if child.restart_at is None:
                     code = child.process.returncode if child.process is not None else -1
+                    delay = child.backoff.delay_s(now - child.started_at)
+                    child.restart_at = now + delay
+                    self.on_restart(child.name, code, delay)
+                elif now >= child.restart_at:
                     child.restarts += 1
-                    self.on_restart(child.name, code)
                     child.start()
 
     def alive(self) -> list[str]:
@@ -174,7 +234,8 @@ class Supervisor:
         """SIGTERM every child (the recorder last), SIGKILL what is left after the grace period."""
         self._stopping.set()
         if self._watcher is not None:
-            self._watcher.join(timeout=2.0)
+            self._watcher.join()
+            self._watcher = None
         services = [c for c in self.children if c.name != "recorder"]
         recorder = [c for c in self.children if c.name == "recorder"]
         for group in (services, recorder):  # the recorder last, so it sees everything

@@ -9,8 +9,9 @@ Keys are ``auv/<vehicle>/<service>/<topic>`` (:func:`key`); planners and the wor
   handler becomes an ``error`` reply that names the problem: the service keeps serving. Each
   request and reply is also published on ``<key>/request`` and ``<key>/reply``, so the recorder,
   which subscribes to ``auv/**``, sees every query crossing the bus.
-- :meth:`Bus.query` sends a request with a timeout and retries when nobody answers (a planner being
-  restarted); an ``error`` reply raises :class:`RemoteError`, no answer at all :class:`BusError`.
+- :meth:`Bus.query` sends a request with one deadline and sends it again while nobody answers (a
+  planner being restarted); an ``error`` reply raises :class:`RemoteError`, no answer by the
+  deadline :class:`BusError`.
 
 Sessions are clients of a router by default (the supervisor hosts it on ``tcp/127.0.0.1:7447``);
 multicast scouting is off, so nothing leaves the configured endpoints.
@@ -57,6 +58,9 @@ PUBLICATIONS: dict[tuple[str, str], str] = {
     ("vehicle", "summary"): "mission.summary",
 }
 SERVICES = ("world", "route_planner", "path_planner", "vehicle")
+RETRY_PAUSE_S = 0.1
+MAX_RETRY_PAUSE_S = 1.0
+"""A query nobody answers is sent again after a pause growing from the first to the second."""
 
 
 def key(vehicle: str, service: str, topic: str) -> str:
@@ -250,16 +254,21 @@ class Bus:
         key_expr: str,
         message: Message,
         timeout_s: float = 30.0,
-        retries: int = 5,
         expect: tuple[str, ...] = (),
     ) -> Message:
-        """Send ``message`` to ``key_expr`` and return the decoded reply (module docstring)."""
+        """Send ``message`` to ``key_expr`` and return the decoded reply (module docstring).
+
+        ``timeout_s`` is the one deadline of the whole query. While nobody answers (no service
+        declared yet, or one being restarted: Zenoh then returns at once with no reply) the request
+        is sent again after a pause that grows from 0.1 s to 1 s; each attempt waits only for
+        what is left of the deadline. :class:`BusError` when it passes without an answer.
+        """
         payload = encode(message)
-        last = "no service answered"
-        for attempt in range(retries + 1):
-            if attempt:
-                time.sleep(min(0.25 * 2**attempt, 2.0))
-            for reply in self.session.get(key_expr, payload=payload, timeout=timeout_s):
+        deadline = time.monotonic() + timeout_s
+        last, attempts, pause = "no service answered", 0, RETRY_PAUSE_S
+        while (left := deadline - time.monotonic()) > 0.0:
+            attempts += 1
+            for reply in self.session.get(key_expr, payload=payload, timeout=left):
                 if reply.ok is None:
                     last = f"error reply: {reply.err.payload.to_string()}"
                     continue
@@ -269,4 +278,6 @@ class Bus:
                 if expect and answer.type not in expect:
                     raise BusError(f"{key_expr}: expected {' or '.join(expect)}, got {answer.type}")
                 return answer
-        raise BusError(f"{key_expr}: {last} after {retries + 1} attempts of {timeout_s:g} s")
+            time.sleep(max(min(pause, deadline - time.monotonic()), 0.0))
+            pause = min(2.0 * pause, MAX_RETRY_PAUSE_S)
+        raise BusError(f"{key_expr}: {last} within {timeout_s:g} s ({attempts} attempts)")

@@ -23,12 +23,35 @@ Points are local metres (``x`` east, ``y`` north, ``z`` depth down); arrays of p
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import asdict, dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from auv_mission.common.currents import LambField
+
+
+@dataclass(frozen=True)
+class VehicleLimits:
+    """The kinodynamic limits of section 3.3, the bounds of eq. 14, in SI units (angles in radians).
+
+    Depth ``z`` within ``[z_min_m, z_max_m]`` (down positive), surge ``u <= u_max_mps``, sway
+    ``v_min_mps <= v <= v_max_mps``, pitch ``|theta| <= theta_max_rad``, yaw rate
+    ``|psi'| <= yaw_rate_max_rps``. The defaults are the paper's (section 3.3: 20 deg, 17 deg/s).
+    """
+
+    z_min_m: float = 0.0
+    z_max_m: float = 100.0
+    u_max_mps: float = 2.7
+    v_min_mps: float = -0.5
+    v_max_mps: float = 0.5
+    theta_max_rad: float = math.radians(20.0)
+    yaw_rate_max_rps: float = math.radians(17.0)
+
+    def to_dict(self) -> dict[str, float]:
+        """The path problem's ``limits`` object (docs/contracts.md)."""
+        return {name: float(value) for name, value in asdict(self).items()}
 
 
 @dataclass(frozen=True, eq=False)

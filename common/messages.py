@@ -152,13 +152,24 @@ TYPES: dict[str, MessageType] = _types(
     ),
     MessageType(
         "route.reply",
-        1,
-        {"result": "map", "edge_times_s": "list"},
-        "A route (docs/contracts.md output) and the expected time of each of its edges.",
+        2,
+        {
+            "nodes": "list",
+            "weight": "number",
+            "time_s": "number",
+            "tasks": "int",
+            "feasible": "bool",
+            "optimal": "bool",
+            "cpu_s": "number",
+            "planner": "str",
+            "message": "str",
+            "edge_times_s": "list",
+        },
+        "A route (the route result of docs/contracts.md) and the expected time of each of its edges.",
     ),
     MessageType(
         "path.request",
-        1,
+        2,
         {"problem": "map", "planner": "str?", "seed": "int?", "config": "map?", "alternatives": "int?"},
         "Plan a path (docs/contracts.md path problem).",
     ),
@@ -197,7 +208,7 @@ TYPES: dict[str, MessageType] = _types(
         {"kind": "str", "mission": "str", "detail": "map"},
         "Something happened: route, path, edge done, re-route, fault, end.",
     ),
-    MessageType("mission.summary", 1, {"mission": "str", "summary": "map"}, "The mission's outcome."),
+    MessageType("mission.summary", 2, {"mission": "str", "summary": "map"}, "The mission's outcome."),
 )
 
 

@@ -3,8 +3,9 @@
 Start and goal waypoints, the vehicle's speed through the water, the bounds of the search box,
 the current (Lamb vortices of eq. 5, optionally a uniform stream), spherical obstacles (already
 grown by their uncertainty, if the caller wants them avoided with a margin) and optional land
-polygons. Beyond docs/contracts.md a problem may carry ``"cell_m"`` (the land raster's cell, default
-25 m), ``"limits"`` (the vehicle limits of section 3.3, as in a scenario's ``[vehicle]``) and
+polygons. A problem may also carry ``"cell_m"`` (the land raster's cell, default 25 m),
+``"limits"`` (the vehicle limits of section 3.3 in SI units, angles in radians:
+:class:`auv_mission.common.kinematics.VehicleLimits`) and
 ``"map"``: a raster of cells the path must keep out of (the world's land *and* uncertain coastal
 band, what the vehicle's simulator treats as a collision), as ``{"origin_m": [x, y], "cell_m": c,
 "blocked": [[0 or 1, ...], ...]}`` with row 0 at the south.
@@ -12,6 +13,7 @@ band, what the vehicle's simulator treats as a collision), as ``{"origin_m": [x,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -20,7 +22,7 @@ from numpy.typing import NDArray
 
 from auv_mission.common.currents import LambField
 from auv_mission.common.geometry import land_mask
-from auv_mission.common.scenario import VehicleConfig, vehicle_config
+from auv_mission.common.kinematics import VehicleLimits
 from auv_mission.common.validation import Fields, InputError, check_vector
 
 
@@ -36,7 +38,7 @@ class PathProblem:
     obstacle_radii_m: NDArray[np.float64]
     land: tuple[NDArray[np.float64], ...] = ()
     cell_m: float = 25.0
-    limits: VehicleConfig = field(default_factory=VehicleConfig)
+    limits: VehicleLimits = field(default_factory=VehicleLimits)
     map_blocked: NDArray[np.bool_] | None = None
     """Optional raster ``(rows, cols)`` of blocked cells, row 0 at the south (module docstring)."""
     map_origin_m: tuple[float, float] = (0.0, 0.0)
@@ -103,7 +105,7 @@ def path_problem_from_dict(data: object) -> PathProblem:
             raise InputError(f"land[{i}]", ring, "must be a polygon of at least 3 [x, y] points")
         land.append(np.array([check_vector(f"land[{i}][{j}]", p, 2) for j, p in enumerate(ring)]))
     cell = root.number("cell_m", 25.0, gt=0.0)
-    limits = vehicle_config(root.table("limits"), speed)
+    limits = _limits(root.table("limits"))
     blocked, origin, map_cell = _map(root)
     root.done()
     problem = PathProblem(
@@ -123,6 +125,24 @@ def path_problem_from_dict(data: object) -> PathProblem:
     )
     _check_ends(problem)
     return problem
+
+
+def _limits(t: Fields) -> VehicleLimits:
+    """The optional ``limits`` object (SI units, radians); each field defaults to the paper's."""
+    d = VehicleLimits()
+    out = VehicleLimits(
+        z_min_m=t.number("z_min_m", d.z_min_m, ge=0.0),
+        z_max_m=t.number("z_max_m", d.z_max_m, gt=0.0),
+        u_max_mps=t.number("u_max_mps", d.u_max_mps, gt=0.0),
+        v_min_mps=t.number("v_min_mps", d.v_min_mps, le=0.0),
+        v_max_mps=t.number("v_max_mps", d.v_max_mps, ge=0.0),
+        theta_max_rad=t.number("theta_max_rad", d.theta_max_rad, gt=0.0, le=math.pi / 2),
+        yaw_rate_max_rps=t.number("yaw_rate_max_rps", d.yaw_rate_max_rps, gt=0.0),
+    )
+    if out.z_min_m >= out.z_max_m:
+        raise InputError(t.name("z_max_m"), out.z_max_m, f"must be > z_min_m ({out.z_min_m:g})")
+    t.done()
+    return out
 
 
 def _map(root: Fields) -> tuple[NDArray[np.bool_] | None, tuple[float, float], float]:

@@ -12,6 +12,7 @@ Reading validates everything: an unknown field, a wrong type or a value out of r
 
 from __future__ import annotations
 
+import math
 import tomllib
 import zlib
 from dataclasses import asdict, dataclass, field, replace
@@ -20,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_mission.common.kinematics import VehicleLimits
 from auv_mission.common.validation import Fields, InputError, check_vector
 
 Interval = tuple[float, float]
@@ -173,7 +175,11 @@ class TasksConfig:
 
 @dataclass(frozen=True)
 class VehicleConfig:
-    """Speed through the water and the kinodynamic limits of section 3.3."""
+    """Speed through the water and the kinodynamic limits of section 3.3.
+
+    Angles are given in degrees here (a scenario is written by people); :meth:`limits` gives the
+    limits in SI units, radians, as the messages carry them.
+    """
 
     speed_mps: float = 2.0
     z_min_m: float = 0.0
@@ -183,6 +189,18 @@ class VehicleConfig:
     v_max_mps: float = 0.5
     theta_max_deg: float = 20.0
     yaw_rate_max_dps: float = 17.0
+
+    def limits(self) -> VehicleLimits:
+        """The limits of section 3.3 in SI units (radians), as a path problem carries them."""
+        return VehicleLimits(
+            z_min_m=self.z_min_m,
+            z_max_m=self.z_max_m,
+            u_max_mps=self.u_max_mps,
+            v_min_mps=self.v_min_mps,
+            v_max_mps=self.v_max_mps,
+            theta_max_rad=math.radians(self.theta_max_deg),
+            yaw_rate_max_rps=math.radians(self.yaw_rate_max_dps),
+        )
 
 
 @dataclass(frozen=True)
@@ -516,17 +534,9 @@ def _tasks(t: Fields) -> TasksConfig:
 
 
 def _vehicle(t: Fields) -> VehicleConfig:
-    return vehicle_config(t)
-
-
-def vehicle_config(t: Fields, speed_mps: float | None = None) -> VehicleConfig:
-    """A vehicle table (scenario ``[vehicle]``, path problem ``limits``), validated.
-
-    ``speed_mps`` given: the speed comes from elsewhere and the table may not hold one.
-    """
     d = VehicleConfig()
     out = VehicleConfig(
-        speed_mps=t.number("speed_mps", d.speed_mps, gt=0.0) if speed_mps is None else speed_mps,
+        speed_mps=t.number("speed_mps", d.speed_mps, gt=0.0),
         z_min_m=t.number("z_min_m", d.z_min_m, ge=0.0),
         z_max_m=t.number("z_max_m", d.z_max_m, gt=0.0),
         u_max_mps=t.number("u_max_mps", d.u_max_mps, gt=0.0),

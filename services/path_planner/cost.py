@@ -103,11 +103,9 @@ class PathEvaluator:
         v[:, 1] = np.where(ok, np.maximum(k.surge_mps - lim.u_max_mps, 0.0), 0.0).mean(axis=1)
         sway = np.maximum(lim.v_min_mps - k.sway_mps, 0.0) + np.maximum(k.sway_mps - lim.v_max_mps, 0.0)
         v[:, 2] = np.where(ok, sway, 0.0).mean(axis=1)
-        v[:, 3] = np.where(
-            ok, np.maximum(np.abs(k.pitch_rad) - np.radians(lim.theta_max_deg), 0.0), 0.0
-        ).mean(axis=1)
+        v[:, 3] = np.where(ok, np.maximum(np.abs(k.pitch_rad) - lim.theta_max_rad, 0.0), 0.0).mean(axis=1)
         if k.yaw_rate_rps.shape[1]:
-            over = np.maximum(np.abs(k.yaw_rate_rps) - np.radians(lim.yaw_rate_max_dps), 0.0)
+            over = np.maximum(np.abs(k.yaw_rate_rps) - lim.yaw_rate_max_rps, 0.0)
             v[:, 4] = over.mean(axis=1)
         v[:, 5] = (~ok).mean(axis=1)
         # The end samples are the given waypoints (checked on input); a conservative raster cell

@@ -5,11 +5,15 @@ unit box of the problem's bounds: in metres ``exp(-gamma L^2)`` would vanish for
 fireflies and the attraction with it. Brightness is the negative cost of eq. 14. One iteration,
 the whole swarm at once:
 
-    x_i <- x_i + mean_j [beta0 exp(-gamma L_ij^2) (x_j - x_i)] + alpha_t N(0, 1)      (eq. 12)
+    x_i <- x_i + mean_j [beta0 exp(-gamma L_ij^2) (x_j - x_i)] + alpha_t N(0, I) / sqrt(3 n)   (eq. 12)
 
 over the fireflies ``j`` brighter than ``i`` (the paper moves ``i`` towards each brighter ``j`` in
 turn; the mean is the simultaneous form of those moves and keeps ``beta0 = 2`` from flinging a
 firefly past the whole swarm), with ``alpha_t = alpha0 kappa^t`` and ``kappa ~ U(0.95, 0.97)``.
+The random step is a standard normal vector over the ``3 n`` coordinates scaled by
+``alpha_t / sqrt(3 n)``, so its length is about ``alpha_t`` whatever the number of control points
+(the paper's ``alpha_t varsigma`` with one unit-variance draw per coordinate would grow with
+``sqrt(3 n)``); positions are clipped to the unit box after the move.
 The brightest firefly only takes the random step, and is kept if that makes it worse (elitism).
 
 The start swarm holds the straight line, gentle detours to either side and random paths, so

@@ -63,6 +63,8 @@ def fine_samples(control: NDArray[np.float64], problem: PathProblem) -> NDArray[
 
 
 PLANNERS = ("firefly", "grid")
+DEFAULT_ALTERNATIVES = 2
+"""How many next-best paths a plan returns unless asked otherwise (the command line and the bus alike)."""
 RECHECK = 10
 """How many of the swarm's best paths are judged again on the fine samples."""
 
@@ -71,7 +73,7 @@ def plan_path(
     problem: PathProblem,
     rng: np.random.Generator | None = None,
     config: PathPlannerConfig | None = None,
-    alternatives: int = 4,
+    alternatives: int = DEFAULT_ALTERNATIVES,
     planner: str = "firefly",
 ) -> PathResult:
     """Plan one path with the Firefly planner (module docstring) or the grid planner."""

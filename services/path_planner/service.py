@@ -18,10 +18,9 @@ from auv_mission.common.messages import Message
 from auv_mission.common.path_problem import path_problem_from_dict
 from auv_mission.common.scenario import PathPlannerConfig, scenario_from_dict
 from auv_mission.common.validation import InputError, seed_of, within
-from auv_mission.services.path_planner.planner import PLANNERS, plan_path
+from auv_mission.services.path_planner.planner import DEFAULT_ALTERNATIVES, PLANNERS, plan_path
 
 SERVICE = "path_planner"
-DEFAULT_ALTERNATIVES = 2
 
 
 class PathPlannerService:

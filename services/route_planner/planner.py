@@ -21,6 +21,10 @@ from auv_mission.services.route_planner.routes import TIME_TOLERANCE_S, RouteGra
 PLANNERS = ("de", "exact")
 
 
+class RoutePlannerError(RuntimeError):
+    """A planner produced a route that cannot be used (a bug in that planner, reported as such)."""
+
+
 @dataclass(frozen=True)
 class RouteResult:
     """A planned route and how it was found (the output of docs/contracts.md, plus diagnostics).
@@ -64,11 +68,15 @@ def route_result(
     edges = graph.edge_of[a, b]
     if (
         (edges < 0).any()
+        or problem.excluded[np.maximum(edges, 0)].any()
         or len(set(route)) != len(route)
         or route[0] != problem.start
         or route[-1] != problem.goal
     ):
-        raise AssertionError(f"planner {planner} returned a route that is not a usable simple path: {route}")
+        raise RoutePlannerError(
+            f"planner {planner} returned a route that is not a simple path from {problem.start} to "
+            f"{problem.goal} over the problem's edges: {route}"
+        )
     times = graph.time_s[a, b]
     total = float(times.sum())
     return RouteResult(

@@ -2,8 +2,9 @@
 
 A ``route.request`` carries the route problem of docs/contracts.md, and optionally the planner
 (``"de"`` or ``"exact"``), a seed, a ``[route_planner]`` config table and the exact planner's time
-limit; the ``route.reply`` carries the route (docs/contracts.md output plus the planner's message) and
-the expected time of each of its edges. A bad field is an error reply naming it under ``body.``.
+limit; the ``route.reply`` carries the route (the output of ``auv-mission route --json``, plus the
+planner and its message) and the expected time of each of its edges. A bad field is an error
+reply naming it under ``body.``.
 """
 
 from __future__ import annotations
@@ -45,7 +46,9 @@ class RoutePlannerService:
         return request.reply(
             "route.reply",
             {
-                "result": {**result.to_dict(), "message": result.message},
+                **result.to_dict(),
+                "planner": result.planner,
+                "message": result.message,
                 "edge_times_s": [float(t) for t in result.edge_times_s],
             },
         )

@@ -117,8 +117,8 @@ class Flight:
     sample) and ``times_s (N,)`` the mission time at each (``times_s[0]`` is the start time).
     ``outcome`` is ``"arrived"``, ``"land"`` or ``"obstacle"``; ``obstacle_index`` is the row of
     the obstacle hit (``None`` unless ``outcome == "obstacle"``). The limits are over the pieces
-    flown: largest ``|sway|`` and surge (m/s; feasible pieces only), ``|pitch|`` (degrees;
-    feasible pieces only), ``|yaw rate|`` (degrees/s) and the depth range (m) of the samples.
+    flown: largest ``|sway|`` and surge (m/s; feasible pieces only), ``|pitch|`` (radians;
+    feasible pieces only), ``|yaw rate|`` (rad/s) and the depth range (m) of the samples.
     """
 
     points_m: NDArray[np.float64]
@@ -127,8 +127,8 @@ class Flight:
     infeasible_pieces: int
     max_sway_mps: float
     max_surge_mps: float
-    max_pitch_deg: float
-    max_yaw_rate_dps: float
+    max_pitch_rad: float
+    max_yaw_rate_rps: float
     depth_range_m: tuple[float, float]
     obstacle_index: int | None = None
 
@@ -168,8 +168,8 @@ class Flight:
             "infeasible_pieces": self.infeasible_pieces,
             "max_sway_mps": self.max_sway_mps,
             "max_surge_mps": self.max_surge_mps,
-            "max_pitch_deg": self.max_pitch_deg,
-            "max_yaw_rate_dps": self.max_yaw_rate_dps,
+            "max_pitch_rad": self.max_pitch_rad,
+            "max_yaw_rate_rps": self.max_yaw_rate_rps,
             "depth_range_m": [self.depth_range_m[0], self.depth_range_m[1]],
         }
 
@@ -247,8 +247,8 @@ def fly(points_m: ArrayLike, terrain: Terrain, speed_mps: float, start_time_s: f
         infeasible_pieces=int(np.count_nonzero(~flown_ok)),
         max_sway_mps=largest(np.abs(kin.sway_mps[0, pieces][flown_ok])),
         max_surge_mps=largest(kin.surge_mps[0, pieces][flown_ok]),
-        max_pitch_deg=largest(np.degrees(np.abs(kin.pitch_rad[0, pieces][flown_ok]))),
-        max_yaw_rate_dps=largest(np.degrees(np.abs(yaw_rate))),
+        max_pitch_rad=largest(np.abs(kin.pitch_rad[0, pieces][flown_ok])),
+        max_yaw_rate_rps=largest(np.abs(yaw_rate)),
         depth_range_m=(float(depth.min()), float(depth.max())),
         obstacle_index=obstacle_index,
     )

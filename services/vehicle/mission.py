@@ -106,7 +106,7 @@ def travel_through_current_s(
 
 
 class PlannerError(RuntimeError):
-    """A planner did not answer (after the bus's retries) or answered with an error."""
+    """A planner did not answer by the query's deadline, or answered with an error."""
 
 
 @dataclass(frozen=True)
@@ -232,7 +232,6 @@ class Mission:
             and ring[:, 1].min() <= hi[1]
         ]
         v = s.vehicle
-        limits = {k: val for k, val in config_table(v).items() if k != "speed_mps"}
         blocked = self._map_window(lo, hi)
         problem = {
             "start": start.tolist(),
@@ -242,7 +241,7 @@ class Mission:
             "currents": self.setup.currents_known,
             "obstacles": obstacles,
             "land": land,
-            "limits": limits,
+            "limits": v.limits().to_dict(),
         }
         if blocked is not None:
             problem["map"] = blocked
@@ -283,7 +282,7 @@ class Mission:
         except Exception as exc:
             self.emit("fault", time_s, {"service": service, "error": str(exc)})
             raise PlannerError(f"{service}: {exc}") from exc
-        self.calls.append({"service": service, "time_s": time_s, "cpu_s": float(reply_cpu(reply))})
+        self.calls.append({"service": service, "time_s": time_s, "cpu_s": float(reply["cpu_s"])})
         return reply
 
     # -- route ------------------------------------------------------------------------------
@@ -294,12 +293,11 @@ class Mission:
             return []
         budget = self.plannable_s
         try:
-            reply = self._call(
+            result = self._call(
                 "route_planner", self._ask("route_planner", self._route_request(node)), self.clock_s
             )
         except PlannerError:
             return []
-        result = reply["result"]
         self.clock_s += float(result["cpu_s"])  # the vehicle waits for its route
         nodes = [int(n) for n in result["nodes"]] if result["feasible"] else []
         if nodes:  # a failed plan keeps the route the vehicle flies
@@ -314,7 +312,7 @@ class Mission:
                 "expected_s": float(result["time_s"]),
                 "budget_s": budget,
                 "violation_s": max(float(result["time_s"]) - budget, 0.0) if nodes else 0.0,
-                "edge_times_s": [float(t) for t in reply["edge_times_s"]],
+                "edge_times_s": [float(t) for t in result["edge_times_s"]],
                 "discarded": not nodes,
             }
         )
@@ -410,8 +408,8 @@ class Mission:
                 flight.infeasible_pieces,
                 flight.max_sway_mps,
                 flight.max_surge_mps,
-                flight.max_pitch_deg,
-                flight.max_yaw_rate_dps,
+                flight.max_pitch_rad,
+                flight.max_yaw_rate_rps,
                 flight.depth_range_m,
             )
             self._publish_states(flown, (u, v))
@@ -585,15 +583,8 @@ def merged(flights: list[Flight]) -> Flight:
         sum(f.infeasible_pieces for f in flights),
         max(f.max_sway_mps for f in flights),
         max(f.max_surge_mps for f in flights),
-        max(f.max_pitch_deg for f in flights),
-        max(f.max_yaw_rate_dps for f in flights),
+        max(f.max_pitch_rad for f in flights),
+        max(f.max_yaw_rate_rps for f in flights),
         (min(f.depth_range_m[0] for f in flights), max(f.depth_range_m[1] for f in flights)),
         last.obstacle_index,
     )
-
-
-def reply_cpu(reply: dict[str, Any]) -> float:
-    """The CPU seconds a planner reply reports (route replies hold them in ``result``)."""
-    if "result" in reply:
-        return float(reply["result"].get("cpu_s", 0.0))
-    return float(reply.get("cpu_s", 0.0))

@@ -5,9 +5,10 @@ A ``mission.start`` request carries the scenario (TOML text; empty for the paper
 optionally a seed and a mission id. The vehicle answers ``mission.started`` at once and flies the
 mission in a thread of its own (one at a time: a second start while one flies is an error reply):
 it asks the world to build the scenario's world, takes the map, the current estimate, the graph
-and the truth its simulator flies through, and runs :class:`auv_mission.services.vehicle.mission.Mission`
-with the planners reached over the bus (queries with a timeout and retries; paths planned ahead
-in a second thread). Events go to ``vehicle/events``, states to ``vehicle/state`` and the summary
+and the truth its simulator flies through, and runs
+:class:`auv_mission.services.vehicle.mission.Mission` with the planners reached over the bus
+(queries with one deadline each, sent again while nobody answers; paths planned ahead in a
+second thread). Events go to ``vehicle/events``, states to ``vehicle/state`` and the summary
 to ``vehicle/summary``; a mission that cannot go on ends with outcome ``"error"`` and the reason.
 """
 

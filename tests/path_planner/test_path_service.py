@@ -10,7 +10,9 @@ import pytest
 
 from auv_mission.common.bus import Bus
 from auv_mission.common.messages import Message, decode, encode
-from auv_mission.services.path_planner.planner import MAX_SPACING_M
+from auv_mission.common.path_problem import path_problem_from_dict
+from auv_mission.common.scenario import PathPlannerConfig
+from auv_mission.services.path_planner.planner import DEFAULT_ALTERNATIVES, MAX_SPACING_M, plan_path
 from auv_mission.services.path_planner.service import handlers
 
 BUS = Bus(session=object())  # answer() needs no session: nothing is opened
@@ -78,7 +80,7 @@ def test_alternatives_and_seed() -> None:
     ("payload", "field"),
     [
         (b"\x00garbage", "payload"),
-        (msgpack.packb({"type": "path.request", "version": 1, "body": {"problem": []}}), "body.problem"),
+        (msgpack.packb({"type": "path.request", "version": 2, "body": {"problem": []}}), "body.problem"),
         (Message("route.request", {"problem": BASE}), "type"),
         (request({**BASE, "land": LAND}), "body.problem.start"),
         (request({**BASE, "speed_mps": -1.0}), "body.problem.speed_mps"),
@@ -96,3 +98,27 @@ def test_a_bad_request_is_an_error_naming_the_field_and_the_service_keeps_servin
     assert reply.type == "error"
     assert reply.body["field"] == field, reply.body
     assert ask(request(planner="grid")).type == "path.reply"
+
+
+def test_the_bus_and_the_command_line_answer_a_request_alike() -> None:
+    """Before: ``plan_path`` (the command line) returned 4 alternatives, the service 2."""
+    reply = ask(request(planner="firefly", seed=3, config=FAST))
+    config = PathPlannerConfig(population=FAST["population"], iterations=FAST["iterations"])
+    direct = plan_path(path_problem_from_dict(BASE), np.random.default_rng(3), config)
+    assert len(reply.body["alternatives"]) == len(direct.alternatives) == DEFAULT_ALTERNATIVES
+    assert np.array_equal(reply.body["points"], direct.points)
+    for sent, computed in zip(reply.body["alternatives"], direct.alternatives, strict=True):
+        assert np.array_equal(sent, computed)
+
+
+def test_limits_travel_in_radians() -> None:
+    """Angles in the messages are radians (docs/contracts.md); degrees are a scenario's business."""
+    tight = {**BASE, "obstacles": [], "limits": {"theta_max_rad": 0.01, "yaw_rate_max_rps": 0.3}}
+    problem = path_problem_from_dict(tight)
+    assert problem.limits.theta_max_rad == 0.01
+    assert problem.limits.yaw_rate_max_rps == 0.3
+    assert path_problem_from_dict(BASE).limits.theta_max_rad == pytest.approx(np.radians(20.0))
+    reply = ask(request({**BASE, "limits": {"theta_max_deg": 20.0}}))
+    assert reply.type == "error"
+    assert reply.body["field"] == "body.problem.limits.theta_max_deg"
+    assert "not a known field" in reply.body["error"]

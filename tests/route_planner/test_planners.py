@@ -11,10 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_routes import assert_simple_usable_path
 
+from auv_mission.common.route_problem import route_problem_from_dict
 from auv_mission.common.scenario import RoutePlannerConfig
 from auv_mission.services.route_planner.de import DifferentialEvolution
 from auv_mission.services.route_planner.exact import solve_exact
-from auv_mission.services.route_planner.planner import plan_route
+from auv_mission.services.route_planner.planner import RoutePlannerError, plan_route, route_result
 from auv_mission.services.route_planner.routes import RouteGraph
 
 
@@ -147,3 +148,23 @@ def test_exact_counts_its_cuts() -> None:
     assert result.optimal
     assert result.rounds >= 1
     assert result.cuts >= 0
+
+
+def test_a_route_that_is_no_simple_path_is_a_planner_error_not_an_assertion() -> None:
+    """Before: ``AssertionError``, what a failed check of the code itself raises."""
+    problem = route_problem_from_dict(
+        {
+            "nodes": [[0.0, 0.0, 0.0], [100.0, 0.0, 0.0], [100.0, 100.0, 0.0]],
+            "edges": [{"u": 0, "v": 1, "task": None}, {"u": 1, "v": 2, "task": None}, {"u": 0, "v": 2}],
+            "start": 0,
+            "goal": 2,
+            "time_budget_s": 1000.0,
+            "speed_mps": 2.0,
+            "excluded_edges": [[0, 2]],
+        }
+    )
+    graph = RouteGraph.from_problem(problem)
+    assert route_result([0, 1, 2], problem, graph, "de", 0.0, optimal=False).feasible
+    for route in ([0, 1, 0, 1, 2], [0, 2], [0, 1], [1, 2]):  # a node twice, excluded, short, wrong start
+        with pytest.raises(RoutePlannerError, match=r"planner de returned a route that is not a simple"):
+            route_result(route, problem, graph, "de", 0.0, optimal=False)

@@ -34,7 +34,7 @@ def test_a_route_with_its_edge_times(planner: str) -> None:
     reply = ask(sent)
     assert reply.type == "route.reply", reply.body
     assert reply.id == sent.id
-    result = reply.body["result"]
+    result = reply.body
     assert result["feasible"]
     nodes = result["nodes"]
     assert nodes[0] == PROBLEM["start"]
@@ -46,8 +46,8 @@ def test_a_route_with_its_edge_times(planner: str) -> None:
 
 
 def test_the_same_seed_gives_the_same_route() -> None:
-    first = ask(request(seed=5)).body["result"]["nodes"]
-    assert ask(request(seed=5)).body["result"]["nodes"] == first
+    first = ask(request(seed=5)).body["nodes"]
+    assert ask(request(seed=5)).body["nodes"] == first
 
 
 @pytest.mark.parametrize(

@@ -22,11 +22,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from auv_mission.common.bus import QUERIES, Bus, BusOptions, key
+from auv_mission.cli import main
+from auv_mission.common.bus import QUERIES, SERVICES, Bus, BusOptions, key
 from auv_mission.common.messages import Message, decode, encode
 from auv_mission.recording import UNDECODABLE, read_recording
 from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, endpoint_reachable, free_endpoint
+
+pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = ROOT / "scenarios" / "small.toml"
@@ -165,6 +168,24 @@ def test_late_mission_reroutes_and_still_arrives_on_time(supervisor: Supervisor,
     assert recording.metadata["mission"]["scenario_file"] == str(LATE)
 
 
+def test_run_reports_a_recording_that_lacks_the_mission_summary(
+    supervisor: Supervisor,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Before: ``run`` dropped the recorder's miss and exited 0 with a recording cut before its end."""
+    monkeypatch.setattr("auv_mission.run._wait_for_recording", lambda path, mission, timeout_s=10.0: False)
+    argv = ["run", "--scenario", str(SMALL), "--seed", "7", "--out", str(tmp_path), "--quiet"]
+    code = main([*argv, "--endpoint", supervisor.endpoint])
+    assert code == 1
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["success"] is True
+    assert summary["recording_complete"] is False
+    assert "does not hold the mission's summary" in summary["recording_warning"]
+    assert "does not hold the mission's summary" in capsys.readouterr().err
+
+
 # -- a planner killed mid-mission ---------------------------------------------------------------
 def test_killed_path_planner_is_restarted_and_the_mission_ends(tmp_path: Path) -> None:
     endpoint = free_endpoint()
@@ -172,7 +193,7 @@ def test_killed_path_planner_is_restarted_and_the_mission_ends(tmp_path: Path) -
     recorder = ["--out", str(tmp_path / "mission.mcap"), "--mission", mission, "--seed", "1"]
     exits: list[tuple[str, int, float]] = []
 
-    def on_restart(name: str, code: int) -> None:
+    def on_restart(name: str, code: int, delay_s: float) -> None:
         exits.append((name, code, time.monotonic()))
 
     own = Supervisor(endpoint, log_dir=tmp_path / "logs", recorder_args=recorder, on_restart=on_restart)
@@ -319,8 +340,8 @@ def check_reply(reply: Message, graph: dict[str, Any]) -> None:
     elif reply.type == "sonar.contacts":
         assert len(body["ids"]) == len(body["radii_m"]) == len(body["centers_m"])
     elif reply.type == "route.reply":
-        assert body["result"]["feasible"] is True, body["result"]
-        assert len(body["edge_times_s"]) == len(body["result"]["nodes"]) - 1
+        assert body["feasible"] is True, body
+        assert len(body["edge_times_s"]) == len(body["nodes"]) - 1
     elif reply.type == "path.reply":
         assert body["safe"] is True, body["reason"]
         assert np.allclose(body["points"][0], PATH_PROBLEM["start"])
@@ -347,8 +368,13 @@ def test_run_with_a_missing_scenario_exits_2_and_starts_nothing(tmp_path: Path) 
 def test_up_detach_serves_a_mission_and_down_stops_everything(tmp_path: Path) -> None:
     endpoint = free_endpoint()
     command = [sys.executable, "-m", "auv_mission"]
+    env = {**os.environ, "XDG_STATE_HOME": str(tmp_path / "state")}  # where its logs go by default
     up = subprocess.run(
-        [*command, "up", "--detach", "--endpoint", endpoint], capture_output=True, text=True, timeout=90
+        [*command, "up", "--detach", "--endpoint", endpoint],
+        capture_output=True,
+        text=True,
+        timeout=90,
+        env=env,
     )
     try:
         assert up.returncode == 0, up.stderr
@@ -367,3 +393,5 @@ def test_up_detach_serves_a_mission_and_down_stops_everything(tmp_path: Path) ->
         )
     assert down.returncode == 0, down.stderr
     assert not endpoint_reachable(endpoint)
+    logs = sorted(p.name for p in (tmp_path / "state" / "auv-mission" / "logs").glob("*/*.log"))
+    assert logs == sorted(f"{name}.log" for name in SERVICES)  # without --log-dir too

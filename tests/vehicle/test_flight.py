@@ -54,7 +54,7 @@ def test_still_water_time_is_length_over_speed() -> None:
     assert flight.infeasible_pieces == 0
     assert flight.max_sway_mps == pytest.approx(0.0, abs=1e-12)
     assert flight.max_surge_mps == pytest.approx(SPEED)
-    assert flight.max_pitch_deg == pytest.approx(np.degrees(np.arctan2(40.0, 2000.0)))
+    assert flight.max_pitch_rad == pytest.approx(np.arctan2(40.0, 2000.0))
     assert flight.depth_range_m == (5.0, 45.0)
     assert np.all(np.diff(flight.times_s) > 0.0)
 
@@ -144,7 +144,7 @@ def test_start_time_offsets_every_time() -> None:
     assert later.end_time_s == pytest.approx(1234.5 + first.duration_s, rel=1e-12)
     # A vortex current changes the time: the flight is not simply length / speed.
     assert abs(first.duration_s - first.length_m / SPEED) > 1.0
-    assert first.max_yaw_rate_dps > 0.0
+    assert first.max_yaw_rate_rps > 0.0
 
 
 def test_positions_at_interpolates_and_clamps() -> None:

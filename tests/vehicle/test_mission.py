@@ -79,13 +79,11 @@ def route_reply(problem: RouteProblem, nodes: list[int], cpu_s: float) -> Reply:
     times = [float(problem.times_s[e]) for e in index]
     feasible = bool(nodes) and sum(times) <= problem.time_budget_s
     return {
-        "result": {
-            "nodes": nodes if feasible else [],
-            "feasible": feasible,
-            "weight": float(sum(problem.weights[e] for e in index)),
-            "time_s": float(sum(times)),
-            "cpu_s": cpu_s,
-        },
+        "nodes": nodes if feasible else [],
+        "feasible": feasible,
+        "weight": float(sum(problem.weights[e] for e in index)),
+        "time_s": float(sum(times)),
+        "cpu_s": cpu_s,
         "edge_times_s": times,
     }
 
@@ -152,7 +150,7 @@ class FixedCpu:
 
     def route(self, request: Reply, time_s: float) -> Future[Reply]:
         reply = self.inner.route(request, time_s).result()
-        return done({**reply, "result": {**reply["result"], "cpu_s": self.route_cpu_s}})
+        return done({**reply, "cpu_s": self.route_cpu_s})
 
     def path(self, request: Reply, time_s: float) -> Future[Reply]:
         return done({**self.inner.path(request, time_s).result(), "cpu_s": self.path_cpu_s})
@@ -622,7 +620,7 @@ def blocked_mission() -> Blocked:
     problem = Mission(
         setup, FakePlanners(lambda r: failed("unused"), lambda r: failed("unused"))
     ).setup.problem
-    first = quickest_route({"problem": problem.to_dict()})["result"]["nodes"][:2]
+    first = quickest_route({"problem": problem.to_dict()})["nodes"][:2]
     a, b = problem.nodes_m[first[0]], problem.nodes_m[first[1]]
     center, radius, range_m = 0.5 * (a + b), 60.0, setup.scenario.sonar.range_m
     # Out of the sonar's range from the start: the vehicle meets it on the way.
@@ -774,3 +772,15 @@ def test_current_aware_times_are_what_the_mission_expects(currents: LambField) -
     still = dataclasses.replace(setup, scenario=small(False, current_aware_times=False))
     plain = Mission(still, FakePlanners(lambda r: failed("unused"), lambda r: failed("unused")))
     np.testing.assert_allclose(plain.setup.problem.times_s, setup.problem.lengths_m / SPEED, rtol=1e-12)
+
+
+def test_a_path_request_carries_the_scenarios_limits_in_radians() -> None:
+    """A scenario gives angles in degrees (people write it); the messages carry radians."""
+    base = small()
+    vehicle = dataclasses.replace(base.vehicle, theta_max_deg=30.0, yaw_rate_max_dps=9.0)
+    world = build_world(dataclasses.replace(base, vehicle=vehicle))
+    mission = Mission(setup_of(world), InProcessPlanners(world))
+    limits = mission.path_request(world.nodes_m[0], world.nodes_m[1], 0.0)["problem"]["limits"]
+    assert limits["theta_max_rad"] == pytest.approx(np.pi / 6)
+    assert limits["yaw_rate_max_rps"] == pytest.approx(np.radians(9.0))
+    assert not any(name.endswith(("_deg", "_dps")) for name in limits)

@@ -12,6 +12,8 @@ import pytest
 from auv_mission.cli import main
 from auv_mission.montecarlo import EDGE_COLUMNS, RUN_COLUMNS
 
+pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
