@@ -401,6 +401,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
     summary = mission_summary(recording)
     if args.summary:
         args.summary.write_text(json.dumps(summary, indent=1) + "\n")
+    if args.figure:
+        from auv_mission.replay import figure
+
+        print(f"wrote {figure(recording, args.figure)}", file=sys.stderr)
     code = _replay_check(recording) if args.check else 0
     if args.publish:
         from auv_mission.supervisor import endpoint_reachable
@@ -542,6 +546,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--endpoint", default=DEFAULT_ROUTER, help=f"--publish to this router ({DEFAULT_ROUTER})"
     )
     replay.add_argument("--summary", type=Path, help="write the mission's summary.json here")
+    replay.add_argument("--figure", type=Path, metavar="OUT.png", help="draw the mission (paper Fig. 12)")
     replay.add_argument("--json", action="store_true", help="print the summary as one JSON document")
     replay.set_defaults(func=cmd_replay)
 

@@ -1,11 +1,15 @@
 """Figures: the world as in the paper's Fig. 1 and 4 (map, currents, obstacles, task graph), the
 path of Fig. 4 and the mission flown of Fig. 12.
 
-Drawn with matplotlib's object API (``Figure``, no pyplot), so no global backend state is touched.
+The map figures draw a :class:`Scene`: what they show, taken from a built world
+(:meth:`Scene.of_world`) or from a recording's messages (``auv_mission.replay.scene``), so a
+recorded mission is drawn without building its world again. Drawn with matplotlib's object API
+(``Figure``, no pyplot), so no global backend state is touched.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,14 +23,79 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
 from numpy.typing import NDArray
 
+from auv_mission.common.currents import LambField
 from auv_mission.common.path_problem import PathProblem
+from auv_mission.common.route_problem import RouteProblem
 from auv_mission.services.path_planner.planner import PathResult
 from auv_mission.services.world.model import World
-from auv_mission.services.world.seamap import SeaMap
 
 LAND_RGB = (0.80, 0.74, 0.58)
 WATER_RGB = (0.86, 0.93, 1.00)
 BAND_RGB = (0.55, 0.58, 0.62)
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """What a map figure shows (all local metres; raster row 0 at the south).
+
+    ``values`` is the map raster (0 land, 1 water, between: the uncertain coastal band) of cells
+    ``cell_m`` wide; ``west_deg``/``south_deg`` the geographic corner of the box; ``currents`` the
+    TRUE current; obstacles as the world holds them (``appear_s > 0``: appear during the
+    mission), ``fresh_uncertainty_m`` the radius a fresh sonar contact adds; ``graph`` the route
+    problem of the whole mission (waypoints, edges, tasks, weights, start, goal).
+    """
+
+    name: str
+    seed: int
+    values: NDArray[np.float32]
+    cell_m: float
+    west_deg: float
+    south_deg: float
+    currents: LambField
+    obstacle_centers_m: NDArray[np.float64]
+    obstacle_radii_m: NDArray[np.float64]
+    obstacle_appear_s: NDArray[np.float64]
+    fresh_uncertainty_m: float
+    graph: RouteProblem
+    weight_model: str
+
+    @classmethod
+    def of_world(cls, world: World) -> Scene:
+        s = world.scenario
+        west, _, south, _ = world.frame.bounds_deg()
+        obstacles = world.obstacles
+        return cls(
+            name=s.name,
+            seed=s.seed,
+            values=world.seamap.values,
+            cell_m=world.seamap.cell_m,
+            west_deg=west,
+            south_deg=south,
+            currents=world.currents,
+            obstacle_centers_m=obstacles.centers_m,
+            obstacle_radii_m=obstacles.radii_m,
+            obstacle_appear_s=obstacles.appear_time_s,
+            fresh_uncertainty_m=s.sonar.sigmas * s.sonar.position_sigma_m,
+            graph=world.route_problem(),
+            weight_model=s.tasks.weight_model,
+        )
+
+    @property
+    def extent_m(self) -> tuple[float, float, float, float]:
+        """``(x_min, x_max, y_min, y_max)`` of the raster."""
+        rows, cols = self.values.shape
+        return 0.0, cols * self.cell_m, 0.0, rows * self.cell_m
+
+    def value_at(self, x_m: NDArray[np.float64], y_m: NDArray[np.float64]) -> NDArray[np.float32]:
+        """The raster value at each point (0 outside it)."""
+        rows, cols = self.values.shape
+        col, row = np.floor(x_m / self.cell_m).astype(np.intp), np.floor(y_m / self.cell_m).astype(np.intp)
+        inside = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+        hit = self.values[np.clip(row, 0, rows - 1), np.clip(col, 0, cols - 1)]
+        return np.where(inside, hit, np.float32(0.0))
+
+    def task_edges(self) -> NDArray[np.intp]:
+        return np.flatnonzero(self.graph.has_task)
 
 
 def _figure(ax: Axes) -> Figure:
@@ -35,9 +104,9 @@ def _figure(ax: Axes) -> Figure:
     return figure
 
 
-def map_image(seamap: SeaMap) -> NDArray[np.float64]:
+def map_image(values_raster: NDArray[np.float32]) -> NDArray[np.float64]:
     """RGB image of the raster: land sand, coastal band grey (lighter further out), water blue."""
-    values = seamap.values.astype(float)
+    values = values_raster.astype(float)
     image = np.empty((*values.shape, 3))
     image[:] = WATER_RGB
     image[values == 0.0] = LAND_RGB
@@ -47,18 +116,19 @@ def map_image(seamap: SeaMap) -> NDArray[np.float64]:
     return image
 
 
-def draw_map(ax: Axes, seamap: SeaMap) -> None:
-    x0, x1, y0, y1 = seamap.extent_m
-    ax.imshow(map_image(seamap), origin="lower", extent=(x0, x1, y0, y1), interpolation="nearest")
+def draw_map(ax: Axes, scene: Scene) -> None:
+    x0, x1, y0, y1 = scene.extent_m
+    ax.imshow(map_image(scene.values), origin="lower", extent=(x0, x1, y0, y1), interpolation="nearest")
 
 
-def draw_currents(ax: Axes, world: World, arrows: int = 28) -> None:
+def draw_currents(ax: Axes, scene: Scene, arrows: int = 28) -> None:
     """Current arrows of the true field over water."""
-    x = np.linspace(0, world.frame.width_m, arrows + 2)[1:-1]
-    y = np.linspace(0, world.frame.height_m, arrows + 2)[1:-1]
-    u, v = world.currents.on_grid(x, y)
+    x0, x1, y0, y1 = scene.extent_m
+    x = np.linspace(x0, x1, arrows + 2)[1:-1]
+    y = np.linspace(y0, y1, arrows + 2)[1:-1]
+    u, v = scene.currents.on_grid(x, y)
     gx, gy = np.meshgrid(x, y)
-    wet = world.seamap.value_at(gx, gy) > 0.0
+    wet = scene.value_at(gx, gy) > 0.0
     quiver = ax.quiver(
         gx[wet],
         gy[wet],
@@ -73,12 +143,11 @@ def draw_currents(ax: Axes, world: World, arrows: int = 28) -> None:
     ax.quiverkey(quiver, 1.08, -0.06, 0.5, "current 0.5 m/s", labelpos="E", fontproperties={"size": 8})
 
 
-def draw_obstacles(ax: Axes, world: World) -> None:
+def draw_obstacles(ax: Axes, scene: Scene) -> None:
     """True obstacles (filled) and the uncertainty a fresh sonar contact leaves (dashed)."""
-    sonar = world.scenario.sonar
-    fresh = sonar.sigmas * sonar.position_sigma_m
+    fresh = scene.fresh_uncertainty_m
     for (x, y, _), r, t in zip(
-        world.obstacles.centers_m, world.obstacles.radii_m, world.obstacles.appear_time_s, strict=True
+        scene.obstacle_centers_m, scene.obstacle_radii_m, scene.obstacle_appear_s, strict=True
     ):
         sudden = t > 0
         ax.add_patch(Circle((x, y), r, color="#c0392b", alpha=0.35 if sudden else 0.7, zorder=3))
@@ -96,16 +165,16 @@ def draw_obstacles(ax: Axes, world: World) -> None:
             )
 
 
-def draw_graph(ax: Axes, world: World) -> None:
+def draw_graph(ax: Axes, scene: Scene) -> None:
     """Edges (grey), task edges (coloured by weight, labelled with priority), waypoints, start, goal."""
-    pos = world.nodes_m[:, :2]
-    plain = [(pos[u], pos[v]) for u, v, t in world.graph.edges(data="task") if t is None]
+    g = scene.graph
+    pos = g.nodes_m[:, :2]
+    plain = [(pos[u], pos[v]) for u, v in g.edges[~g.has_task]]
     ax.add_collection(LineCollection(plain, colors="0.35", linewidths=0.7, alpha=0.7, zorder=4))
-    task_edges = world.task_edges()
-    weights = np.array([world.graph.edges[e]["weight"] for e in task_edges])
-    segments = [(pos[u], pos[v]) for u, v in task_edges]
+    tasks = scene.task_edges()
+    segments = [(pos[u], pos[v]) for u, v in g.edges[tasks]]
     cmap = ListedColormap(colormaps["plasma"](np.linspace(0.0, 0.8, 256)))
-    lines = LineCollection(segments, array=weights, cmap=cmap, linewidths=3.0, zorder=5)
+    lines = LineCollection(segments, array=g.weights[tasks], cmap=cmap, linewidths=3.0, zorder=5)
     ax.add_collection(lines)
     _figure(ax).colorbar(
         lines,
@@ -114,15 +183,14 @@ def draw_graph(ax: Axes, world: World) -> None:
         fraction=0.04,
         pad=0.08,
         aspect=40,
-        label=f"task edge weight ({world.scenario.tasks.weight_model} model); labels: priority",
+        label=f"task edge weight ({scene.weight_model} model); labels: priority",
     )
-    for u, v in task_edges:
-        task = world.graph.edges[u, v]["task"]
-        mid = (pos[u] + pos[v]) / 2
+    for e in tasks:
+        mid = (pos[g.edges[e, 0]] + pos[g.edges[e, 1]]) / 2
         ax.text(
             mid[0],
             mid[1],
-            f"{task.priority:.0f}",
+            f"{g.priority[e]:.0f}",
             fontsize=7,
             ha="center",
             va="center",
@@ -130,26 +198,31 @@ def draw_graph(ax: Axes, world: World) -> None:
             bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
         )
     ax.plot(pos[:, 0], pos[:, 1], "o", ms=3.5, color="black", zorder=6)
-    ax.plot(*pos[world.start], "s", ms=10, color="#e74c3c", mec="black", zorder=8)
-    ax.plot(*pos[world.goal], "s", ms=10, color="#27ae60", mec="black", zorder=8)
+    ax.plot(*pos[g.start], "s", ms=10, color="#e74c3c", mec="black", zorder=8)
+    ax.plot(*pos[g.goal], "s", ms=10, color="#27ae60", mec="black", zorder=8)
 
 
 def render_world(world: World, out: Path) -> Path:
     """Write the world figure (the paper's Fig. 1 and 4 in one) as a PNG to ``out``."""
+    scene = Scene.of_world(world)
     fig = Figure(figsize=(11, 10), dpi=110)
     ax = fig.subplots()
-    draw_map(ax, world.seamap)
-    draw_currents(ax, world)
-    draw_obstacles(ax, world)
-    draw_graph(ax, world)
-    _map_axes(ax, world)
-    s = world.scenario
+    _draw_scene(ax, scene)
     ax.set_title(
-        f"{s.name} (seed {s.seed}): {world.graph.number_of_nodes()} waypoints, "
-        f"{len(world.task_edges())} tasks, {world.obstacles.count} obstacles, "
-        f"{world.currents.count} vortices"
+        f"{scene.name} (seed {scene.seed}): {scene.graph.node_count} waypoints, "
+        f"{len(scene.task_edges())} tasks, {len(scene.obstacle_radii_m)} obstacles, "
+        f"{scene.currents.count} vortices"
     )
     return _legend_and_save(fig, ax, [Patch(color=BAND_RGB, label="uncertain coast band")], [], out)
+
+
+def _draw_scene(ax: Axes, scene: Scene) -> None:
+    """The map, the true current, the obstacles, the graph and the axes of the whole box."""
+    draw_map(ax, scene)
+    draw_currents(ax, scene)
+    draw_obstacles(ax, scene)
+    draw_graph(ax, scene)
+    _map_axes(ax, scene)
 
 
 def render_path(problem: PathProblem, best: PathResult, grid: PathResult | None, out: Path) -> Path:
@@ -201,16 +274,16 @@ def render_path(problem: PathProblem, best: PathResult, grid: PathResult | None,
     return out
 
 
-def _map_axes(ax: Axes, world: World) -> None:
+def _map_axes(ax: Axes, scene: Scene) -> None:
     """Limits, kilometre ticks and labels of the whole map."""
-    x0, x1, y0, y1 = world.seamap.extent_m
+    x0, x1, y0, y1 = scene.extent_m
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
     ticks = np.arange(0, max(x1, y1) + 1, 1000)
     ax.set_xticks(ticks[ticks <= x1], [f"{t / 1000:g}" for t in ticks[ticks <= x1]])
     ax.set_yticks(ticks[ticks <= y1], [f"{t / 1000:g}" for t in ticks[ticks <= y1]])
-    west, _, south, _ = world.frame.bounds_deg()
+    west, south = scene.west_deg, scene.south_deg
     ax.set_xlabel(f"east (km) from {abs(west):.4f}° {'E' if west >= 0 else 'W'}")
     ax.set_ylabel(f"north (km) from {abs(south):.4f}° {'S' if south < 0 else 'N'}")
 
@@ -235,7 +308,7 @@ def _legend_and_save(fig: Figure, ax: Axes, after_land: list[Any], before_ends: 
 
 
 def render_mission(
-    world: World,
+    scene: Scene,
     flown_m: NDArray[np.float64],
     routes: list[tuple[list[int], bool]],
     out: Path,
@@ -251,11 +324,8 @@ def render_mission(
     """
     fig = Figure(figsize=(11, 10), dpi=110)
     ax = fig.subplots()
-    draw_map(ax, world.seamap)
-    draw_currents(ax, world)
-    draw_obstacles(ax, world)
-    draw_graph(ax, world)
-    pos = world.nodes_m[:, :2]
+    _draw_scene(ax, scene)
+    pos = scene.graph.nodes_m[:, :2]
     discarded = 0
     for nodes, dropped in routes:
         if len(nodes) < 2:
@@ -271,11 +341,9 @@ def render_mission(
         ax.plot(flown[:, 0], flown[:, 1], lw=3.2, color="#0b3d91", solid_capstyle="round", zorder=11)
         ax.plot(*flown[0, :2], "o", ms=8, color="white", mec="#0b3d91", mew=2.0, zorder=12)
         ax.plot(*flown[-1, :2], "X", ms=11, color="#0b3d91", mec="white", zorder=12)
-    _map_axes(ax, world)
-    s = world.scenario
     if title is None:
         planned = f"{len(routes)} routes planned ({discarded} discarded)"
-        title = f"{s.name} (seed {s.seed}): mission flown, {planned}"
+        title = f"{scene.name} (seed {scene.seed}): mission flown, {planned}"
     ax.set_title(title)
     flown_handles = [
         Line2D([], [], ls="--", lw=1.6, color="0.45", label="discarded route"),

@@ -8,6 +8,9 @@
   the measured CPU times); the differences come back readable, first ones first.
 - :func:`publish`: the recording put back on the bus at its recorded pace (``speed`` times
   faster), so services and tools can consume it as if it were live.
+- :func:`figure`: the paper's Fig. 12 of the mission, drawn from the recording alone (the world's
+  replies give the map, the graph, the true current and obstacles; the summary, or the states
+  and route events of a recording cut short, the routes and the track).
 """
 
 from __future__ import annotations
@@ -15,12 +18,18 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from auv_mission.common.bus import Bus, BusOptions
 from auv_mission.common.messages import Message, decode, encode
+from auv_mission.common.path_problem import currents_from_dict
+from auv_mission.common.route_problem import route_problem_from_dict
+from auv_mission.common.scenario import scenario_from_toml
+from auv_mission.common.validation import InputError
+from auv_mission.figures import Scene, render_mission
 from auv_mission.recording import RecordedMessage, Recording
 
 PORTABLE_ENV = {
@@ -200,3 +209,72 @@ def publish(recording: Recording, endpoint: str, speed: float = 1.0, on_message:
             if on_message is not None:
                 on_message(m)
     return len(messages)
+
+
+def recorded_vehicle(recording: Recording) -> str:
+    """The vehicle of the recorded mission: the recorder's metadata, else the first vehicle key."""
+    named = recording.metadata.get("mission", {}).get("vehicle")
+    if named:
+        return named
+    for m in recording.messages:
+        parts = m.key.split("/")
+        if len(parts) >= 4 and parts[2] == "vehicle":
+            return parts[1]
+    raise InputError("recording", f"{len(recording.messages)} messages", "holds no vehicle's messages")
+
+
+def _last(recording: Recording, key: str) -> Message:
+    """The last message on ``key`` that decodes; an :class:`InputError` naming the key if none."""
+    found = [m.message for m in recording.messages if m.key == key]
+    messages = [m for m in found if m is not None]
+    if not messages:
+        raise InputError("recording", key, "holds no such message: the world it flew is not recorded")
+    return messages[-1]
+
+
+def scene(recording: Recording) -> Scene:
+    """What the mission's map figure shows, from the world's recorded replies (module docstring)."""
+    world = f"auv/{recorded_vehicle(recording)}/world"
+    load = _last(recording, f"{world}/load/request").body
+    loaded = _last(recording, f"{world}/load/reply").body
+    world_map = _last(recording, f"{world}/map/reply").body
+    truth = _last(recording, f"{world}/truth/reply").body
+    scenario = scenario_from_toml(load["scenario_toml"], load.get("seed"))
+    bounds = loaded["summary"]["map"]["bounds_deg"]
+    return Scene(
+        name=str(loaded["scenario"]),
+        seed=int(loaded["seed"]),
+        values=np.asarray(world_map["values"], dtype=np.float32),
+        cell_m=float(world_map["cell_m"]),
+        west_deg=float(bounds["west"]),
+        south_deg=float(bounds["south"]),
+        currents=currents_from_dict(truth["currents"]),
+        obstacle_centers_m=np.asarray(truth["obstacle_centers_m"], dtype=np.float64).reshape(-1, 3),
+        obstacle_radii_m=np.asarray(truth["obstacle_radii_m"], dtype=np.float64),
+        obstacle_appear_s=np.asarray(truth["obstacle_appear_s"], dtype=np.float64),
+        fresh_uncertainty_m=scenario.sonar.sigmas * scenario.sonar.position_sigma_m,
+        graph=route_problem_from_dict(_last(recording, f"{world}/graph/reply").body["problem"]),
+        weight_model=scenario.tasks.weight_model,
+    )
+
+
+def figure(recording: Recording, out: Path) -> Path:
+    """The paper's Fig. 12 of the recorded mission as a PNG at ``out`` (module docstring)."""
+    summary = mission_summary(recording)
+    if "track_m" in summary:
+        track = np.asarray(summary["track_m"] or np.zeros((0, 3)), dtype=float).reshape(-1, 3)
+        routes = [(list(r["nodes"]), bool(r["discarded"])) for r in summary.get("routes", [])]
+    else:  # cut short: the states flown and the routes announced, all but the last one dropped
+        vehicle = recorded_vehicle(recording)
+        states = [m.message for m in recording.messages if m.key == f"auv/{vehicle}/vehicle/state"]
+        flown = [s.body["position_m"] for s in states if s is not None]
+        track = np.array(flown, dtype=float).reshape(-1, 3)
+        planned = [r["nodes"] for r in summary["routes"] if r["nodes"]]
+        routes = [(list(nodes), i < len(planned) - 1) for i, nodes in enumerate(planned)]
+    drawn = scene(recording)
+    title = (
+        f"{drawn.name} seed {drawn.seed}: {summary.get('outcome', '?')}, "
+        f"{summary.get('tasks_done', 0)} tasks, {summary.get('remaining_s') or 0:.0f} s left, "
+        f"{summary.get('reroutes', 0)} re-routes"
+    )
+    return render_mission(drawn, track, routes, out, title=title)

@@ -4,7 +4,7 @@ Starts the supervisor (the router, the four services and the recorder) unless on
 serving the endpoint (then only a recorder is added), asks the vehicle to fly the scenario, shows
 the mission's progress (simulated time, edge, remaining time, re-routes) as it flies, and writes
 ``DIR/mission.mcap`` (every message), ``DIR/summary.json`` (the vehicle's summary plus wall time)
-and ``DIR/mission.png`` (the paper's Fig. 12; ``figure=False`` skips it).
+and ``DIR/mission.png`` (the paper's Fig. 12, drawn from the recording; ``figure=False`` skips it).
 """
 
 from __future__ import annotations
@@ -117,7 +117,7 @@ def run_mission(
         )
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     if figure:
-        _figure(scenario, summary, out / "mission.png")
+        _figure(out / "mission.mcap", out / "mission.png")
     return summary
 
 
@@ -177,18 +177,9 @@ def _fly(bus: Bus, scenario: Scenario, text: str, mission: str, show_progress: b
     raise TimeoutError(f"mission {mission} did not end within {MISSION_TIMEOUT_S:g} s of wall time")
 
 
-def _figure(scenario: Scenario, summary: dict[str, Any], out: Path) -> None:
-    import numpy as np
+def _figure(recording: Path, out: Path) -> None:
+    """``mission.png``, drawn from what the recording holds (``auv-mission replay --figure``)."""
+    from auv_mission.recording import read_recording
+    from auv_mission.replay import figure
 
-    from auv_mission.figures import render_mission
-    from auv_mission.services.world.model import build_world
-
-    world = build_world(scenario)
-    routes = [(list(r["nodes"]), bool(r["discarded"])) for r in summary.get("routes", [])]
-    track = np.asarray(summary.get("track_m") or np.zeros((0, 3)), dtype=float).reshape(-1, 3)
-    outcome = summary.get("outcome", "?")
-    title = (
-        f"{scenario.name} seed {scenario.seed}: {outcome}, {summary.get('tasks_done', 0)} tasks, "
-        f"{summary.get('remaining_s', 0):.0f} s left, {summary.get('reroutes', 0)} re-routes"
-    )
-    render_mission(world, track, routes, out, title=title)
+    figure(read_recording(recording), out)
