@@ -14,7 +14,8 @@ body axes of eq. 7's rotation, the ground velocity ``V x_b + c`` has the body co
 
     surge u = V + c.x_b,   sway v = c.y_b,   heave w = c.z_b
 
-(the paper's eq. 10 writes the same sum of vehicle and current velocity). In still water surge is
+(the paper's eq. 10 adds vehicle and current velocity in the north-east frame; here the sum is
+taken in the body axes, the same velocity in other components). In still water surge is
 ``V`` and sway 0; a current along the heading changes the surge, one across it is the sway.
 
 Points are local metres (``x`` east, ``y`` north, ``z`` depth down); arrays of paths are

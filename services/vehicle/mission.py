@@ -6,7 +6,8 @@ goal within the time budget, then, edge by edge:
 1. it takes the edge's path (planned while it flew the previous edge, with what it knew then; if
    an obstacle it has seen since blocks that path, or the route changed, it is planned again);
 2. it compares the path's time ``T_path`` (plus the task's duration) with the route's expected
-   time ``T_exp`` of the edge (eq. 3). Late (``T_path > T_exp (1 + tolerance)``): it drops the edges
+   time ``T_exp`` of the edge (eq. 3's ``t_ij``, with the leg's time through the known current in
+   place of ``d / V`` when ``mission.current_aware_times``). Late (``T_path > T_exp (1 + tolerance)``): it drops the edges
    already used, takes the remaining time, and asks for a new route from the waypoint it is at
    (at most once per waypoint; the paper's re-routing);
 3. it asks for the next edge's path and flies this one through the *true* world
@@ -335,7 +336,7 @@ class Mission:
             return []
 
     def expected_s(self, u: int, v: int) -> float:
-        """``T_exp`` of an edge (eq. 3): its travel time plus the task's duration."""
+        """``T_exp`` of an edge (eq. 3's ``t_ij``): its travel time plus the task's duration."""
         return float(self.setup.problem.times_s[self._edge_index(u, v)])
 
     # -- paths ------------------------------------------------------------------------------
