@@ -3,7 +3,7 @@
 The world writes it, the route planners solve it, the vehicle sends it again (from where it is,
 without the edges already used, with the time that is left) when it re-routes (section 4.3).
 
-Beyond docs/contracts.md a problem may carry ``"excluded_edges": [[u, v], ...]``: edges a route must
+A problem may also carry ``"excluded_edges": [[u, v], ...]``: edges a route must
 not use (those already flown). Edge weights are the problem's own: an edge's explicit
 ``"weight"``, else eq. 3 (``priority / risk`` for a task edge, ``plain_edge_weight`` otherwise).
 Edge times are eq. 3 too: ``length / speed + duration``.

@@ -7,9 +7,10 @@ goal within the time budget, then, edge by edge:
    an obstacle it has seen since blocks that path, or the route changed, it is planned again);
 2. it compares the path's time ``T_path`` (plus the task's duration) with the route's expected
    time ``T_exp`` of the edge (eq. 3's ``t_ij``, with the leg's time through the known current in
-   place of ``d / V`` when ``mission.current_aware_times``). Late (``T_path > T_exp (1 + tolerance)``): it drops the edges
-   already used, takes the remaining time, and asks for a new route from the waypoint it is at
-   (at most once per waypoint; the paper's re-routing);
+   place of ``d / V`` when ``mission.current_aware_times``). Late
+   (``T_path > T_exp (1 + tolerance)``): it drops the edges already used, takes the remaining
+   time, and asks for a new route from the waypoint it is at (at most once per waypoint; the
+   paper's re-routing);
 3. it asks for the next edge's path and flies this one through the *true* world
    (:func:`auv_mission.services.vehicle.flight.fly`), pinging the sonar as it goes: a ping that shows an
    obstacle across the rest of the path stops it there and the rest is planned again from where

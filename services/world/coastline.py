@@ -22,6 +22,7 @@ from matplotlib.path import Path as MplPath
 from numpy.typing import NDArray
 
 from auv_mission.common.geo import LocalFrame
+from auv_mission.common.validation import InputError
 
 BUILTIN_EXTRACT = Path(__file__).with_name("data") / "gshhg_f_gulf_st_vincent.npz"
 """The shipped extract: GSHHG 2.3.6 full resolution, levels 1-4, 137.4-138.9 E, 35.8-34.0 S."""
@@ -163,7 +164,9 @@ def extract(
     """
     west, east, south, north = region
     if not (west < east and south < north):
-        raise CoastlineDataError(f"region {region}: must be west < east and south < north")
+        raise InputError(
+            "region", list(region), "must be [west, east, south, north] with west < east, south < north"
+        )
     folder = gshhg_dir or find_gshhg_dir()
     meta = _read_meta(folder / "gshhsmeta_f.dat")
     level, south_col, north_col = meta[:, 0], meta[:, 3], meta[:, 4]

@@ -119,3 +119,23 @@ def test_console_script_is_installed() -> None:
     )
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["scenario"] == "paper"
+
+
+def test_an_empty_extract_region_is_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Before: exit 1, as if the data set were broken."""
+    args = ["world", "extract-coastline", "--west", "2", "--east", "1", "--south", "1", "--north", "2"]
+    assert main([*args, "--gshhg", str(tmp_path), "--out", str(tmp_path / "x.npz")]) == 2
+    assert "region = [2.0, 1.0, 1.0, 2.0]" in capsys.readouterr().err
+
+
+def test_a_reader_that_stops_early_gets_no_error_message() -> None:
+    """``world route-problem | head -1``: before, ``error: [Errno 32] Broken pipe`` on stderr."""
+    script = Path(sys.executable).with_name("auv-mission")
+    with subprocess.Popen(
+        [str(script), "world", "route-problem"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    ) as writer:
+        assert writer.stdout is not None
+        assert writer.stderr is not None
+        writer.stdout.close()  # the reader goes away while the world is still being built
+        assert writer.wait(timeout=60) == 1
+        assert writer.stderr.read() == b""

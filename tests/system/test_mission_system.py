@@ -186,6 +186,30 @@ def test_run_reports_a_recording_that_lacks_the_mission_summary(
     assert "does not hold the mission's summary" in capsys.readouterr().err
 
 
+STRAIGHT = ROOT / "examples" / "straight_planner" / "straight_planner.py"
+
+
+def test_a_planner_written_from_the_contracts_alone_flies_a_mission(tmp_path: Path) -> None:
+    """examples/straight_planner/ (zenoh and msgpack only) in the path planner's place."""
+    commands = {"path_planner": [sys.executable, str(STRAIGHT), "--connect", "{endpoint}"]}
+    summary = run_mission(SMALL, 7, tmp_path, free_endpoint(), show_progress=False, commands=commands)
+    assert summary["success"] is True, (summary["outcome"], summary.get("error"))
+    replies = [
+        m.message
+        for m in read_recording(tmp_path / "mission.mcap").messages
+        if m.key.endswith("/path_planner/plan/reply")
+    ]
+    assert replies, "the recorder saw no reply of the stand-in planner"
+    for reply in replies:
+        assert reply is not None
+        assert reply.type == "path.reply"
+        points = np.asarray(reply.body["points"])
+        chord = (points[-1] - points[0]) / np.linalg.norm(points[-1] - points[0])
+        off_line = points - points[0] - np.outer((points - points[0]) @ chord, chord)
+        assert np.abs(off_line).max() < 1e-6  # straight legs: the stand-in answered, not Firefly
+    assert (tmp_path / "logs" / "path_planner.log").is_file()
+
+
 # -- a planner killed mid-mission ---------------------------------------------------------------
 def test_killed_path_planner_is_restarted_and_the_mission_ends(tmp_path: Path) -> None:
     endpoint = free_endpoint()

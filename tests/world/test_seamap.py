@@ -9,6 +9,7 @@ import pytest
 from scipy import ndimage
 
 from auv_mission.common.geo import LocalFrame
+from auv_mission.common.validation import InputError
 from auv_mission.services.world import coastline
 from auv_mission.services.world.seamap import COAST_BAND_MAX_VALUE, SeaMap, rasterise
 
@@ -133,7 +134,7 @@ def test_extract_errors(tmp_path: Path) -> None:
     _write_gshhg(tmp_path, [(1, np.array([[10.0, 10.0], [12.0, 10.0], [12.0, 12.0]]))])
     with pytest.raises(coastline.CoastlineDataError, match="no GSHHG polygon"):
         coastline.extract((40.0, 41.0, 40.0, 41.0), tmp_path)
-    with pytest.raises(coastline.CoastlineDataError, match="west < east"):
+    with pytest.raises(InputError, match="west < east"):  # bad input (exit 2), not bad data
         coastline.extract((41.0, 40.0, 40.0, 41.0), tmp_path)
     with pytest.raises(coastline.CoastlineDataError, match="cannot read"):
         coastline.load(tmp_path / "missing.npz")
