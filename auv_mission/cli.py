@@ -192,20 +192,26 @@ def format_summary(summary: dict[str, Any]) -> str:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
+    """One service (or the recorder) until SIGINT/SIGTERM: its ``main(options, stop)``."""
     from auv_mission.common.bus import options_from_args
-    from auv_mission.supervisor import serve
+    from auv_mission.supervisor import until_signalled
 
-    recorder: dict[str, Any] | None = None
+    options = options_from_args(args)
     if args.name == "recorder":
         if args.out is None:
             raise InputError("--out", None, "the recorder needs the MCAP file to write")
-        recorder = {
-            "out": args.out,
-            "scenario_file": args.scenario,
-            "seed": args.seed,
-            "mission": args.mission,
-        }
-    return serve(args.name, options_from_args(args), recorder)
+        from auv_mission import recorder
+
+        return recorder.main(options, until_signalled(), args.out, args.scenario, args.seed, args.mission)
+    if args.name == "world":
+        from auv_mission.services.world.service import main
+    elif args.name == "route_planner":
+        from auv_mission.services.route_planner.service import main
+    elif args.name == "path_planner":
+        from auv_mission.services.path_planner.service import main
+    else:
+        from auv_mission.services.vehicle.service import main
+    return main(options, until_signalled())
 
 
 def replacements(values: list[str] | None) -> dict[str, list[str]]:

@@ -17,7 +17,7 @@ import threading
 import time
 from pathlib import Path
 
-from auv_mission.common.bus import PREFIX, Bus
+from auv_mission.common.bus import PREFIX, Bus, BusOptions
 from auv_mission.recording import McapRecorder
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -48,15 +48,16 @@ def versions() -> dict[str, str]:
     return out
 
 
-def run(
-    bus: Bus,
+def main(
+    options: BusOptions,
     stop: threading.Event,
     out: Path,
     scenario_file: Path | None = None,
     seed: int | None = None,
     mission: str = "",
-) -> None:
-    """Record ``auv/**`` into ``out`` until ``stop`` is set, then finish the file."""
+) -> int:
+    """Record ``auv/**`` into ``out`` until ``stop`` is set: the file is opened first and finished
+    last, after the session is closed, so no message arrives once it is finished."""
     out.parent.mkdir(parents=True, exist_ok=True)
     scenario_text = scenario_file.read_bytes() if scenario_file is not None else b""
     metadata = {
@@ -64,13 +65,16 @@ def run(
             "mission": mission,
             "scenario_file": str(scenario_file) if scenario_file else "(the paper's defaults)",
             "seed": "" if seed is None else str(seed),
-            "vehicle": bus.options.vehicle,
+            "vehicle": options.vehicle,
             "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         },
         "versions": {**versions(), "commit": commit()},
     }
     attachments = [("scenario.toml", "application/toml", scenario_text)]
-    with McapRecorder(out, metadata, attachments) as recorder:
-        bus.subscribe(f"{PREFIX}/**", lambda key, payload: recorder.write(key, payload, time.time_ns()))
-        bus.announce("recorder")
-        stop.wait()
+    with McapRecorder(out, metadata, attachments) as recorder, Bus(options) as bus:
+        record = bus.subscribe(
+            f"{PREFIX}/**", lambda key, payload: recorder.write(key, payload, time.time_ns())
+        )
+        with record, bus.announce("recorder"):
+            stop.wait()
+    return 0

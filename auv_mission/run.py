@@ -9,6 +9,7 @@ and ``DIR/mission.png`` (the paper's Fig. 12, drawn from the recording; ``figure
 
 from __future__ import annotations
 
+import contextlib
 import json
 import queue
 import sys
@@ -142,9 +143,23 @@ def _wait_for_recording(path: Path, mission: str, timeout_s: float = 10.0) -> bo
 
 def _fly(bus: Bus, scenario: Scenario, text: str, mission: str, show_progress: bool) -> dict[str, Any]:
     inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
-    for topic in ("state", "events", "summary"):
-        bus.subscribe(key(bus.options.vehicle, "vehicle", topic), lambda k, p: inbox.put((k, p)))
-    time.sleep(0.2)  # let the subscriptions reach the router before the mission starts
+    with contextlib.ExitStack() as subscribed:
+        for topic in ("state", "events", "summary"):
+            vehicle = key(bus.options.vehicle, "vehicle", topic)
+            subscribed.enter_context(bus.subscribe(vehicle, lambda k, p: inbox.put((k, p))))
+        time.sleep(0.2)  # let the subscriptions reach the router before the mission starts
+        return _follow(bus, scenario, text, mission, show_progress, inbox)
+
+
+def _follow(
+    bus: Bus,
+    scenario: Scenario,
+    text: str,
+    mission: str,
+    show_progress: bool,
+    inbox: queue.Queue[tuple[str, bytes]],
+) -> dict[str, Any]:
+    """Start the mission and show its progress until its summary arrives in ``inbox``."""
     progress = Progress(scenario.mission.time_budget_s)
     body = {"scenario_toml": text, "seed": scenario.seed, "mission": mission}
     bus.query(key(bus.options.vehicle, "vehicle", "start"), Message("mission.start", body), timeout_s=30.0)

@@ -7,8 +7,8 @@ ENDPOINT`` (or any other command that answers the same keys in its place, e.g. t
 started again after a back-off that doubles while it keeps crashing; the services' liveliness
 tokens say when they are up), writes each child's output to ``LOG_DIR/<name>.log`` (always: by
 default under the user's state folder, :func:`default_log_dir`) and stops them all on
-:meth:`stop`: SIGTERM, then SIGKILL after a grace period. :func:`serve` is what a child runs: one
-service on a client session until SIGINT/SIGTERM.
+:meth:`stop`: SIGTERM, then SIGKILL after a grace period. It only starts and watches processes:
+what a child does is its own ``main`` (``auv-mission serve NAME``: the service's ``service.py``).
 """
 
 from __future__ import annotations
@@ -285,24 +285,3 @@ def until_signalled() -> threading.Event:
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
     return stop
-
-
-def serve(name: str, options: BusOptions, recorder_args: dict[str, Any] | None = None) -> int:
-    """Run one service (or the recorder) on a client session until SIGINT/SIGTERM."""
-    stop = until_signalled()
-    with Bus(options) as bus:
-        if name == "recorder":
-            from auv_mission.recorder import run as run_recorder
-
-            run_recorder(bus, stop, **(recorder_args or {}))
-            return 0
-        if name == "world":
-            from auv_mission.services.world.service import run
-        elif name == "route_planner":
-            from auv_mission.services.route_planner.service import run
-        elif name == "path_planner":
-            from auv_mission.services.path_planner.service import run
-        else:
-            from auv_mission.services.vehicle.service import run
-        run(bus, stop)
-    return 0

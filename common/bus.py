@@ -1,8 +1,12 @@
 """The bus: the table of Zenoh keys, session options, and the two things every service does.
 
 Keys are ``auv/<vehicle>/<service>/<topic>`` (:func:`key`); planners and the world serve
-``auv/*/<service>/<topic>``, so one process serves a fleet and two processes can share a load.
-:class:`Bus` wraps a Zenoh session:
+``auv/*/<service>/<topic>``, so one process serves a fleet. :class:`Bus` wraps a Zenoh session;
+everything it declares is returned to the caller to own (a ``with`` or an ``ExitStack``):
+
+- :meth:`Bus.declared` is a service's active phase: its queryables, then its liveliness token;
+  on exit the token goes first (the service is no longer announced), then the queryables (no new
+  query arrives), then it waits for the answers under way (drain, at most ``drain_s``).
 
 - :meth:`Bus.serve` declares a queryable whose handler takes a decoded :class:`Message` and returns
   one. A payload that does not decode, a field a domain decoder rejects, or any exception in the
@@ -20,13 +24,14 @@ multicast scouting is off, so nothing leaves the configured endpoints.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
 import threading
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -138,23 +143,20 @@ Handlers = dict[str, tuple[Handler, tuple[str, ...]]]
 """A service's handlers by topic, each with the request types it accepts."""
 
 
-def serve_until(bus: Bus, service: str, handlers: Handlers, stop: threading.Event) -> None:
-    """Serve every topic on ``auv/*/<service>/<topic>``, announce the service, block until ``stop``."""
-    for topic, (handler, expect) in handlers.items():
-        bus.serve(key("*", service, topic), handler, expect)
-    bus.announce(service)
-    stop.wait()
+DRAIN_S = 10.0
+"""How long a stopping service waits for the answers under way before it closes its session."""
 
 
 @dataclass
 class Bus:
-    """A Zenoh session with the project's conventions (module docstring)."""
+    """A Zenoh session with the project's conventions (module docstring); close it with ``with``."""
 
     options: BusOptions = field(default_factory=BusOptions)
     session: Any = None
     _publishers: dict[str, Any] = field(default_factory=dict)
-    _keep: list[Any] = field(default_factory=list)
     _lock: threading.Lock = field(default_factory=threading.Lock)
+    _in_flight: int = 0
+    _idle: threading.Condition = field(default_factory=threading.Condition)
 
     def __post_init__(self) -> None:
         if self.session is None:
@@ -167,8 +169,31 @@ class Bus:
         self.close()
 
     def close(self) -> None:
+        """Undeclare the publishers and close the session (idempotent)."""
+        with self._lock:
+            publishers, self._publishers = list(self._publishers.values()), {}
+        for publisher in publishers:
+            with contextlib.suppress(Exception):  # the session may be closing already
+                publisher.undeclare()
         if self.session is not None and not self.session.is_closed():
             self.session.close()
+
+    @contextlib.contextmanager
+    def declared(self, service: str, handlers: Handlers, drain_s: float = DRAIN_S) -> Iterator[None]:
+        """A service's active phase (module docstring): ``auv/*/<service>/<topic>`` served by each
+        handler and the service announced; undeclared and drained on exit."""
+        with contextlib.ExitStack() as active:
+            for topic, (handler, expect) in handlers.items():
+                active.enter_context(self.serve(key("*", service, topic), handler, expect))
+            active.enter_context(self.announce(service))
+            yield
+        if not self.drain(drain_s):
+            print(f"{service}: answers still under way after {drain_s:g} s; closing", file=sys.stderr)
+
+    def drain(self, timeout_s: float) -> bool:
+        """Wait until no handler of this session runs; ``False`` if some still do after ``timeout_s``."""
+        with self._idle:
+            return self._idle.wait_for(lambda: self._in_flight == 0, timeout_s)
 
     def publish_bytes(self, key_expr: str, payload: bytes) -> None:
         with self._lock:
@@ -183,8 +208,9 @@ class Bus:
     def publish(self, key_expr: str, message: Message) -> None:
         self.publish_bytes(key_expr, encode(message))
 
-    def subscribe(self, key_expr: str, callback: Callable[[str, bytes], None]) -> None:
-        """Call ``callback(key, payload)`` for every publication on ``key_expr``."""
+    def subscribe(self, key_expr: str, callback: Callable[[str, bytes], None]) -> Any:
+        """Call ``callback(key, payload)`` for every publication on ``key_expr``; returns the
+        subscriber (a context manager: leaving it undeclares the subscription)."""
 
         def on_sample(sample: zenoh.Sample) -> None:
             try:
@@ -192,12 +218,12 @@ class Bus:
             except Exception:  # a bad sample must not kill the session's callback thread
                 traceback.print_exc(file=sys.stderr)
 
-        self._keep.append(self.session.declare_subscriber(key_expr, on_sample))
+        return self.session.declare_subscriber(key_expr, on_sample)
 
-    def announce(self, service: str) -> None:
-        """Declare this process alive (a liveliness token the supervisor watches)."""
-        token = self.session.liveliness().declare_token(alive_key(service, f"{service}-{os.getpid()}"))
-        self._keep.append(token)
+    def announce(self, service: str) -> Any:
+        """Declare this process alive: a liveliness token the supervisor watches, returned (a
+        context manager: leaving it undeclares the token)."""
+        return self.session.liveliness().declare_token(alive_key(service, f"{service}-{os.getpid()}"))
 
     def alive(self, timeout_s: float = 1.0) -> set[str]:
         """The services (and the recorder) that have a live process: their liveliness tokens."""
@@ -212,27 +238,39 @@ class Bus:
                 raise TimeoutError(f"services not up after {timeout_s:g} s: {', '.join(sorted(missing))}")
             time.sleep(0.1)
 
-    def serve(self, key_expr: str, handler: Handler, expect: tuple[str, ...] = ()) -> None:
-        """Answer queries on ``key_expr`` with ``handler`` (module docstring)."""
+    def serve(self, key_expr: str, handler: Handler, expect: tuple[str, ...] = ()) -> Any:
+        """Answer queries on ``key_expr`` with ``handler`` (module docstring); returns the
+        queryable (a context manager: leaving it undeclares it)."""
 
         def on_query(query: zenoh.Query) -> None:
-            request = query.payload.to_bytes() if query.payload is not None else b""
-            concrete = str(query.key_expr)
+            with self._idle:
+                self._in_flight += 1
             try:
-                self.publish_bytes(f"{concrete}/request", request)
-            except Exception:
-                traceback.print_exc(file=sys.stderr)
-            payload = encode(self.answer(request, handler, expect, concrete))
-            try:
-                query.reply(query.key_expr, payload)
-            except Exception:
-                traceback.print_exc(file=sys.stderr)
-            try:
-                self.publish_bytes(f"{concrete}/reply", payload)
-            except Exception:
-                traceback.print_exc(file=sys.stderr)
+                self._answer_query(query, handler, expect)
+            finally:
+                with self._idle:
+                    self._in_flight -= 1
+                    self._idle.notify_all()
 
-        self._keep.append(self.session.declare_queryable(key_expr, on_query))
+        return self.session.declare_queryable(key_expr, on_query)
+
+    def _answer_query(self, query: zenoh.Query, handler: Handler, expect: tuple[str, ...]) -> None:
+        """Answer one query; each step's failure is logged and the next still runs."""
+        request = query.payload.to_bytes() if query.payload is not None else b""
+        concrete = str(query.key_expr)
+        try:
+            self.publish_bytes(f"{concrete}/request", request)
+        except Exception:
+            traceback.print_exc(file=sys.stderr)
+        payload = encode(self.answer(request, handler, expect, concrete))
+        try:
+            query.reply(query.key_expr, payload)
+        except Exception:
+            traceback.print_exc(file=sys.stderr)
+        try:
+            self.publish_bytes(f"{concrete}/reply", payload)
+        except Exception:
+            traceback.print_exc(file=sys.stderr)
 
     def answer(
         self, payload: bytes, handler: Handler, expect: tuple[str, ...] = (), key_expr: str = ""

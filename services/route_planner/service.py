@@ -13,7 +13,7 @@ import threading
 
 import numpy as np
 
-from auv_mission.common.bus import QUERIES, Bus, Handlers, serve_until
+from auv_mission.common.bus import QUERIES, Bus, BusOptions, Handlers
 from auv_mission.common.messages import Message
 from auv_mission.common.route_problem import route_problem_from_dict
 from auv_mission.common.scenario import RoutePlannerConfig, scenario_from_dict
@@ -60,6 +60,9 @@ def handlers(service: RoutePlannerService | None = None) -> Handlers:
     return {"plan": (s.plan, (QUERIES[(SERVICE, "plan")][0],))}
 
 
-def run(bus: Bus, stop: threading.Event) -> None:
-    """Serve ``auv/*/route_planner/plan``, announce the service, block until ``stop`` is set."""
-    serve_until(bus, SERVICE, handlers(), stop)
+def main(options: BusOptions, stop: threading.Event) -> int:
+    """The service's life (docs/architecture.md): declare ``auv/*/route_planner/plan`` and announce,
+    serve until ``stop``, then undeclare, drain and close."""
+    with Bus(options) as bus, bus.declared(SERVICE, handlers(RoutePlannerService())):
+        stop.wait()
+    return 0

@@ -18,7 +18,8 @@ goal within the time budget, then, edge by edge:
 4. after the edge (and its task) it re-routes if the rest of the route no longer fits the time.
 
 The mission ends at the goal (success if within the budget), on land or in a true obstacle
-(failure), or when no route to the goal is left. Planner CPU time is charged to the clock when the
+(failure), when no route to the goal is left, or (outcome ``"stopped"``) before the next edge
+once :attr:`Mission.stop` is set. Planner CPU time is charged to the clock when the
 vehicle waits for it: all of a route plan and of a path it must plan on the spot, the part of a
 path planned ahead that exceeds the flight of the edge before it. The paper's eq. 25 adds the
 path's CPU time always; both figures are reported per edge.
@@ -32,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import threading
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
@@ -129,6 +131,8 @@ class Mission:
     planners: Planners
     emit: Emit = lambda kind, t, detail: None
     state: State = lambda t, p, e, r: None
+    stop: threading.Event = field(default_factory=threading.Event)
+    """Set from outside (the service stopping): the mission ends ``"stopped"`` before its next edge."""
     clock_s: float = 0.0
     tracks: ObstacleTracks = field(default_factory=ObstacleTracks.empty)
     used: list[tuple[int, int]] = field(default_factory=list)
@@ -483,6 +487,10 @@ class Mission:
         rerouted_at: set[int] = set()
         tolerance = self.setup.scenario.mission.reroute_tolerance
         while route and node != p.goal:
+            if self.stop.is_set():
+                outcome = "stopped"
+                self.emit("stopped", self.clock_s, {"node": node, "remaining_s": self.remaining_s})
+                break
             u, v = route[0], route[1]
             path = self._edge_path(u, v, ahead)
             e = self._edge_index(u, v)

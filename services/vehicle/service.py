@@ -14,16 +14,18 @@ to ``vehicle/summary``; a mission that cannot go on ends with outcome ``"error"`
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 import traceback
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from auv_mission.common.bus import Bus, key
+from auv_mission.common.bus import DRAIN_S, QUERIES, Bus, BusOptions, Handlers, key
 from auv_mission.common.messages import Message
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.route_problem import route_problem_from_dict
@@ -60,7 +62,8 @@ class BusPlanners:
         return self._ask("world", "sonar", "sonar.ping", {"position_m": position_m}, time_s)
 
     def close(self) -> None:
-        self.pool.shutdown(wait=False, cancel_futures=True)
+        """Cancel the queries not started; wait for those under way (each has its deadline)."""
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 def mission_setup(bus: Bus, vehicle: str, scenario_toml: str, scenario: Scenario) -> MissionSetup:
@@ -97,13 +100,42 @@ def mission_setup(bus: Bus, vehicle: str, scenario_toml: str, scenario: Scenario
     )
 
 
+@dataclass(frozen=True)
+class Flying:
+    """A mission in flight: its thread and the event that stops it."""
+
+    thread: threading.Thread
+    stop: threading.Event
+
+
 class VehicleService:
-    """The ``start`` handler and the mission thread (module docstring)."""
+    """The ``start`` handler and the mission threads (module docstring)."""
 
     def __init__(self, bus: Bus) -> None:
         self.bus = bus
         self.lock = threading.Lock()
-        self.flying: dict[str, threading.Thread] = {}
+        self.flying: dict[str, Flying] = {}
+
+    def handlers(self) -> Handlers:
+        """The service's one topic, ``start``, and the request type it accepts."""
+        return {"start": (self.start, (QUERIES[(SERVICE, "start")][0],))}
+
+    def stop_missions(self, timeout_s: float) -> bool:
+        """Stop every mission in flight and join its thread (each ends ``"stopped"`` and publishes
+        its summary); ``False``, and said on stderr, if one did not end within ``timeout_s``."""
+        with self.lock:
+            flying = list(self.flying.items())
+        for _, mission in flying:
+            mission.stop.set()
+        deadline = time.monotonic() + timeout_s
+        stuck = []
+        for vehicle, mission in flying:
+            mission.thread.join(max(deadline - time.monotonic(), 0.0))
+            if mission.thread.is_alive():
+                stuck.append(vehicle)
+        if stuck:
+            print(f"vehicle: missions of {', '.join(stuck)} run on after {timeout_s:g} s", file=sys.stderr)
+        return not stuck
 
     def start(self, request: Message, key_expr: str) -> Message:
         """mission.start -> mission.started; the mission flies in a thread."""
@@ -114,20 +146,23 @@ class VehicleService:
         mission = body.get("mission") or f"{scenario.name}-{scenario.seed}-{int(time.time())}"
         with self.lock:
             running = self.flying.get(vehicle)
-            if running is not None and running.is_alive():
+            if running is not None and running.thread.is_alive():
                 raise InputError("vehicle", vehicle, "is flying a mission already")
+            stop = threading.Event()
+            # Joined by stop_missions; a daemon only so that a mission stuck past that deadline
+            # cannot keep a stopping process alive.
             thread = threading.Thread(
                 target=self.fly,
-                args=(vehicle, text, scenario, mission),
+                args=(vehicle, text, scenario, mission, stop),
                 name=f"mission-{vehicle}",
                 daemon=True,
             )
-            self.flying[vehicle] = thread
+            self.flying[vehicle] = Flying(thread, stop)
             thread.start()
         return request.reply("mission.started", {"mission": mission})
 
-    def fly(self, vehicle: str, text: str, scenario: Scenario, mission: str) -> None:
-        """Run one mission and publish it (module docstring); never raises."""
+    def fly(self, vehicle: str, text: str, scenario: Scenario, mission: str, stop: threading.Event) -> None:
+        """Run one mission and publish it (module docstring) until it ends or ``stop``; never raises."""
         events, states = key(vehicle, "vehicle", "events"), key(vehicle, "vehicle", "state")
 
         def emit(kind: str, time_s: float, detail: dict[str, Any]) -> None:
@@ -148,13 +183,17 @@ class VehicleService:
 
         planners = BusPlanners(self.bus, vehicle, scenario.mission.planner_timeout_s, mission)
         started = time.perf_counter()
+        flown: Mission | None = None
         try:
             setup = mission_setup(self.bus, vehicle, text, scenario)
-            summary = Mission(setup, planners, emit, state).run()
+            flown = Mission(setup, planners, emit, state, stop=stop)
+            summary = flown.run()
         except Exception as exc:  # the mission ends; the service keeps serving
             traceback.print_exc()
-            emit("fault", 0.0, {"error": f"{type(exc).__name__}: {exc}"})
-            summary = {"success": False, "outcome": "error", "error": f"{type(exc).__name__}: {exc}"}
+            at_s = flown.clock_s if flown is not None else 0.0
+            emit("fault", at_s, {"error": f"{type(exc).__name__}: {exc}"})
+            error = f"{type(exc).__name__}: {exc}"
+            summary = {"success": False, "outcome": "error", "error": error, "end_time_s": at_s}
         finally:
             planners.close()
         summary["mission"] = mission
@@ -165,9 +204,12 @@ class VehicleService:
         )
 
 
-def run(bus: Bus, stop: threading.Event) -> None:
-    """Serve ``auv/*/vehicle/start`` until ``stop`` is set."""
-    service = VehicleService(bus)
-    bus.serve(key("*", SERVICE, "start"), service.start, ("mission.start",))
-    bus.announce(SERVICE)
-    stop.wait()
+def main(options: BusOptions, stop: threading.Event) -> int:
+    """The service's life (docs/architecture.md): configure, declare, serve until ``stop``, drain
+    (every mission in flight stops and publishes its summary), undeclare, close."""
+    with Bus(options) as bus:
+        service = VehicleService(bus)  # configure
+        with bus.declared(SERVICE, service.handlers()):  # declare ``start``, then announce
+            stop.wait()  # active
+        service.stop_missions(DRAIN_S)  # drain: the missions end while their session is still open
+    return 0

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from auv_mission.common.bus import QUERIES, Bus, Handler, Handlers, key, serve_until
+from auv_mission.common.bus import QUERIES, Bus, BusOptions, Handler, Handlers, key
 from auv_mission.common.messages import Message
 from auv_mission.common.scenario import scenario_from_toml
 from auv_mission.common.validation import InputError, check_number, check_vector
@@ -178,6 +178,11 @@ def handlers(service: WorldService | None = None) -> Handlers:
     return {topic: (handler, (QUERIES[(SERVICE, topic)][0],)) for topic, handler in table.items()}
 
 
-def run(bus: Bus, stop: threading.Event) -> None:
-    """Serve every topic on ``auv/*/world/<topic>``, announce the service, block until ``stop``."""
-    serve_until(bus, SERVICE, handlers(WorldService(publish=bus.publish)), stop)
+def main(options: BusOptions, stop: threading.Event) -> int:
+    """The service's life (docs/architecture.md): configure, declare, serve until ``stop``, drain,
+    undeclare, close."""
+    with Bus(options) as bus:
+        service = WorldService(publish=bus.publish)  # configure: no world until a vehicle loads one
+        with bus.declared(SERVICE, handlers(service)):  # declare every topic, then announce
+            stop.wait()  # active
+    return 0  # token and queryables undeclared, answers under way drained, session closed

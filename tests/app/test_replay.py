@@ -147,8 +147,10 @@ def test_publish_puts_every_message_back_on_the_bus() -> None:
         with lock:
             got.append(key)
 
-    with Bus(BusOptions(mode="router", connect=(), listen=(endpoint,))) as router:
-        router.subscribe("auv/**", keep)
+    with (
+        Bus(BusOptions(mode="router", connect=(), listen=(endpoint,))) as router,
+        router.subscribe("auv/**", keep),
+    ):
         sent = replay.publish(recording, endpoint, speed=1e4)
         deadline = time.monotonic() + 10.0
         while len(got) < sent and time.monotonic() < deadline:

@@ -226,10 +226,15 @@ def test_killed_path_planner_is_restarted_and_the_mission_ends(tmp_path: Path) -
         started_supervisor(own)
         bus = Bus(BusOptions(connect=(endpoint,)))
         inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
-        for topic in ("state", "summary"):
-            bus.subscribe(key("auv1", "vehicle", topic), lambda k, p: inbox.put((k, p)))
+        subscriptions = [
+            bus.subscribe(key("auv1", "vehicle", t), lambda k, p: inbox.put((k, p)))
+            for t in ("state", "summary")
+        ]
         path_replies: list[float] = []
-        bus.subscribe("auv/auv1/path_planner/plan/reply", lambda k, p: path_replies.append(time.monotonic()))
+        replies = bus.subscribe(
+            "auv/auv1/path_planner/plan/reply", lambda k, p: path_replies.append(time.monotonic())
+        )
+        subscriptions.append(replies)
         time.sleep(0.3)  # let the subscriptions reach the router before the mission starts
         body = {"scenario_toml": "", "seed": 1, "mission": mission}
         started = bus.query(key("auv1", "vehicle", "start"), Message("mission.start", body), timeout_s=30.0)
@@ -261,6 +266,8 @@ def test_killed_path_planner_is_restarted_and_the_mission_ends(tmp_path: Path) -
         assert summary["success"] is True, (summary["outcome"], summary.get("error"))
         assert summary["outcome"] == "goal"
         assert any(t > restarted_at for t in path_replies), "the restarted path planner answered nothing"
+        for subscription in subscriptions:
+            subscription.undeclare()
     finally:
         if bus is not None:
             bus.close()

@@ -784,3 +784,23 @@ def test_a_path_request_carries_the_scenarios_limits_in_radians() -> None:
     assert limits["theta_max_rad"] == pytest.approx(np.pi / 6)
     assert limits["yaw_rate_max_rps"] == pytest.approx(np.radians(9.0))
     assert not any(name.endswith(("_deg", "_dps")) for name in limits)
+
+
+def test_a_stopped_mission_ends_before_its_next_edge_and_says_so() -> None:
+    """The vehicle service stopping (SIGTERM) sets ``Mission.stop``: the mission ends, summarised."""
+    world = build_world(small())
+    flying = Mission(setup_of(world), InProcessPlanners(world), emit=(events := Events()))
+    edges_before_stop = 1
+
+    def stop_after_first_edge(kind: str, time_s: float, detail: dict[str, Any]) -> None:
+        events(kind, time_s, detail)
+        if kind == "edge" and len(events.of("edge")) == edges_before_stop:
+            flying.stop.set()
+
+    flying.emit = stop_after_first_edge
+    summary = flying.run()
+    assert summary["outcome"] == "stopped"
+    assert summary["success"] is False
+    assert len(summary["edges"]) == edges_before_stop
+    assert events.kinds[-2:] == ["stopped", "end"]
+    assert events.of("stopped")[0]["node"] == summary["edges"][-1]["v"]
