@@ -15,7 +15,8 @@ from auv_mission.common.scenario import Scenario
 from auv_mission.services.path_planner.service import PathPlannerService
 from auv_mission.services.route_planner.service import RoutePlannerService
 from auv_mission.services.vehicle.flight import Terrain
-from auv_mission.services.vehicle.mission import Mission, MissionSetup
+from auv_mission.services.vehicle.mission import Mission
+from auv_mission.services.vehicle.requests import MissionSetup
 from auv_mission.services.world.model import World, build_world
 from auv_mission.services.world.service import WorldService
 

@@ -98,9 +98,9 @@ def offline_optima(scenario: Scenario, time_limit_s: float = OPTIMUM_TIME_LIMIT_
     two directions (what an undirected route model can promise, as the vehicle plans). One world
     and one set of straight-leg times serve both.
     """
+    from auv_mission.common.expected_times import straight_leg_times_s
     from auv_mission.services.route_planner.exact import solve_exact
     from auv_mission.services.route_planner.routes import RouteGraph
-    from auv_mission.services.vehicle.mission import straight_leg_times_s
     from auv_mission.services.world.model import build_world
 
     world = build_world(scenario)

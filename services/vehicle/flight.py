@@ -261,3 +261,39 @@ def positions_at(flight: Flight, times_s: ArrayLike) -> NDArray[np.float64]:
     for axis in range(3):  # three coordinates, each vectorised over the times
         out[:, axis] = np.interp(t, flight.times_s, flight.points_m[:, axis])
     return out
+
+
+def stopped_at(flight: Flight, time_s: float, position_m: NDArray[np.float64]) -> Flight:
+    """``flight`` as flown until ``time_s``, where the vehicle stopped at ``position_m`` (an obstacle
+    seen ahead: the rest of the edge is planned again); its limits are the whole flight's."""
+    kept = flight.times_s <= time_s
+    return Flight(
+        np.vstack([flight.points_m[kept], position_m]),
+        np.append(flight.times_s[kept], time_s),
+        "arrived",
+        flight.infeasible_pieces,
+        flight.max_sway_mps,
+        flight.max_surge_mps,
+        flight.max_pitch_rad,
+        flight.max_yaw_rate_rps,
+        flight.depth_range_m,
+    )
+
+
+def merged(flights: list[Flight]) -> Flight:
+    """One flight of consecutive pieces (an edge flown, stopped, re-planned and flown on)."""
+    if len(flights) == 1:
+        return flights[0]
+    last = flights[-1]
+    return Flight(
+        np.vstack([f.points_m for f in flights]),
+        np.concatenate([f.times_s for f in flights]),
+        last.outcome,
+        sum(f.infeasible_pieces for f in flights),
+        max(f.max_sway_mps for f in flights),
+        max(f.max_surge_mps for f in flights),
+        max(f.max_pitch_rad for f in flights),
+        max(f.max_yaw_rate_rps for f in flights),
+        (min(f.depth_range_m[0] for f in flights), max(f.depth_range_m[1] for f in flights)),
+        last.obstacle_index,
+    )

@@ -43,13 +43,11 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from auv_mission.common.currents import LambField
-from auv_mission.common.kinematics import along_path
+from auv_mission.common.expected_times import travel_through_current_s
 from auv_mission.common.path_problem import currents_from_dict
-from auv_mission.common.route_problem import RouteProblem
-from auv_mission.common.scenario import Scenario, config_table
 from auv_mission.common.tracks import Contacts, ObstacleTracks
-from auv_mission.services.vehicle.flight import Flight, Terrain, fly, positions_at
+from auv_mission.services.vehicle.flight import Flight, fly, merged, positions_at, stopped_at
+from auv_mission.services.vehicle.requests import MissionSetup, path_request, route_request
 
 
 class Planners(Protocol):
@@ -66,47 +64,6 @@ Emit = Callable[[str, float, dict[str, Any]], None]
 """``emit(kind, time_s, detail)``: a mission event."""
 State = Callable[[float, NDArray[np.float64], tuple[int, int], float], None]
 """``state(time_s, position_m, edge, remaining_s)``: where the vehicle is."""
-
-
-@dataclass(frozen=True, eq=False)
-class MissionSetup:
-    """What the vehicle knows before it starts (from the world service), and the truth it flies."""
-
-    scenario: Scenario
-    problem: RouteProblem
-    land: list[NDArray[np.float64]]
-    size_m: tuple[float, float]
-    currents_known: dict[str, Any]
-    terrain: Terrain
-    navigable: NDArray[np.bool_] | None = None
-    """The map's navigable cells (row 0 south), ``cell_m`` apart: paths keep to them."""
-    cell_m: float = 50.0
-
-
-def straight_leg_times_s(
-    problem: RouteProblem, currents: LambField, samples: int = 24
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Each edge's straight leg through ``currents``, from ``u`` to ``v`` and back (s).
-
-    All edges at once, as paths of ``samples`` points (:func:`auv_mission.common.kinematics.along_path`); a
-    leg the current makes impossible counts at a tenth of the speed, as the path cost prices it.
-    """
-    a, b = problem.nodes_m[problem.edges[:, 0]], problem.nodes_m[problem.edges[:, 1]]
-    frac = np.linspace(0.0, 1.0, samples)[None, :, None]
-    times = []
-    for p0, p1 in ((a, b), (b, a)):
-        k = along_path(p0[:, None, :] + frac * (p1 - p0)[:, None, :], currents, problem.speed_mps)
-        slow = k.piece_length_m / (0.1 * problem.speed_mps)
-        times.append(np.maximum(np.where(k.feasible, k.piece_time_s, slow).sum(axis=1), 1e-6))
-    return times[0], times[1]
-
-
-def travel_through_current_s(
-    problem: RouteProblem, currents: LambField, samples: int = 24, slower: bool = True
-) -> NDArray[np.float64]:
-    """Each edge's straight leg through ``currents``, the slower (or faster) of its two directions (s)."""
-    there, back = straight_leg_times_s(problem, currents, samples)
-    return np.asarray(np.maximum(there, back) if slower else np.minimum(there, back), dtype=np.float64)
 
 
 class PlannerError(RuntimeError):
@@ -216,60 +173,12 @@ class Mission:
     def path_request(
         self, start: NDArray[np.float64], goal: NDArray[np.float64], time_s: float
     ) -> dict[str, Any]:
-        """The path problem of docs/contracts.md for one leg, with what the vehicle knows at ``time_s``."""
-        s = self.setup.scenario
-        width, height = self.setup.size_m
-        margin = s.mission.path_margin_m
-        lo = np.maximum(np.minimum(start[:2], goal[:2]) - margin, 0.0)
-        hi = np.minimum(np.maximum(start[:2], goal[:2]) + margin, [width, height])
+        """The ``path.request`` body of one leg, with what the vehicle knows at ``time_s``."""
         centers, radii = self._known_obstacles(time_s)
-        obstacles = []
-        for c, r in zip(centers, radii, strict=True):
-            ends = min(float(np.linalg.norm(c - start)), float(np.linalg.norm(c - goal)))
-            if ends <= 1.0:
-                continue
-            obstacles.append({"center": c.tolist(), "radius_m": float(min(r, 0.95 * ends))})
-        land = [
-            ring.tolist()
-            for ring in self.setup.land
-            if ring[:, 0].max() >= lo[0]
-            and ring[:, 0].min() <= hi[0]
-            and ring[:, 1].max() >= lo[1]
-            and ring[:, 1].min() <= hi[1]
-        ]
-        v = s.vehicle
-        blocked = self._map_window(lo, hi)
-        problem = {
-            "start": start.tolist(),
-            "goal": goal.tolist(),
-            "speed_mps": v.speed_mps,
-            "bounds": {"x_m": [lo[0], hi[0]], "y_m": [lo[1], hi[1]], "z_m": [v.z_min_m, v.z_max_m]},
-            "currents": self.setup.currents_known,
-            "obstacles": obstacles,
-            "land": land,
-            "limits": v.limits().to_dict(),
-        }
-        if blocked is not None:
-            problem["map"] = blocked
-        return {"problem": problem, "seed": self._seed(), "config": config_table(s.path_planner)}
-
-    def _map_window(self, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> dict[str, Any] | None:
-        """The map's non-navigable cells over the box ``lo``-``hi`` (one cell more each side)."""
-        nav = self.setup.navigable
-        if nav is None:
-            return None
-        cell = self.setup.cell_m
-        rows, cols = nav.shape
-        c0, r0 = (max(int(np.floor(x / cell)) - 1, 0) for x in lo)
-        c1, r1 = (int(np.ceil(x / cell)) + 1 for x in hi)
-        c1, r1 = min(c1, cols), min(r1, rows)
-        window = ~nav[r0:r1, c0:c1]
-        return {"origin_m": [c0 * cell, r0 * cell], "cell_m": cell, "blocked": window.astype(int).tolist()}
+        return path_request(self.setup, start, goal, centers, radii, self._seed())
 
     def _route_request(self, node: int) -> dict[str, Any]:
-        problem = self.setup.problem.rerouted(node, self.used, self.plannable_s)
-        config = config_table(self.setup.scenario.route_planner)
-        return {"problem": problem.to_dict(), "planner": "de", "seed": self._seed(), "config": config}
+        return route_request(self.setup, node, self.used, self.plannable_s, self._seed())
 
     def _ask(self, service: str, request: dict[str, Any]) -> Future[dict[str, Any]]:
         """Send a request; a planner that raises at once gives a failed future, like a bus error."""
@@ -406,18 +315,7 @@ class Mission:
                 self.clock_s = flight.end_time_s
                 return merged([*pieces, flight])
             t, here = stop_at
-            cut = flight.times_s <= t
-            flown = Flight(
-                np.vstack([flight.points_m[cut], here]),
-                np.append(flight.times_s[cut], t),
-                "arrived",
-                flight.infeasible_pieces,
-                flight.max_sway_mps,
-                flight.max_surge_mps,
-                flight.max_pitch_rad,
-                flight.max_yaw_rate_rps,
-                flight.depth_range_m,
-            )
+            flown = stopped_at(flight, t, here)
             self._publish_states(flown, (u, v))
             pieces.append(flown)
             self.clock_s = t
@@ -579,22 +477,3 @@ class Mission:
             "obstacles_seen": self.tracks.ids.tolist(),
             "track_m": self.track,
         }
-
-
-def merged(flights: list[Flight]) -> Flight:
-    """One flight of consecutive pieces (an edge flown, stopped, re-planned and flown on)."""
-    if len(flights) == 1:
-        return flights[0]
-    last = flights[-1]
-    return Flight(
-        np.vstack([f.points_m for f in flights]),
-        np.concatenate([f.times_s for f in flights]),
-        last.outcome,
-        sum(f.infeasible_pieces for f in flights),
-        max(f.max_sway_mps for f in flights),
-        max(f.max_surge_mps for f in flights),
-        max(f.max_pitch_rad for f in flights),
-        max(f.max_yaw_rate_rps for f in flights),
-        (min(f.depth_range_m[0] for f in flights), max(f.depth_range_m[1] for f in flights)),
-        last.obstacle_index,
-    )

@@ -32,7 +32,8 @@ from auv_mission.common.route_problem import route_problem_from_dict
 from auv_mission.common.scenario import Scenario, scenario_from_toml
 from auv_mission.common.validation import InputError
 from auv_mission.services.vehicle.flight import Terrain
-from auv_mission.services.vehicle.mission import Mission, MissionSetup
+from auv_mission.services.vehicle.mission import Mission
+from auv_mission.services.vehicle.requests import MissionSetup
 
 SERVICE = "vehicle"
 

@@ -32,7 +32,8 @@ from auv_mission.common.path_problem import path_problem_from_dict
 from auv_mission.common.scenario import load_scenario
 from auv_mission.inprocess import InProcessPlanners, setup_of
 from auv_mission.services.path_planner.cost import TERMS, WEIGHTS, PathEvaluator
-from auv_mission.services.vehicle.mission import Mission, MissionSetup
+from auv_mission.services.vehicle.mission import Mission
+from auv_mission.services.vehicle.requests import MissionSetup
 from auv_mission.services.world.model import build_world
 from auv_mission.supervisor import free_endpoint
 

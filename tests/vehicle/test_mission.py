@@ -23,12 +23,14 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from auv_mission.common.currents import LambField
+from auv_mission.common.expected_times import travel_through_current_s
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.route_problem import RouteProblem, route_problem_from_dict
 from auv_mission.common.scenario import Scenario, load_scenario
 from auv_mission.inprocess import InProcessPlanners, fly_in_process, setup_of
 from auv_mission.services.vehicle.flight import Terrain
-from auv_mission.services.vehicle.mission import Mission, MissionSetup, travel_through_current_s
+from auv_mission.services.vehicle.mission import Mission
+from auv_mission.services.vehicle.requests import MissionSetup
 from auv_mission.services.world.model import World, build_world
 
 SMALL = Path(__file__).resolve().parents[2] / "scenarios" / "small.toml"

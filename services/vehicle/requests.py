@@ -1,0 +1,108 @@
+"""What the vehicle knows before it starts, and the requests it builds from it (docs/contracts.md).
+
+:class:`MissionSetup` is what the world service gave the vehicle (the map, the graph, the current
+estimate) and the truth its simulator flies through. :func:`path_request` is the ``path.request``
+body for one leg: the box round its two ends grown by ``mission.path_margin_m``, the current
+estimate, the obstacles known at the time (grown by their uncertainty), the land polygons and the
+map's non-navigable cells over the box, the vehicle's limits in SI units; :func:`route_request`
+the ``route.request`` body from a waypoint, without the edges flown, for the time that may be
+planned. Pure: arrays and dataclasses in, message bodies out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from auv_mission.common.route_problem import RouteProblem
+from auv_mission.common.scenario import Scenario, config_table
+from auv_mission.services.vehicle.flight import Terrain
+
+
+@dataclass(frozen=True, eq=False)
+class MissionSetup:
+    """What the vehicle knows before it starts (from the world service), and the truth it flies."""
+
+    scenario: Scenario
+    problem: RouteProblem
+    land: list[NDArray[np.float64]]
+    size_m: tuple[float, float]
+    currents_known: dict[str, Any]
+    terrain: Terrain
+    navigable: NDArray[np.bool_] | None = None
+    """The map's navigable cells (row 0 south), ``cell_m`` apart: paths keep to them."""
+    cell_m: float = 50.0
+
+
+def path_request(
+    setup: MissionSetup,
+    start: NDArray[np.float64],
+    goal: NDArray[np.float64],
+    obstacle_centers_m: NDArray[np.float64],
+    obstacle_radii_m: NDArray[np.float64],
+    seed: int,
+) -> dict[str, Any]:
+    """The ``path.request`` body of one leg (module docstring).
+
+    An obstacle round an end of the leg (where the vehicle is or must go) is shrunk to keep that
+    end outside it; one centred on an end is left out.
+    """
+    s = setup.scenario
+    width, height = setup.size_m
+    margin = s.mission.path_margin_m
+    lo = np.maximum(np.minimum(start[:2], goal[:2]) - margin, 0.0)
+    hi = np.minimum(np.maximum(start[:2], goal[:2]) + margin, [width, height])
+    obstacles = []
+    for c, r in zip(obstacle_centers_m, obstacle_radii_m, strict=True):
+        ends = min(float(np.linalg.norm(c - start)), float(np.linalg.norm(c - goal)))
+        if ends <= 1.0:
+            continue
+        obstacles.append({"center": c.tolist(), "radius_m": float(min(r, 0.95 * ends))})
+    land = [
+        ring.tolist()
+        for ring in setup.land
+        if ring[:, 0].max() >= lo[0]
+        and ring[:, 0].min() <= hi[0]
+        and ring[:, 1].max() >= lo[1]
+        and ring[:, 1].min() <= hi[1]
+    ]
+    v = s.vehicle
+    problem = {
+        "start": start.tolist(),
+        "goal": goal.tolist(),
+        "speed_mps": v.speed_mps,
+        "bounds": {"x_m": [lo[0], hi[0]], "y_m": [lo[1], hi[1]], "z_m": [v.z_min_m, v.z_max_m]},
+        "currents": setup.currents_known,
+        "obstacles": obstacles,
+        "land": land,
+        "limits": v.limits().to_dict(),
+    }
+    if setup.navigable is not None:
+        problem["map"] = map_window(setup.navigable, setup.cell_m, lo, hi)
+    return {"problem": problem, "seed": seed, "config": config_table(s.path_planner)}
+
+
+def map_window(
+    navigable: NDArray[np.bool_], cell_m: float, lo: NDArray[np.float64], hi: NDArray[np.float64]
+) -> dict[str, Any]:
+    """The path problem's ``map``: the non-navigable cells over the box ``lo``-``hi``, one cell
+    more each side (row 0 south)."""
+    rows, cols = navigable.shape
+    c0, r0 = (max(int(np.floor(x / cell_m)) - 1, 0) for x in lo)
+    c1, r1 = (int(np.ceil(x / cell_m)) + 1 for x in hi)
+    c1, r1 = min(c1, cols), min(r1, rows)
+    window = ~navigable[r0:r1, c0:c1]
+    return {"origin_m": [c0 * cell_m, r0 * cell_m], "cell_m": cell_m, "blocked": window.astype(int).tolist()}
+
+
+def route_request(
+    setup: MissionSetup, node: int, used: list[tuple[int, int]], plannable_s: float, seed: int
+) -> dict[str, Any]:
+    """The ``route.request`` body from waypoint ``node``, without the ``used`` edges, within
+    ``plannable_s`` (section 4.3's re-routing; also the first route, from the start)."""
+    problem = setup.problem.rerouted(node, used, plannable_s)
+    config = config_table(setup.scenario.route_planner)
+    return {"problem": problem.to_dict(), "planner": "de", "seed": seed, "config": config}
