@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from auv_mission.cli import build_parser, main
+from auv_mission.supervisor import endpoint_reachable, free_endpoint
 
 ROOT = Path(__file__).resolve().parents[2]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -139,3 +140,11 @@ def test_a_reader_that_stops_early_gets_no_error_message() -> None:
         writer.stdout.close()  # the reader goes away while the world is still being built
         assert writer.wait(timeout=60) == 1
         assert writer.stderr.read() == b""
+
+
+def test_up_detach_names_an_unknown_replace_at_once(capsys: pytest.CaptureFixture[str]) -> None:
+    """Before: only the detached child saw it; ``up`` waited 60 s and exited 1."""
+    endpoint = free_endpoint()
+    assert main(["up", "--detach", "--endpoint", endpoint, "--replace", "bogus=true"]) == 2
+    assert "--replace = 'bogus': is not a service" in capsys.readouterr().err
+    assert not endpoint_reachable(endpoint)

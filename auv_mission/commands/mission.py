@@ -1,0 +1,183 @@
+"""``auv-mission run``, ``up``, ``down`` and ``serve``: missions through the services, the
+supervisor, and one service's process."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from auv_mission.commands.options import PROG, replace_option, replacements, scenario_options
+from auv_mission.common.bus import DEFAULT_ROUTER, SERVICES, add_bus_arguments
+from auv_mission.common.validation import InputError
+
+
+def register(commands: Any) -> None:
+    """Add ``run``, ``up``, ``down`` and ``serve`` to the top-level ``commands``."""
+    run = commands.add_parser("run", help="fly one mission through the services (bus, recording, figure)")
+    scenario_options(run)
+    run.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out/)")
+    run.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"the router (default {DEFAULT_ROUTER})")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    replace_option(run)
+    run.set_defaults(func=cmd_run)
+
+    up = commands.add_parser("up", help="start the supervisor: router and the four services")
+    up.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"where the router listens ({DEFAULT_ROUTER})")
+    up.add_argument(
+        "--log-dir",
+        type=Path,
+        help="each service's output goes to LOG_DIR/<name>.log (default: under $XDG_STATE_HOME/auv-mission)",
+    )
+    replace_option(up)
+    up.add_argument(
+        "--detach", action="store_true", help="run in the background (stop with auv-mission down)"
+    )
+    up.set_defaults(func=cmd_up)
+
+    down = commands.add_parser("down", help="stop the supervisor started with up")
+    down.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"its router endpoint ({DEFAULT_ROUTER})")
+    down.set_defaults(func=cmd_down)
+
+    serve = commands.add_parser("serve", help="run one service (what the supervisor and compose start)")
+    serve.add_argument("name", choices=("world", "route_planner", "path_planner", "vehicle", "recorder"))
+    add_bus_arguments(serve)
+    serve.add_argument("--out", type=Path, help="recorder: the MCAP file to write")
+    serve.add_argument("--scenario", type=Path, help="recorder: the scenario file to attach")
+    serve.add_argument("--seed", type=int, help="recorder: the seed to note")
+    serve.add_argument("--mission", default="", help="recorder: the mission id to note")
+    serve.set_defaults(func=cmd_serve)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from auv_mission.run import run_mission
+
+    if args.seed is not None and args.seed < 0:
+        raise InputError("--seed", args.seed, "must be >= 0")
+    summary = run_mission(
+        args.scenario,
+        args.seed,
+        args.out,
+        args.endpoint,
+        show_progress=not args.quiet,
+        commands=replacements(args.replace),
+    )
+    calls = summary.get("planner_calls", [])
+    print(
+        f"mission {summary.get('mission')}: {summary.get('outcome')}"
+        f" ({'success' if summary.get('success') else 'failure'}), "
+        f"{summary.get('tasks_done', 0)} tasks, weight {summary.get('weight', 0.0):.2f}, "
+        f"{summary.get('remaining_s', 0.0):.0f} s of {summary.get('time_budget_s', 0.0):.0f} s left, "
+        f"{summary.get('reroutes', 0)} re-routes, {len(calls)} planner calls "
+        f"({summary.get('route_cpu_s', 0.0) + summary.get('path_cpu_s', 0.0):.1f} s CPU), "
+        f"wall {summary.get('wall_s_total', 0.0):.1f} s"
+    )
+    print(f"wrote {args.out / 'mission.mcap'}, {args.out / 'summary.json'}, {args.out / 'mission.png'}")
+    if summary.get("outcome") == "error":
+        print(f"{PROG}: error: {summary.get('error')}", file=sys.stderr)
+    if not summary.get("recording_complete", True):
+        print(f"{PROG}: error: {summary.get('recording_warning')}", file=sys.stderr)
+    return 0 if summary.get("success") and summary.get("recording_complete", True) else 1
+
+
+def cmd_up(args: argparse.Namespace) -> int:
+    import shlex
+    import subprocess
+    import time
+
+    from auv_mission.supervisor import (
+        Supervisor,
+        default_log_dir,
+        endpoint_reachable,
+        pid_file,
+        read_pid_file,
+        until_signalled,
+        write_pid_file,
+    )
+
+    commands = replacements(args.replace)
+    unknown = sorted(set(commands) - set(SERVICES))
+    if unknown:  # said here, not only by a detached child whose output nobody reads
+        raise InputError("--replace", unknown[0], f"is not a service ({', '.join(SERVICES)})")
+    if read_pid_file(args.endpoint) is not None or endpoint_reachable(args.endpoint):
+        raise InputError("--endpoint", args.endpoint, "is in use (a supervisor runs there? auv-mission down)")
+    log_dir = args.log_dir or default_log_dir(args.endpoint)
+    if args.detach:
+        command = [sys.executable, "-m", "auv_mission", "up", "--endpoint", args.endpoint]
+        command += ["--log-dir", str(log_dir)]
+        for name, argv in commands.items():
+            command += ["--replace", f"{name}={shlex.join(argv)}"]
+        subprocess.Popen(
+            command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
+        deadline = time.monotonic() + 60.0
+        while read_pid_file(args.endpoint) is None:
+            if time.monotonic() > deadline:
+                print(f"{PROG}: error: the supervisor did not come up within 60 s", file=sys.stderr)
+                return 1
+            time.sleep(0.1)
+        print(f"supervisor up on {args.endpoint} ({pid_file(args.endpoint)}); logs in {log_dir}")
+        return 0
+    stop = until_signalled()
+
+    def restarting(name: str, code: int, delay_s: float) -> None:
+        print(f"{PROG}: {name} exited ({code}), restarting in {delay_s:g} s", file=sys.stderr)
+
+    supervisor = Supervisor(args.endpoint, log_dir=log_dir, commands=commands, on_restart=restarting)
+    try:
+        supervisor.start()
+        supervisor.wait_ready()
+        write_pid_file(supervisor)
+        alive = ", ".join(supervisor.alive())
+        print(f"supervisor up on {args.endpoint}: {alive}; logs in {log_dir}", file=sys.stderr)
+        stop.wait()
+    finally:
+        supervisor.stop()
+        pid_file(args.endpoint).unlink(missing_ok=True)
+    return 0
+
+
+def cmd_down(args: argparse.Namespace) -> int:
+    import signal
+    import time
+
+    from auv_mission.supervisor import read_pid_file
+
+    status = read_pid_file(args.endpoint)
+    if status is None:
+        print(f"no supervisor runs on {args.endpoint}", file=sys.stderr)
+        return 0
+    os.kill(int(status["pid"]), signal.SIGTERM)
+    deadline = time.monotonic() + 20.0
+    while read_pid_file(args.endpoint) is not None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    if read_pid_file(args.endpoint) is not None:
+        print(f"{PROG}: error: the supervisor (pid {status['pid']}) did not stop", file=sys.stderr)
+        return 1
+    print(f"supervisor on {args.endpoint} stopped", file=sys.stderr)
+    return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    """One service (or the recorder) until SIGINT/SIGTERM: its ``main(options, stop)``."""
+    from auv_mission.common.bus import options_from_args
+    from auv_mission.supervisor import until_signalled
+
+    options = options_from_args(args)
+    if args.name == "recorder":
+        if args.out is None:
+            raise InputError("--out", None, "the recorder needs the MCAP file to write")
+        from auv_mission import recorder
+
+        return recorder.main(options, until_signalled(), args.out, args.scenario, args.seed, args.mission)
+    if args.name == "world":
+        from auv_mission.services.world.service import main
+    elif args.name == "route_planner":
+        from auv_mission.services.route_planner.service import main
+    elif args.name == "path_planner":
+        from auv_mission.services.path_planner.service import main
+    else:
+        from auv_mission.services.vehicle.service import main
+    return main(options, until_signalled())

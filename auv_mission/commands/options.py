@@ -1,0 +1,56 @@
+"""Options several commands share: the scenario, ``--replace``, and reading a JSON file."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from auv_mission.common.validation import InputError
+
+PROG = "auv-mission"
+
+
+def scenario_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", type=Path, help="scenario TOML file (default: the paper's setting)")
+    parser.add_argument("--seed", type=int, help="override the scenario's seed")
+
+
+def replace_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--replace",
+        action="append",
+        metavar="NAME=COMMAND",
+        help="run COMMAND in the place of service NAME ({endpoint} in it: the router's endpoint); "
+        "repeatable, e.g. path_planner='python examples/straight_planner/straight_planner.py "
+        "--connect {endpoint}'",
+    )
+
+
+def replacements(values: list[str] | None) -> dict[str, list[str]]:
+    """``--replace NAME=COMMAND`` options as ``{name: argv}`` (the supervisor runs argv in NAME's place)."""
+    import shlex
+
+    out: dict[str, list[str]] = {}
+    for value in values or []:
+        name, sep, command = value.partition("=")
+        try:
+            argv = shlex.split(command)
+        except ValueError as exc:
+            raise InputError("--replace", value, f"cannot be split into words ({exc})") from None
+        if not sep or not name or not argv:
+            raise InputError("--replace", value, "must be NAME=COMMAND, e.g. path_planner='python p.py'")
+        out[name] = argv
+    return out
+
+
+def read_json(path: Path, label: str) -> object:
+    """A JSON file, or an :class:`InputError` that names it."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise InputError(label, str(path), "no such file") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(label, str(path), f"cannot be read ({exc})") from exc
+    except json.JSONDecodeError as exc:
+        raise InputError(label, str(path), f"is not valid JSON ({exc})") from exc

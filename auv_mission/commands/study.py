@@ -1,0 +1,61 @@
+"""``auv-mission montecarlo``: the paper's section 5 study through the services."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from auv_mission.commands.options import replace_option, replacements
+from auv_mission.common.validation import InputError
+
+
+def register(commands: Any) -> None:
+    """Add ``montecarlo`` to the top-level ``commands``."""
+    mc = commands.add_parser(
+        "montecarlo", help="the paper's section 5 study: N missions through the services"
+    )
+    mc.add_argument("--runs", type=int, default=50, help="missions (default 50)")
+    mc.add_argument("--seed", type=int, default=1, help="seed of the first mission (default 1)")
+    mc.add_argument("--jobs", type=int, default=2, help="missions flown at a time (default 2)")
+    mc.add_argument("--scenario", type=Path, help="scenario of every mission (default: the paper's)")
+    mc.add_argument("--out", type=Path, default=Path("out/montecarlo"), help="output folder")
+    replace_option(mc)
+    mc.set_defaults(func=cmd_montecarlo)
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    import shlex
+    import time
+
+    from tqdm import tqdm
+
+    from auv_mission.montecarlo import done_seeds, read_rows, run_study
+    from auv_mission.study_report import summary_line, write_all
+
+    for name, value, low in (("--runs", args.runs, 1), ("--jobs", args.jobs, 1), ("--seed", args.seed, 0)):
+        if value < low:
+            raise InputError(name, value, f"must be >= {low}")
+    already = done_seeds(args.out / "runs.csv") & set(range(args.seed, args.seed + args.runs))
+    started = time.perf_counter()
+    with tqdm(total=args.runs, initial=len(already), desc="missions", unit="mission", file=sys.stderr) as bar:
+
+        def progress(row: dict[str, Any]) -> None:
+            bar.update(1)
+            bar.set_postfix_str(f"seed {row['seed']}: {row['outcome']}, {row['remaining_s']:.0f} s left")
+
+        rows = run_study(
+            args.runs, args.seed, args.jobs, args.out, args.scenario, progress, replacements(args.replace)
+        )
+    wall = time.perf_counter() - started if not already else None
+    edges = [e for e in read_rows(args.out / "edges.csv") if int(e["seed"]) in {int(r["seed"]) for r in rows}]
+    from auv_mission.common.scenario import load_scenario
+
+    words = ["auv-mission", "montecarlo", "--runs", str(args.runs), "--seed", str(args.seed)]
+    words += ["--jobs", str(args.jobs)] + (["--scenario", str(args.scenario)] if args.scenario else [])
+    command = shlex.join([*words, "--out", str(args.out)])
+    for path in write_all(rows, edges, args.out, wall, command, load_scenario(args.scenario).name):
+        print(f"wrote {path}")
+    print(summary_line(rows) + (f"; study wall time {wall:.0f} s" if wall else " (resumed)"))
+    return 0
