@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_mission.common.messages import Body
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.recording import Recording
 
@@ -108,7 +109,7 @@ class _Exporter:
         self.counts[topic] += 1
 
     # -- one method per message type -----------------------------------------------------
-    def world_map(self, body: dict[str, Any], ns: int, key: str) -> None:
+    def world_map(self, body: Body, ns: int, key: str) -> None:
         m = self.m
         values = np.ascontiguousarray(np.asarray(body["values"], dtype=np.float32))
         cell = float(body["cell_m"])
@@ -127,7 +128,7 @@ class _Exporter:
         self.log("/map", grid, ns)
         self.size_m = (float(body["width_m"]), float(body["height_m"]))
 
-    def world_currents(self, body: dict[str, Any], ns: int, key: str) -> None:
+    def world_currents(self, body: Body, ns: int, key: str) -> None:
         field = currents_from_dict(body["currents"])
         gx, gy = np.meshgrid(np.linspace(0.0, self.size_m[0], 25), np.linspace(0.0, self.size_m[1], 25))
         u, v = field.velocity(gx, gy)
@@ -144,7 +145,7 @@ class _Exporter:
         ]
         self.log("/currents", self.scene("currents", ns, arrows=arrows), ns)
 
-    def world_graph(self, body: dict[str, Any], ns: int, key: str) -> None:
+    def world_graph(self, body: Body, ns: int, key: str) -> None:
         problem = body["problem"]
         nodes = self.nodes = np.asarray(problem["nodes"], dtype=float)
         ends = [(e["task"] is not None, nodes[e["u"]], nodes[e["v"]]) for e in problem["edges"]]
@@ -156,14 +157,14 @@ class _Exporter:
         spheres = [self.sphere(p, 30.0, self.color(0, 0, 0, 0.8)) for p in nodes]
         self.log("/graph", self.scene("graph", ns, lines=lines, spheres=spheres), ns)
 
-    def world_truth(self, body: dict[str, Any], ns: int, key: str) -> None:
+    def world_truth(self, body: Body, ns: int, key: str) -> None:
         centers = np.asarray(body["obstacle_centers_m"], dtype=float).reshape(-1, 3)
         radii = np.asarray(body["obstacle_radii_m"], dtype=float)
         red = self.color(0.8, 0.2, 0.2, 0.35)
         spheres = [self.sphere(c, float(r), red) for c, r in zip(centers, radii, strict=True)]
         self.log("/obstacles/true", self.scene("true", ns, spheres=spheres), ns)
 
-    def sonar_contacts(self, body: dict[str, Any], ns: int, key: str) -> None:
+    def sonar_contacts(self, body: Body, ns: int, key: str) -> None:
         if not key.endswith("/reply"):  # the same contacts are also published on world/contacts
             return
         centers = np.asarray(body["centers_m"], dtype=float).reshape(-1, 3)
@@ -175,18 +176,18 @@ class _Exporter:
                 ns,
             )
 
-    def route_reply(self, body: dict[str, Any], ns: int, key: str) -> None:
+    def route_reply(self, body: Body, ns: int, key: str) -> None:
         route = [int(n) for n in body["nodes"]]
         if route and self.nodes is not None:
             lines = [self.line(self.nodes[route], self.color(0.0, 0.8, 0.9), 4.0)]
             self.log("/route", self.scene("route", ns, lines=lines), ns)
 
-    def path_reply(self, body: dict[str, Any], ns: int, key: str) -> None:
+    def path_reply(self, body: Body, ns: int, key: str) -> None:
         lines = [self.line(np.asarray(body["points"], dtype=float), self.color(0.55, 0.2, 0.8), 2.0)]
         self.log("/paths", self.scene(f"path-{self.paths}", ns, lines=lines), ns)
         self.paths += 1
 
-    def vehicle_state(self, body: dict[str, Any], ns: int, key: str) -> None:
+    def vehicle_state(self, body: Body, ns: int, key: str) -> None:
         here = [float(x) for x in body["position_m"]]
         last = self.track[-1] if self.track else None
         yaw = float(np.arctan2(here[1] - last[1], here[0] - last[0])) if last else 0.0

@@ -10,7 +10,18 @@ from concurrent.futures import Future
 from typing import Any
 
 from auv_mission.common.bus import Handler
-from auv_mission.common.messages import Message
+from auv_mission.common.messages import (
+    B,
+    Body,
+    Error,
+    Message,
+    PathReply,
+    PathRequest,
+    RouteReply,
+    RouteRequest,
+    SonarContacts,
+    SonarPing,
+)
 from auv_mission.common.scenario import Scenario
 from auv_mission.services.path_planner.service import PathPlannerService
 from auv_mission.services.route_planner.service import RoutePlannerService
@@ -38,38 +49,30 @@ class InProcessPlanners:
         self.route_service = RoutePlannerService()
         self.path_service = PathPlannerService()
 
-    @staticmethod
-    def _body(reply: Message) -> dict[str, Any]:
-        if reply.type == "error":
-            raise RuntimeError(reply.body["error"])
-        return reply.body
-
-    def route(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]:
+    def route(self, request: RouteRequest, time_s: float) -> Future[RouteReply]:
         return _done(
-            lambda: self._call(
-                self.route_service.plan, "route.request", request, time_s, "route_planner/plan"
-            )
+            lambda: _call(self.route_service.plan, request, RouteReply, time_s, "route_planner/plan")
         )
 
-    def path(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]:
-        return _done(
-            lambda: self._call(self.path_service.plan, "path.request", request, time_s, "path_planner/plan")
-        )
+    def path(self, request: PathRequest, time_s: float) -> Future[PathReply]:
+        return _done(lambda: _call(self.path_service.plan, request, PathReply, time_s, "path_planner/plan"))
 
-    def sonar(self, position_m: list[float], time_s: float) -> dict[str, Any]:
-        return self._call(
-            self.world_service.sonar, "sonar.ping", {"position_m": position_m}, time_s, "world/sonar"
-        )
-
-    def _call(
-        self, handler: Handler, kind: str, body: dict[str, Any], time_s: float, topic: str
-    ) -> dict[str, Any]:
-        return self._body(handler(Message(kind, body, time_s), f"auv/{VEHICLE}/{topic}"))
+    def sonar(self, position_m: list[float], time_s: float) -> SonarContacts:
+        ping = SonarPing(position_m=position_m)
+        return _call(self.world_service.sonar, ping, SonarContacts, time_s, "world/sonar")
 
 
-def _done(compute: Callable[[], dict[str, Any]]) -> Future[dict[str, Any]]:
+def _call(handler: Handler, request: Body, reply: type[B], time_s: float, topic: str) -> B:
+    """The handler's answer to ``request`` as ``reply``; an error reply raises, as over the bus."""
+    answer = handler(Message(request.TYPE, request, time_s), f"auv/{VEHICLE}/{topic}")
+    if isinstance(answer.body, Error):
+        raise RuntimeError(answer.body.error)
+    return answer.of(reply)
+
+
+def _done(compute: Callable[[], B]) -> Future[B]:
     """A future already holding ``compute()``'s value, or the exception it raised."""
-    future: Future[dict[str, Any]] = Future()
+    future: Future[B] = Future()
     try:
         future.set_result(compute())
     except Exception as exc:

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from auv_mission.common.bus import Bus, BusOptions
-from auv_mission.common.messages import Message, decode, encode
+from auv_mission.common.messages import Body, Message, decode, encode
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.route_problem import route_problem_from_dict
 from auv_mission.common.scenario import scenario_from_toml
@@ -99,6 +99,8 @@ def planner_pairs(recording: Recording) -> Iterator[tuple[str, Message, str, Mes
 
 def _compare(recorded: Any, now: Any, where: str) -> Iterator[tuple[str, str, str]]:
     """``(field, recorded, now)`` for each leaf that differs (floats and arrays to 1e-9)."""
+    if isinstance(recorded, Body) and isinstance(now, Body):
+        recorded, now = recorded.to_dict(), now.to_dict()
     if isinstance(recorded, dict) and isinstance(now, dict):
         yield from _compare_maps(recorded, now, where)
     elif isinstance(recorded, np.ndarray) or isinstance(now, np.ndarray):
@@ -198,7 +200,7 @@ def publish(recording: Recording, endpoint: str, speed: float = 1.0, on_message:
     if not messages:
         return 0
     with Bus(BusOptions(connect=(endpoint,))) as bus:
-        time.sleep(0.2)  # let the router learn of this session before the first put
+        bus.subscribed(messages[0].key, timeout_s=2.0)  # nobody listening after 2 s: publish anyway
         t0, started = messages[0].log_time_ns, time.perf_counter()
         for m in messages:
             due = (m.log_time_ns - t0) / 1e9 / speed

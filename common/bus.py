@@ -37,7 +37,7 @@ from typing import Any
 
 import zenoh
 
-from auv_mission.common.messages import Message, MessageError, decode, encode, error_reply
+from auv_mission.common.messages import Body, Message, MessageError, decode, encode, error_reply
 from auv_mission.common.validation import InputError
 
 PREFIX = "auv"
@@ -87,7 +87,7 @@ class BusError(RuntimeError):
 class RemoteError(RuntimeError):
     """The service answered with an ``error`` reply."""
 
-    def __init__(self, key_expr: str, body: dict[str, Any]) -> None:
+    def __init__(self, key_expr: str, body: Body) -> None:
         super().__init__(f"{key_expr}: {body.get('error', body)}")
         self.body = body
 
@@ -195,7 +195,8 @@ class Bus:
         with self._idle:
             return self._idle.wait_for(lambda: self._in_flight == 0, timeout_s)
 
-    def publish_bytes(self, key_expr: str, payload: bytes) -> None:
+    def _publisher(self, key_expr: str) -> Any:
+        """The publisher of ``key_expr``, declared on first use (congestion control BLOCK)."""
         with self._lock:
             publisher = self._publishers.get(key_expr)
             if publisher is None:
@@ -203,7 +204,21 @@ class Bus:
                     key_expr, congestion_control=zenoh.CongestionControl.BLOCK
                 )
                 self._publishers[key_expr] = publisher
-        publisher.put(payload)
+        return publisher
+
+    def publish_bytes(self, key_expr: str, payload: bytes) -> None:
+        self._publisher(key_expr).put(payload)
+
+    def subscribed(self, key_expr: str, timeout_s: float) -> bool:
+        """Wait until some subscriber matches ``key_expr`` (``False`` if none within ``timeout_s``):
+        a new session's first puts are dropped while the router does not yet know who listens."""
+        publisher = self._publisher(key_expr)
+        deadline = time.monotonic() + timeout_s
+        while not publisher.matching_status.matching:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.02)
+        return True
 
     def publish(self, key_expr: str, message: Message) -> None:
         self.publish_bytes(key_expr, encode(message))
@@ -276,16 +291,15 @@ class Bus:
         self, payload: bytes, handler: Handler, expect: tuple[str, ...] = (), key_expr: str = ""
     ) -> Message:
         """The reply to one request payload: never raises (module docstring)."""
-        request_id = ""
+        request: Message | None = None
         try:
             request = decode(payload, expect)
-            request_id = request.id
             return handler(request, key_expr)
         except (MessageError, InputError) as exc:
-            return error_reply(request_id, str(exc), exc.field, exc.value)
+            return error_reply(request, str(exc), exc.field, exc.value)
         except Exception as exc:
             traceback.print_exc(file=sys.stderr)
-            return error_reply(request_id, f"internal error: {type(exc).__name__}: {exc}")
+            return error_reply(request, f"internal error: {type(exc).__name__}: {exc}")
 
     def query(
         self,

@@ -1,34 +1,44 @@
-"""Every message on the bus: msgpack maps with a type, a version and a body, validated on decode.
+"""Every message on the bus: a typed, versioned body in a msgpack envelope, validated on decode.
 
 A message is ``{"type": str, "version": int, "time_s": float | None, "id": str, "body": {...}}``:
 ``time_s`` is the mission's simulated time when it was sent (``None`` outside a mission) and ``id``
-pairs a query with its reply. numpy arrays travel as ``{"__ndarray__": [dtype, shape, bytes]}``
-(numeric and boolean dtypes only, little-endian). :func:`decode` checks the envelope, that the type
-is known and of a supported version, and that the body has every required field with the right
-kind of value; it raises :class:`MessageError` naming the field and the value, never anything else.
-Deeper checks (a route or path problem) are the domain decoders'
-(``auv_mission.common.route_problem``, ``auv_mission.common.path_problem``), which raise
-:class:`auv_mission.common.validation.InputError` the same way.
+pairs a query with its reply. Each body is declared once, as a :class:`Body` subclass (a
+``msgspec.Struct`` with its type name, version and a docstring): the fields, their types, bounds
+and defaults. Senders build that type, :func:`decode` checks the envelope and decodes the body
+straight into it, and :data:`TYPES` (name -> body type) gives the recorder each type's JSON schema
+(:func:`schema_json`). numpy arrays travel as ``{"__ndarray__": [dtype, shape, bytes]}`` (numeric
+and boolean dtypes only, little-endian, at most :data:`MAX_ARRAY_BYTES`), so the msgpack on the
+wire reads in any tool.
 
-:data:`TYPES` is the schema table: one entry per message type with its version, the fields of its
-body and what each holds. The recorder writes it into each MCAP file as the schema of the channels.
+:func:`decode` raises :class:`MessageError` naming the field (``body.problem``, ``body.seed``,
+``time_s``) and the value, never anything else. Deeper checks of a route or path problem (a map
+inside a request) are the domain readers' (``auv_mission.common.route_problem``,
+``auv_mission.common.path_problem``), which raise :class:`auv_mission.common.validation.InputError`
+the same way.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import re
 import uuid
+from builtins import type as builtins_type
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from typing import Annotated, Any, ClassVar, Literal, TypeVar
 
 import msgpack
+import msgspec
 import numpy as np
 from numpy.typing import NDArray
 
 ARRAY_TAG = "__ndarray__"
 _DTYPES = {"b1", "i1", "i2", "i4", "i8", "u1", "u2", "u4", "u8", "f4", "f8"}
 MAX_ARRAY_BYTES = 256 * 2**20
+
+Seed = Annotated[int, msgspec.Meta(ge=0, description="an integer >= 0")]
+Position = Annotated[list[float], msgspec.Meta(min_length=3, max_length=3, description="[x, y, z] m")]
+Edge = Annotated[list[int], msgspec.Meta(min_length=2, max_length=2, description="[u, v] node indices")]
 
 
 class MessageError(ValueError):
@@ -44,312 +54,565 @@ class MessageError(ValueError):
         self.problem = problem
 
 
-# Field kinds of the schema table: what a body field must hold.
-KINDS: dict[str, tuple[type, ...]] = {
-    "str": (str,),
-    "int": (int,),
-    "number": (int, float),
-    "bool": (bool,),
-    "map": (dict,),
-    "list": (list,),
-    "array": (np.ndarray,),
-    "any": (object,),
+class Body(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """A message body: one subclass per message type (``TYPE``, ``VERSION``; docstring = meaning).
+
+    Every float field (and float in a list field) must be finite. ``body[name]``, ``body.get(name)``
+    and ``body.keys()`` read the fields as a mapping would, for code that handles bodies of any
+    type alike (the replay's comparison, the exports, tests).
+    """
+
+    TYPE: ClassVar[str]
+    VERSION: ClassVar[int]
+
+    def __post_init__(self) -> None:
+        for name in self.__struct_fields__:
+            value = getattr(self, name)
+            items = enumerate(value) if isinstance(value, list) else ()
+            for where, number in [(name, value), *((f"{name}[{i}]", v) for i, v in items)]:
+                if isinstance(number, float) and not math.isfinite(number):
+                    raise ValueError(f"{where} = {number!r}: must be finite")
+
+    def __getitem__(self, name: str) -> Any:
+        if name not in self.__struct_fields__:
+            raise KeyError(name)
+        return getattr(self, name)
+
+    def get(self, name: str, default: Any = None) -> Any:
+        """The field ``name``, or ``default`` when the type has none or it is unset (``None``)."""
+        value = getattr(self, name, None) if name in self.__struct_fields__ else None
+        return default if value is None else value
+
+    def keys(self) -> tuple[str, ...]:
+        """The field names (with ``body[name]``: a read-only mapping view, ``dict(body)``)."""
+        return self.__struct_fields__
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a plain mapping (values as they are: arrays stay arrays)."""
+        return {name: getattr(self, name) for name in self.__struct_fields__}
+
+
+class Error(Body):
+    """A request that failed: what went wrong, and the field and value when one is to blame
+    (``value`` as it came, or its repr: it need not be a finite number)."""
+
+    TYPE = "error"
+    VERSION = 1
+    error: str
+    field: str | None = None
+    value: Any = None
+
+    def __post_init__(self) -> None:  # the value is shown as it came, finite or not
+        return
+
+
+class Empty(Body):
+    """A request with nothing to say (map, currents, graph, truth)."""
+
+    TYPE = "empty"
+    VERSION = 1
+
+
+class WorldLoad(Body):
+    """Build the world of a scenario (TOML text; empty: the paper's setting) for this vehicle."""
+
+    TYPE = "world.load"
+    VERSION = 1
+    scenario_toml: str
+    seed: Seed | None = None
+
+
+class WorldLoaded(Body):
+    """The world built: the scenario's name and seed and ``auv-mission world info --json``."""
+
+    TYPE = "world.loaded"
+    VERSION = 1
+    scenario: str
+    seed: int
+    summary: dict[str, Any]
+
+
+class WorldMap(Body):
+    """The map: land polygons (local metres), the raster (0 land, 1 water, between: coast) and
+    which cells are navigable (open water, not the uncertain coastal band); row 0 at the south."""
+
+    TYPE = "world.map"
+    VERSION = 1
+    width_m: float
+    height_m: float
+    cell_m: float
+    land: list[np.ndarray]
+    values: np.ndarray
+    navigable: np.ndarray | None = None
+
+
+class WorldCurrents(Body):
+    """The current field as the vehicle knows it (the path problem's ``currents`` object)."""
+
+    TYPE = "world.currents"
+    VERSION = 1
+    currents: dict[str, Any]
+
+
+class WorldGraph(Body):
+    """The waypoint graph with its tasks: the route problem of the whole mission."""
+
+    TYPE = "world.graph"
+    VERSION = 1
+    problem: dict[str, Any]
+    task_edges: list[Edge]
+
+
+class WorldTruth(Body):
+    """The true world, for the vehicle simulator only (planners never see it)."""
+
+    TYPE = "world.truth"
+    VERSION = 1
+    currents: dict[str, Any]
+    navigable: np.ndarray
+    cell_m: float
+    obstacle_centers_m: np.ndarray
+    obstacle_radii_m: np.ndarray
+    obstacle_appear_s: np.ndarray
+
+
+class SonarPing(Body):
+    """The vehicle's sonar fires at the message's ``time_s`` from ``position_m``."""
+
+    TYPE = "sonar.ping"
+    VERSION = 1
+    position_m: Position
+
+
+class SonarContacts(Body):
+    """What the sonar saw: obstacle ids and their noisy centres and radii."""
+
+    TYPE = "sonar.contacts"
+    VERSION = 1
+    ids: np.ndarray
+    centers_m: np.ndarray
+    radii_m: np.ndarray
+
+
+class RouteRequest(Body):
+    """Plan a route: the route problem of docs/contracts.md, the planner, a seed, a
+    ``[route_planner]`` config table and the exact planner's time limit."""
+
+    TYPE = "route.request"
+    VERSION = 1
+    problem: dict[str, Any]
+    planner: Literal["de", "exact"] | None = None
+    seed: Seed | None = None
+    config: dict[str, Any] | None = None
+    time_limit_s: Annotated[float, msgspec.Meta(gt=0)] | None = None
+
+
+class RouteReply(Body):
+    """A route (the route result of docs/contracts.md) and the expected time of each of its edges."""
+
+    TYPE = "route.reply"
+    VERSION = 2
+    nodes: list[int]
+    weight: float
+    time_s: float
+    tasks: int
+    feasible: bool
+    optimal: bool
+    cpu_s: float
+    planner: str
+    message: str
+    edge_times_s: list[float]
+
+
+class PathRequest(Body):
+    """Plan a path: the path problem of docs/contracts.md, the planner, a seed, a
+    ``[path_planner]`` config table and how many next-best alternatives to return."""
+
+    TYPE = "path.request"
+    VERSION = 2
+    problem: dict[str, Any]
+    planner: Literal["firefly", "grid"] | None = None
+    seed: Seed | None = None
+    config: dict[str, Any] | None = None
+    alternatives: Annotated[int, msgspec.Meta(ge=0)] | None = None
+
+
+class PathReply(Body):
+    """A path: samples at most 10 m apart, its time through the current and its violations."""
+
+    TYPE = "path.reply"
+    VERSION = 1
+    points: np.ndarray
+    time_s: float
+    length_m: float
+    violation: float
+    violations: dict[str, float]
+    safe: bool
+    cpu_s: float
+    reason: str
+    alternatives: list[np.ndarray]
+
+
+class MissionStart(Body):
+    """Start a mission of a scenario (TOML text; empty: the paper's setting)."""
+
+    TYPE = "mission.start"
+    VERSION = 1
+    scenario_toml: str
+    seed: Seed | None = None
+    mission: str | None = None
+
+
+class MissionStarted(Body):
+    """The vehicle took the mission."""
+
+    TYPE = "mission.started"
+    VERSION = 1
+    mission: str
+
+
+class VehicleState(Body):
+    """Where the vehicle is (published as it flies, at the message's ``time_s``)."""
+
+    TYPE = "vehicle.state"
+    VERSION = 1
+    position_m: Position
+    edge: Edge
+    remaining_s: float
+    mission: str
+
+
+class MissionEvent(Body):
+    """Something happened: route, path, edge done, re-route, fault, end (docs/contracts.md)."""
+
+    TYPE = "mission.event"
+    VERSION = 1
+    kind: str
+    mission: str
+    detail: dict[str, Any]
+
+
+class MissionSummary(Body):
+    """The mission's outcome: ``summary.json`` (docs/contracts.md)."""
+
+    TYPE = "mission.summary"
+    VERSION = 2
+    mission: str
+    summary: dict[str, Any]
+
+
+B = TypeVar("B", bound=Body)
+
+TYPES: dict[str, type[Body]] = {
+    t.TYPE: t
+    for t in (
+        Error,
+        Empty,
+        WorldLoad,
+        WorldLoaded,
+        WorldMap,
+        WorldCurrents,
+        WorldGraph,
+        WorldTruth,
+        SonarPing,
+        SonarContacts,
+        RouteRequest,
+        RouteReply,
+        PathRequest,
+        PathReply,
+        MissionStart,
+        MissionStarted,
+        VehicleState,
+        MissionEvent,
+        MissionSummary,
+    )
 }
+"""Every message type by name."""
 
 
-@dataclass(frozen=True)
-class MessageType:
-    """One message type: its version, and its body fields as ``name -> kind`` (``"kind?"``: optional)."""
-
-    name: str
-    version: int
-    fields: Mapping[str, str]
-    doc: str
-
-    def json_schema(self) -> dict[str, Any]:
-        """A JSON schema of the message (for the MCAP channel schemas; arrays shown as maps)."""
-        as_json = {"str": "string", "int": "integer", "number": "number", "bool": "boolean"}
-        props: dict[str, Any] = {}
-        for name, kind in self.fields.items():
-            base = kind.rstrip("?")
-            props[name] = {"type": as_json[base]} if base in as_json else {"description": base}
-        required = [n for n, k in self.fields.items() if not k.endswith("?")]
-        return {
-            "title": self.name,
-            "description": self.doc,
-            "type": "object",
-            "properties": {
-                "type": {"const": self.name},
-                "version": {"const": self.version},
-                "time_s": {"type": ["number", "null"]},
-                "id": {"type": "string"},
-                "body": {"type": "object", "properties": props, "required": required},
-            },
-            "required": ["type", "version", "body"],
-        }
-
-
-def _types(*entries: MessageType) -> dict[str, MessageType]:
-    return {t.name: t for t in entries}
-
-
-TYPES: dict[str, MessageType] = _types(
-    MessageType("error", 1, {"error": "str", "field": "str?", "value": "any?"}, "A request that failed."),
-    MessageType("empty", 1, {}, "A request with nothing to say (map, currents, graph, truth)."),
-    MessageType(
-        "world.load",
-        1,
-        {"scenario_toml": "str", "seed": "int?"},
-        "Build the world of a scenario (TOML text) for this vehicle.",
-    ),
-    MessageType("world.loaded", 1, {"scenario": "str", "seed": "int", "summary": "map"}, "The world built."),
-    MessageType(
-        "world.map",
-        1,
-        {
-            "width_m": "number",
-            "height_m": "number",
-            "cell_m": "number",
-            "land": "list",
-            "values": "array",
-            "navigable": "array?",
-        },
-        "The map: land polygons (local metres), the raster (0 land, 1 water, between: coast) and"
-        " which cells are navigable (open water, not the uncertain coastal band).",
-    ),
-    MessageType("world.currents", 1, {"currents": "map"}, "The current field as the vehicle knows it."),
-    MessageType(
-        "world.graph",
-        1,
-        {"problem": "map", "task_edges": "list"},
-        "The waypoint graph with its tasks: the route problem of the whole mission.",
-    ),
-    MessageType(
-        "world.truth",
-        1,
-        {
-            "currents": "map",
-            "navigable": "array",
-            "cell_m": "number",
-            "obstacle_centers_m": "array",
-            "obstacle_radii_m": "array",
-            "obstacle_appear_s": "array",
-        },
-        "The true world, for the vehicle simulator only (planners never see it).",
-    ),
-    MessageType("sonar.ping", 1, {"position_m": "list"}, "The vehicle's sonar fires at time_s."),
-    MessageType(
-        "sonar.contacts",
-        1,
-        {"ids": "array", "centers_m": "array", "radii_m": "array"},
-        "What the sonar saw: noisy obstacle centres and radii.",
-    ),
-    MessageType(
-        "route.request",
-        1,
-        {"problem": "map", "planner": "str?", "seed": "int?", "config": "map?", "time_limit_s": "number?"},
-        "Plan a route (docs/contracts.md route problem).",
-    ),
-    MessageType(
-        "route.reply",
-        2,
-        {
-            "nodes": "list",
-            "weight": "number",
-            "time_s": "number",
-            "tasks": "int",
-            "feasible": "bool",
-            "optimal": "bool",
-            "cpu_s": "number",
-            "planner": "str",
-            "message": "str",
-            "edge_times_s": "list",
-        },
-        "A route (the route result of docs/contracts.md) and the expected time of each of its edges.",
-    ),
-    MessageType(
-        "path.request",
-        2,
-        {"problem": "map", "planner": "str?", "seed": "int?", "config": "map?", "alternatives": "int?"},
-        "Plan a path (docs/contracts.md path problem).",
-    ),
-    MessageType(
-        "path.reply",
-        1,
-        {
-            "points": "array",
-            "time_s": "number",
-            "length_m": "number",
-            "violation": "number",
-            "violations": "map",
-            "safe": "bool",
-            "cpu_s": "number",
-            "reason": "str",
-            "alternatives": "list",
-        },
-        "A path: samples at most 10 m apart, its time through the current and its violations.",
-    ),
-    MessageType(
-        "mission.start",
-        1,
-        {"scenario_toml": "str", "seed": "int?", "mission": "str?"},
-        "Start a mission of a scenario.",
-    ),
-    MessageType("mission.started", 1, {"mission": "str"}, "The vehicle took the mission."),
-    MessageType(
-        "vehicle.state",
-        1,
-        {"position_m": "list", "edge": "list", "remaining_s": "number", "mission": "str"},
-        "Where the vehicle is (published as it flies).",
-    ),
-    MessageType(
-        "mission.event",
-        1,
-        {"kind": "str", "mission": "str", "detail": "map"},
-        "Something happened: route, path, edge done, re-route, fault, end.",
-    ),
-    MessageType("mission.summary", 2, {"mission": "str", "summary": "map"}, "The mission's outcome."),
-)
-
-
-@dataclass(frozen=True)
 class Message:
-    type: str
-    body: dict[str, Any]
-    time_s: float | None = None
-    id: str = field(default_factory=lambda: uuid.uuid4().hex[:16])
+    """One message: its type, body, simulated time and id (the envelope of the module docstring).
+
+    ``Message(type, body)`` takes the body as the type's :class:`Body` class, or as a mapping that
+    is converted to it (validated: a wrong field raises :class:`MessageError`).
+    """
+
+    __slots__ = ("body", "id", "time_s", "type")
+
+    def __init__(
+        self,
+        type: str,
+        body: Body | Mapping[str, Any],
+        time_s: float | None = None,
+        id: str | None = None,
+    ) -> None:
+        kind = TYPES.get(type)
+        if kind is None:
+            raise MessageError("type", type, "unknown message type")
+        if isinstance(body, Mapping):
+            body = _converted(kind, dict(body))
+        elif not isinstance(body, kind):
+            raise MessageError("body", builtins_type(body).__name__, f"a {type} body is a {kind.__name__}")
+        self.type: str = type
+        self.body: Body = body
+        self.time_s = time_s
+        self.id: str = uuid.uuid4().hex[:16] if id is None else id
 
     @property
     def version(self) -> int:
-        return TYPES[self.type].version
+        return TYPES[self.type].VERSION
 
-    def reply(self, type_name: str, body: dict[str, Any]) -> Message:
+    def reply(self, type_name: str, body: Body | Mapping[str, Any]) -> Message:
         """A message answering this one (same ``id`` and ``time_s``)."""
         return Message(type_name, body, self.time_s, self.id)
 
+    def answer(self, body: Body) -> Message:
+        """A message answering this one with ``body`` (its type named by the body)."""
+        return Message(body.TYPE, body, self.time_s, self.id)
+
+    def of(self, kind: type[B]) -> B:
+        """The body as its type ``kind``; a :class:`MessageError` if the message is of another type."""
+        if not isinstance(self.body, kind):
+            raise MessageError("type", self.type, f"expected {kind.TYPE}")
+        return self.body
+
+    def __repr__(self) -> str:
+        return f"Message({self.type!r}, {self.body!r}, time_s={self.time_s!r}, id={self.id!r})"
+
+
+def message(body: Body, time_s: float | None = None) -> Message:
+    """A new message carrying ``body``."""
+    return Message(body.TYPE, body, time_s)
+
 
 def error_reply(
-    request_id: str, problem: str, field_name: str | None = None, value: object = None
+    request: Message | None, problem: str, field_name: str | None = None, value: object = None
 ) -> Message:
-    """An ``error`` reply to the request ``request_id``, naming the field and value if known."""
-    body: dict[str, Any] = {"error": problem}
-    if field_name is not None:
-        body["field"] = field_name
-        body["value"] = _plain(value)
-    return Message("error", body, None, request_id)
+    """An ``error`` reply to ``request`` (``None``: it did not decode), naming the field and value
+    if known; it carries the request's id and time (empty and ``None`` when there is none)."""
+    body = Error(error=problem, field=field_name, value=_plain(value) if field_name is not None else None)
+    if request is None:
+        return Message("error", body, None, "")
+    return request.reply("error", body)
 
 
 def _plain(value: object) -> object:
     """A value msgpack can carry (reprs for anything else)."""
-    if value is None or isinstance(value, (bool, int, float, str)):
+    if value is None or isinstance(value, (bool, int, str)):
         return value
+    if isinstance(value, float):
+        return value if math.isfinite(value) else repr(value)
     if isinstance(value, (list, tuple)):
         return [_plain(v) for v in value][:20]
     return repr(value)[:200]
 
 
-def _default(value: object) -> object:
+def _enc_hook(value: object) -> object:
     if isinstance(value, np.ndarray):
         array = np.ascontiguousarray(value)
         code = array.dtype.newbyteorder("<").str[1:] if array.dtype != bool else "b1"
         if code not in _DTYPES:
             raise TypeError(f"arrays of dtype {array.dtype} cannot travel on the bus")
+        if array.nbytes > MAX_ARRAY_BYTES:
+            raise TypeError(
+                f"an array of {array.nbytes} bytes is over the {MAX_ARRAY_BYTES} a message may carry"
+            )
         return {ARRAY_TAG: [code, list(array.shape), array.astype(array.dtype.newbyteorder("<")).tobytes()]}
     if isinstance(value, np.generic):
         return value.item()
-    if isinstance(value, tuple):
-        return list(value)
     raise TypeError(f"cannot encode {type(value).__name__} in a message")
 
 
 def _array(tagged: object) -> NDArray[Any]:
     if not (isinstance(tagged, list) and len(tagged) == 3):
-        raise MessageError(ARRAY_TAG, tagged, "an array is [dtype, shape, bytes]")
+        raise ValueError("an array is [dtype, shape, bytes]")
     code, shape, data = tagged
     if code not in _DTYPES:
-        raise MessageError(f"{ARRAY_TAG}.dtype", code, f"must be one of {sorted(_DTYPES)}")
+        raise ValueError(f"dtype {code!r}: must be one of {sorted(_DTYPES)}")
     if not (isinstance(shape, list) and all(isinstance(n, int) and n >= 0 for n in shape)):
-        raise MessageError(f"{ARRAY_TAG}.shape", shape, "must be a list of sizes >= 0")
+        raise ValueError(f"shape {shape!r}: must be a list of sizes >= 0")
     dtype = np.dtype(bool) if code == "b1" else np.dtype("<" + code)
     expected = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
     if not isinstance(data, bytes) or len(data) != expected or expected > MAX_ARRAY_BYTES:
         size = len(data) if isinstance(data, bytes) else type(data).__name__
-        raise MessageError(f"{ARRAY_TAG}.data", size, f"must be {expected} bytes for {code}{shape}")
+        raise ValueError(f"data of {size} bytes: must be {expected} bytes for {code}{shape}")
     return np.frombuffer(data, dtype=dtype).reshape(shape).astype(dtype.newbyteorder("="))
 
 
-def _hook(obj: dict[Any, Any]) -> object:
-    if len(obj) == 1 and ARRAY_TAG in obj:
-        return _array(obj[ARRAY_TAG])
-    return obj
+def _dec_hook(kind: type, value: object) -> object:
+    """Arrays: a tagged map from the wire, or an array already (a body built in this process)."""
+    if kind is np.ndarray:
+        if isinstance(value, np.ndarray):
+            return value
+        if isinstance(value, dict) and set(value) == {ARRAY_TAG}:
+            return _array(value[ARRAY_TAG])
+        raise ValueError(f"an array is {{{ARRAY_TAG!r}: [dtype, shape, bytes]}}")
+    raise NotImplementedError(f"no decoder for {kind}")
+
+
+_ENCODER = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
+_DECODERS = {name: msgspec.msgpack.Decoder(kind, dec_hook=_dec_hook) for name, kind in TYPES.items()}
+
+
+class _Envelope(msgspec.Struct):
+    type: Any = None
+    version: Any = None
+    time_s: Any = None
+    id: Any = ""
+    body: msgspec.Raw = msgspec.Raw(b"")
+
+
+_ENVELOPE = msgspec.msgpack.Decoder(_Envelope)
+_PATH_STEP = re.compile(r"\.([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
+
+
+def _validation_error(exc: msgspec.ValidationError, plain: object, prefix: str) -> MessageError:
+    """:class:`MessageError` from msgspec's ``"PROBLEM - at `$.a.b[2]`"``: the dotted field and
+    its value (looked up in ``plain``, the same body decoded without types)."""
+    text = str(exc)
+    problem, at, where = text.rpartition(" - at `")
+    if not at:  # an error of the body as a whole
+        problem, where = text, "$`"
+    value: object = plain
+    path = where.rstrip("`")[1:]
+    for name, index in _PATH_STEP.findall(path):
+        try:
+            value = value[name] if name else value[int(index)]  # type: ignore[index]
+        except (KeyError, IndexError, TypeError):
+            value = None
+            break
+    field_name = prefix + path
+    inner = re.match(r"(\w+)((?:\[\d+\])?) = (.*?): (.*)$", problem)  # __post_init__ names its field
+    if inner:
+        name, index = inner.group(1), inner.group(2)
+        field_name, problem = f"{field_name}.{name}{index}", inner.group(4)
+        value = getattr(value, "get", lambda _: None)(name)
+        if index and isinstance(value, list):
+            value = value[int(index[1:-1])]
+    missing = re.match(r"Object missing required field `(\w+)`", problem)
+    if missing:
+        field_name, value, problem = f"{field_name}.{missing.group(1)}", None, "missing (required)"
+    unknown = re.match(r"Object contains unknown field `(\w+)`", problem)
+    if unknown:
+        field_name = f"{field_name}.{unknown.group(1)}"
+        value = getattr(value, "get", lambda _: None)(unknown.group(1))
+        problem = "is not a field of this message"
+    return MessageError(field_name, value, problem)
+
+
+def _builtin_scalars(value: Any) -> Any:
+    """``value`` with numpy scalars as Python numbers, in maps and lists (arrays are kept)."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {k: _builtin_scalars(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_builtin_scalars(v) for v in value]
+    return value
+
+
+def _converted(kind: type[Body], body: dict[str, Any]) -> Body:
+    try:
+        return msgspec.convert(_builtin_scalars(body), kind, dec_hook=_dec_hook)
+    except msgspec.ValidationError as exc:
+        raise _validation_error(exc, body, "body") from None
 
 
 def encode(message: Message) -> bytes:
-    """The msgpack bytes of ``message`` (its type must be in :data:`TYPES`)."""
-    kind = TYPES.get(message.type)
-    if kind is None:
-        raise MessageError("type", message.type, "unknown message type")
+    """The msgpack bytes of ``message``."""
     envelope = {
         "type": message.type,
-        "version": kind.version,
+        "version": message.version,
         "time_s": message.time_s,
         "id": message.id,
         "body": message.body,
     }
-    return bytes(msgpack.packb(envelope, default=_default, use_bin_type=True))
+    return _ENCODER.encode(envelope)
+
+
+def unchecked(type_name: str, body: Mapping[str, Any], time_s: float | None = None, id: str = "") -> bytes:
+    """An envelope of ``type_name`` at its version with ``body`` packed as given, unchecked: what a
+    faulty or hostile sender could put on the bus (tests and fuzzing of the services)."""
+    kind = TYPES.get(type_name)
+    version = kind.VERSION if kind is not None else 1
+    envelope = {"type": type_name, "version": version, "time_s": time_s, "id": id, "body": dict(body)}
+    return _ENCODER.encode(envelope)
 
 
 def decode(payload: bytes | bytearray | memoryview, expect: tuple[str, ...] = ()) -> Message:
     """The message in ``payload``, validated (module docstring); ``expect``: the types accepted."""
+    data = bytes(payload)
     try:
-        data = msgpack.unpackb(bytes(payload), object_hook=_hook, raw=False, strict_map_key=False)
-    except MessageError:
-        raise
-    except Exception as exc:  # msgpack raises several unrelated types on garbage
-        raise MessageError("payload", bytes(payload[:16]), f"not a msgpack message ({exc})") from None
-    if not isinstance(data, dict):
-        raise MessageError("payload", data, "a message is a map with type, version and body")
-    name = data.get("type")
+        envelope = _ENVELOPE.decode(data)
+    except (msgspec.DecodeError, ValueError) as exc:
+        raise MessageError(
+            "payload", data[:16], f"not a msgpack message with type, version and body ({exc})"
+        ) from None
+    name = envelope.type
     kind = TYPES.get(name) if isinstance(name, str) else None
     if kind is None:
         raise MessageError("type", name, f"unknown message type (known: {', '.join(sorted(TYPES))})")
     if expect and name not in expect:
         raise MessageError("type", name, f"expected {' or '.join(expect)}")
-    version = data.get("version")
-    if version != kind.version:
-        raise MessageError("version", version, f"{name} is at version {kind.version}")
-    time_s = data.get("time_s")
+    if envelope.version != kind.VERSION or isinstance(envelope.version, bool):
+        raise MessageError("version", envelope.version, f"{name} is at version {kind.VERSION}")
+    time_s = envelope.time_s
     if time_s is not None and (
-        isinstance(time_s, bool) or not isinstance(time_s, (int, float)) or not np.isfinite(time_s)
+        isinstance(time_s, bool) or not isinstance(time_s, (int, float)) or not math.isfinite(time_s)
     ):
         raise MessageError("time_s", time_s, "must be a finite number or nil")
-    ident = data.get("id", "")
-    if not isinstance(ident, str):
-        raise MessageError("id", ident, "must be a string")
-    body = data.get("body")
-    if not isinstance(body, dict):
-        raise MessageError("body", body, "must be a map")
-    _check_body(kind, body)
-    return Message(kind.name, body, None if time_s is None else float(time_s), ident)
+    if not isinstance(envelope.id, str):
+        raise MessageError("id", envelope.id, "must be a string")
+    raw = bytes(envelope.body)
+    if not raw:
+        raise MessageError("body", None, "missing (a message has a body)")
+    try:
+        body = _DECODERS[name].decode(raw)
+    except msgspec.ValidationError as exc:
+        raise _validation_error(exc, _plain_body(raw), "body") from None
+    except (msgspec.DecodeError, ValueError) as exc:
+        raise MessageError("body", raw[:16], f"not a msgpack map ({exc})") from None
+    return Message(name, body, None if time_s is None else float(time_s), envelope.id)
 
 
-def _check_body(kind: MessageType, body: dict[str, Any]) -> None:
-    """Every required field present, every field of its kind (module docstring)."""
-    for field_name, spec in kind.fields.items():
-        optional = spec.endswith("?")
-        base = spec.rstrip("?")
-        if field_name not in body or (optional and body[field_name] is None):
-            if not optional:
-                raise MessageError(f"body.{field_name}", None, f"missing ({base} required by {kind.name})")
-            continue
-        value = body[field_name]
-        wrong_bool = isinstance(value, bool) and base in ("int", "number")
-        if wrong_bool or not isinstance(value, KINDS[base]):
-            raise MessageError(f"body.{field_name}", value, f"must be a {base}")
-        if base == "number" and not np.isfinite(float(body[field_name])):
-            raise MessageError(f"body.{field_name}", value, "must be finite")
+def _plain_body(raw: bytes) -> object:
+    try:
+        return msgpack.unpackb(raw, raw=False, strict_map_key=False)
+    except Exception:  # only to show the value next to the error: anything goes
+        return None
+
+
+def _schema_hook(kind: type) -> dict[str, Any]:
+    if kind is np.ndarray:
+        return {
+            "type": "object",
+            "description": f"a numpy array: {{{ARRAY_TAG!r}: [dtype, shape, little-endian bytes]}}",
+        }
+    raise NotImplementedError
+
+
+def json_schema(name: str) -> dict[str, Any]:
+    """The JSON schema of a whole message of type ``name`` (envelope and body; arrays as maps)."""
+    kind = TYPES[name]
+    (body,), components = msgspec.json.schema_components(
+        [kind], schema_hook=_schema_hook, ref_template="#/$defs/{name}"
+    )
+    return {
+        "title": name,
+        "description": (kind.__doc__ or "").strip(),
+        "type": "object",
+        "properties": {
+            "type": {"const": name},
+            "version": {"const": kind.VERSION},
+            "time_s": {"type": ["number", "null"]},
+            "id": {"type": "string"},
+            "body": body,
+        },
+        "required": ["type", "version", "body"],
+        "$defs": components,
+    }
 
 
 def schema_json(name: str) -> bytes:
     """The JSON schema of message type ``name`` as bytes (MCAP schema data)."""
-    return json.dumps(TYPES[name].json_schema(), sort_keys=True).encode()
+    return json.dumps(json_schema(name), sort_keys=True).encode()

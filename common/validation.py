@@ -195,13 +195,3 @@ def within(prefix: str, strip: str, read: Callable[[Any], T], data: object) -> T
         inner = "" if strip and exc.field == strip.rstrip(".") else exc.field.removeprefix(strip)
         name = prefix if inner in ("", "<root>") else f"{prefix}.{inner}"
         raise InputError(name, exc.value, exc.expected) from exc
-
-
-def seed_of(body: Mapping[str, Any], name: str = "body.seed") -> int:
-    """A request's optional ``seed`` (default 0), an integer >= 0."""
-    seed = body.get("seed")
-    if seed is None:
-        return 0
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InputError(name, seed, "must be an integer >= 0")
-    return seed

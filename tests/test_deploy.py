@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -83,3 +84,21 @@ def test_dockerfile_copies_what_exists_and_runs_the_console_script() -> None:
                 assert (ROOT / source).exists(), source
     assert re.search(r'^ENTRYPOINT \["auv-mission"\]$', text, re.M)
     assert "requirements.lock" in text
+
+
+def test_every_package_folder_is_in_the_wheel() -> None:
+    """pyproject.toml lists the packages (package-dir maps folders to import names): a new folder
+    left out of the list would be missing from an installed copy only."""
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    folders = {
+        "auv_mission": "auv_mission",
+        "common": "auv_mission.common",
+        "services": "auv_mission.services",
+    }
+    found = set()
+    for folder, name in folders.items():
+        for init in (ROOT / folder).rglob("__init__.py"):
+            inner = init.parent.relative_to(ROOT / folder).parts
+            found.add(".".join((name, *inner)))
+    assert set(setuptools["packages"]) == found
+    assert setuptools["package-dir"] == {name: folder for folder, name in folders.items()}

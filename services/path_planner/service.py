@@ -14,11 +14,11 @@ import threading
 import numpy as np
 
 from auv_mission.common.bus import QUERIES, Bus, BusOptions, Handlers
-from auv_mission.common.messages import Message
+from auv_mission.common.messages import Message, PathReply, PathRequest
 from auv_mission.common.path_problem import path_problem_from_dict
 from auv_mission.common.scenario import PathPlannerConfig, scenario_from_dict
-from auv_mission.common.validation import InputError, seed_of, within
-from auv_mission.services.path_planner.planner import DEFAULT_ALTERNATIVES, PLANNERS, plan_path
+from auv_mission.common.validation import within
+from auv_mission.services.path_planner.planner import DEFAULT_ALTERNATIVES, plan_path
 
 SERVICE = "path_planner"
 
@@ -28,36 +28,29 @@ class PathPlannerService:
 
     def plan(self, request: Message, key_expr: str) -> Message:
         """path.request -> path.reply."""
-        body = request.body
-        problem = within("body.problem", "", path_problem_from_dict, body["problem"])
+        body = request.of(PathRequest)
+        problem = within("body.problem", "", path_problem_from_dict, body.problem)
         config: PathPlannerConfig = within(
             "body.config",
             "path_planner.",
             lambda c: scenario_from_dict({"path_planner": c}).path_planner,
-            body.get("config") or {},
+            body.config or {},
         )
-        planner = body.get("planner") or "firefly"
-        if planner not in PLANNERS:
-            raise InputError("body.planner", planner, f"must be one of {', '.join(PLANNERS)}")
-        seed = seed_of(body)
-        alternatives = body.get("alternatives")
-        alternatives = DEFAULT_ALTERNATIVES if alternatives is None else alternatives
-        if alternatives < 0:
-            raise InputError("body.alternatives", alternatives, "must be >= 0")
-        result = plan_path(problem, np.random.default_rng(seed), config, alternatives, planner)
-        return request.reply(
-            "path.reply",
-            {
-                "points": np.asarray(result.points, dtype=np.float64),
-                "time_s": float(result.time_s),
-                "length_m": float(result.length_m),
-                "violation": float(result.violation),
-                "violations": {name: float(v) for name, v in result.violations.items()},
-                "safe": bool(result.safe),
-                "cpu_s": float(result.cpu_s),
-                "reason": result.reason,
-                "alternatives": [np.asarray(a, dtype=np.float64) for a in result.alternatives],
-            },
+        alternatives = DEFAULT_ALTERNATIVES if body.alternatives is None else body.alternatives
+        rng = np.random.default_rng(body.seed or 0)
+        result = plan_path(problem, rng, config, alternatives, body.planner or "firefly")
+        return request.answer(
+            PathReply(
+                points=np.asarray(result.points, dtype=np.float64),
+                time_s=float(result.time_s),
+                length_m=float(result.length_m),
+                violation=float(result.violation),
+                violations={name: float(v) for name, v in result.violations.items()},
+                safe=bool(result.safe),
+                cpu_s=float(result.cpu_s),
+                reason=result.reason,
+                alternatives=[np.asarray(a, dtype=np.float64) for a in result.alternatives],
+            )
         )
 
 

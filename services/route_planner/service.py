@@ -14,13 +14,15 @@ import threading
 import numpy as np
 
 from auv_mission.common.bus import QUERIES, Bus, BusOptions, Handlers
-from auv_mission.common.messages import Message
+from auv_mission.common.messages import Message, RouteReply, RouteRequest
 from auv_mission.common.route_problem import route_problem_from_dict
 from auv_mission.common.scenario import RoutePlannerConfig, scenario_from_dict
-from auv_mission.common.validation import InputError, check_number, seed_of, within
-from auv_mission.services.route_planner.planner import PLANNERS, plan_route
+from auv_mission.common.validation import within
+from auv_mission.services.route_planner.planner import plan_route
 
 SERVICE = "route_planner"
+DEFAULT_TIME_LIMIT_S = 60.0
+"""The exact planner's time limit when a request names none."""
 
 
 class RoutePlannerService:
@@ -28,29 +30,30 @@ class RoutePlannerService:
 
     def plan(self, request: Message, key_expr: str) -> Message:
         """route.request -> route.reply."""
-        body = request.body
-        problem = within("body.problem", "", route_problem_from_dict, body["problem"])
+        body = request.of(RouteRequest)
+        problem = within("body.problem", "", route_problem_from_dict, body.problem)
         config: RoutePlannerConfig = within(
             "body.config",
             "route_planner.",
             lambda c: scenario_from_dict({"route_planner": c}).route_planner,
-            body.get("config") or {},
+            body.config or {},
         )
-        planner = body.get("planner") or "de"
-        if planner not in PLANNERS:
-            raise InputError("body.planner", planner, f"must be one of {', '.join(PLANNERS)}")
-        seed = seed_of(body)
-        limit = body.get("time_limit_s")
-        limit_s = 60.0 if limit is None else check_number("body.time_limit_s", limit, gt=0.0)
-        result = plan_route(problem, planner, np.random.default_rng(seed), config, time_limit_s=limit_s)
-        return request.reply(
-            "route.reply",
-            {
-                **result.to_dict(),
-                "planner": result.planner,
-                "message": result.message,
-                "edge_times_s": [float(t) for t in result.edge_times_s],
-            },
+        limit_s = DEFAULT_TIME_LIMIT_S if body.time_limit_s is None else body.time_limit_s
+        rng = np.random.default_rng(body.seed or 0)
+        result = plan_route(problem, body.planner or "de", rng, config, time_limit_s=limit_s)
+        return request.answer(
+            RouteReply(
+                nodes=[int(n) for n in result.nodes],
+                weight=result.weight,
+                time_s=result.time_s,
+                tasks=result.tasks,
+                feasible=result.feasible,
+                optimal=result.optimal,
+                cpu_s=result.cpu_s,
+                planner=result.planner,
+                message=result.message,
+                edge_times_s=[float(t) for t in result.edge_times_s],
+            )
         )
 
 

@@ -37,13 +37,15 @@ import threading
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
+import msgspec
 import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
 from auv_mission.common.expected_times import travel_through_current_s
+from auv_mission.common.messages import PathReply, PathRequest, RouteReply, RouteRequest, SonarContacts
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.tracks import Contacts, ObstacleTracks
 from auv_mission.services.vehicle.flight import Flight, fly, merged, positions_at, stopped_at
@@ -51,13 +53,17 @@ from auv_mission.services.vehicle.requests import MissionSetup, path_request, ro
 
 
 class Planners(Protocol):
-    """What the mission needs from the other services (request and reply bodies of common.messages)."""
+    """What the mission needs from the other services: the message bodies of
+    :mod:`auv_mission.common.messages` (over the bus, or from handlers called in-process)."""
 
-    def route(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]: ...
+    def route(self, request: RouteRequest, time_s: float) -> Future[RouteReply]: ...
 
-    def path(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]: ...
+    def path(self, request: PathRequest, time_s: float) -> Future[PathReply]: ...
 
-    def sonar(self, position_m: list[float], time_s: float) -> dict[str, Any]: ...
+    def sonar(self, position_m: list[float], time_s: float) -> SonarContacts: ...
+
+
+Reply = TypeVar("Reply", RouteReply, PathReply)
 
 
 Emit = Callable[[str, float, dict[str, Any]], None]
@@ -76,7 +82,7 @@ class _Ahead:
 
     u: int
     v: int
-    future: Future[dict[str, Any]]
+    future: Future[PathReply]
     asked_s: float
 
 
@@ -141,9 +147,9 @@ class Mission:
         body = self.planners.sonar([float(x) for x in position], time_s)
         contacts = Contacts(
             time_s,
-            np.asarray(body["ids"], dtype=np.int64).reshape(-1),
-            np.asarray(body["centers_m"], dtype=np.float64).reshape(-1, 3),
-            np.asarray(body["radii_m"], dtype=np.float64).reshape(-1),
+            np.asarray(body.ids, dtype=np.int64).reshape(-1),
+            np.asarray(body.centers_m, dtype=np.float64).reshape(-1, 3),
+            np.asarray(body.radii_m, dtype=np.float64).reshape(-1),
         )
         if len(contacts.ids):
             new = np.setdiff1d(contacts.ids, self.tracks.ids)
@@ -172,32 +178,27 @@ class Mission:
     # -- requests ---------------------------------------------------------------------------
     def path_request(
         self, start: NDArray[np.float64], goal: NDArray[np.float64], time_s: float
-    ) -> dict[str, Any]:
+    ) -> PathRequest:
         """The ``path.request`` body of one leg, with what the vehicle knows at ``time_s``."""
         centers, radii = self._known_obstacles(time_s)
         return path_request(self.setup, start, goal, centers, radii, self._seed())
 
-    def _route_request(self, node: int) -> dict[str, Any]:
+    def _route_request(self, node: int) -> RouteRequest:
         return route_request(self.setup, node, self.used, self.plannable_s, self._seed())
 
-    def _ask(self, service: str, request: dict[str, Any]) -> Future[dict[str, Any]]:
-        """Send a request; a planner that raises at once gives a failed future, like a bus error."""
-        try:
-            if service == "route_planner":
-                return self.planners.route(request, self.clock_s)
-            return self.planners.path(request, self.clock_s)
-        except Exception as exc:
-            failed: Future[dict[str, Any]] = Future()
-            failed.set_exception(exc)
-            return failed
+    def _ask_route(self, request: RouteRequest) -> Future[RouteReply]:
+        return _sent(lambda: self.planners.route(request, self.clock_s))
 
-    def _call(self, service: str, future: Future[dict[str, Any]], time_s: float) -> dict[str, Any]:
+    def _ask_path(self, request: PathRequest) -> Future[PathReply]:
+        return _sent(lambda: self.planners.path(request, self.clock_s))
+
+    def _call(self, service: str, future: Future[Reply], time_s: float) -> Reply:
         try:
             reply = future.result()
         except Exception as exc:
             self.emit("fault", time_s, {"service": service, "error": str(exc)})
             raise PlannerError(f"{service}: {exc}") from exc
-        self.calls.append({"service": service, "time_s": time_s, "cpu_s": float(reply["cpu_s"])})
+        self.calls.append({"service": service, "time_s": time_s, "cpu_s": float(reply.cpu_s)})
         return reply
 
     # -- route ------------------------------------------------------------------------------
@@ -208,13 +209,11 @@ class Mission:
             return []
         budget = self.plannable_s
         try:
-            result = self._call(
-                "route_planner", self._ask("route_planner", self._route_request(node)), self.clock_s
-            )
+            result = self._call("route_planner", self._ask_route(self._route_request(node)), self.clock_s)
         except PlannerError:
             return []
-        self.clock_s += float(result["cpu_s"])  # the vehicle waits for its route
-        nodes = [int(n) for n in result["nodes"]] if result["feasible"] else []
+        self.clock_s += result.cpu_s  # the vehicle waits for its route
+        nodes = [int(n) for n in result.nodes] if result.feasible else []
         if nodes:  # a failed plan keeps the route the vehicle flies
             for r in self.routes:
                 r["discarded"] = True
@@ -223,17 +222,15 @@ class Mission:
                 "time_s": self.clock_s,
                 "nodes": nodes,
                 "reason": reason,
-                "weight": float(result["weight"]),
-                "expected_s": float(result["time_s"]),
+                "weight": result.weight,
+                "expected_s": result.time_s,
                 "budget_s": budget,
-                "violation_s": max(float(result["time_s"]) - budget, 0.0) if nodes else 0.0,
-                "edge_times_s": [float(t) for t in result["edge_times_s"]],
+                "violation_s": max(result.time_s - budget, 0.0) if nodes else 0.0,
+                "edge_times_s": list(result.edge_times_s),
                 "discarded": not nodes,
             }
         )
-        self.emit(
-            "route", self.clock_s, {"nodes": nodes, "reason": reason, "feasible": bool(result["feasible"])}
-        )
+        self.emit("route", self.clock_s, {"nodes": nodes, "reason": reason, "feasible": result.feasible})
         return nodes
 
     def fastest_way_home(self, node: int) -> list[int]:
@@ -254,29 +251,32 @@ class Mission:
         return float(self.setup.problem.times_s[self._edge_index(u, v)])
 
     # -- paths ------------------------------------------------------------------------------
-    def _plan_path(self, start: NDArray[np.float64], goal: NDArray[np.float64]) -> dict[str, Any]:
+    def _plan_path(self, start: NDArray[np.float64], goal: NDArray[np.float64]) -> PathReply:
         """Plan now (the vehicle waits): Firefly, then the grid planner if Firefly found no safe path."""
         request = self.path_request(start, goal, self.clock_s)
-        reply = self._call("path_planner", self._ask("path_planner", request), self.clock_s)
-        self.clock_s += float(reply["cpu_s"])
-        if not reply["safe"]:
-            self.emit("path-unsafe", self.clock_s, {"reason": reply["reason"], "planner": "firefly"})
-            request["planner"] = "grid"
-            reply = self._call("path_planner", self._ask("path_planner", request), self.clock_s)
-            self.clock_s += float(reply["cpu_s"])
+        reply = self._call("path_planner", self._ask_path(request), self.clock_s)
+        self.clock_s += reply.cpu_s
+        if not reply.safe:
+            self.emit("path-unsafe", self.clock_s, {"reason": reply.reason, "planner": "firefly"})
+            grid = msgspec.structs.replace(request, planner="grid")
+            reply = self._call("path_planner", self._ask_path(grid), self.clock_s)
+            self.clock_s += reply.cpu_s
         return reply
 
-    def _straight(self, start: NDArray[np.float64], goal: NDArray[np.float64]) -> dict[str, Any]:
+    def _straight(self, start: NDArray[np.float64], goal: NDArray[np.float64]) -> PathReply:
         """The straight leg (graph edges are clear of land): the fallback when no planner answers."""
         length = float(np.linalg.norm(goal - start))
-        return {
-            "points": np.linspace(start, goal, max(int(np.ceil(length / 10.0)) + 1, 2)),
-            "time_s": length / self.setup.scenario.vehicle.speed_mps,
-            "cpu_s": 0.0,
-            "safe": True,
-            "violation": 0.0,
-            "reason": "no path planner answered: straight leg",
-        }
+        return PathReply(
+            points=np.linspace(start, goal, max(int(np.ceil(length / 10.0)) + 1, 2)),
+            time_s=length / self.setup.scenario.vehicle.speed_mps,
+            length_m=length,
+            violation=0.0,
+            violations={},
+            safe=True,
+            cpu_s=0.0,
+            reason="no path planner answered: straight leg",
+            alternatives=[],
+        )
 
     # -- flight -----------------------------------------------------------------------------
     def _publish_states(self, flight: Flight, edge: tuple[int, int]) -> None:
@@ -289,10 +289,10 @@ class Mission:
                 self.track.append([round(float(x), 2) for x in p])
             self._next_state_s = float(times[-1]) + period
 
-    def fly_leg(self, u: int, v: int, path: dict[str, Any]) -> Flight:
+    def fly_leg(self, u: int, v: int, path: PathReply) -> Flight:
         """Fly the path of edge ``(u, v)`` through the truth, reacting to sonar contacts."""
         s = self.setup.scenario
-        points = np.asarray(path["points"], dtype=np.float64)
+        points = np.asarray(path.points, dtype=np.float64)
         pieces: list[Flight] = []
         while True:
             flight = fly(points, self.setup.terrain, s.vehicle.speed_mps, self.clock_s)
@@ -324,18 +324,18 @@ class Mission:
                 path = self._plan_path(here, self._node(v))
             except PlannerError:
                 path = self._straight(here, self._node(v))
-            points = np.asarray(path["points"], dtype=np.float64)
+            points = np.asarray(path.points, dtype=np.float64)
             self.edges[-1]["replans"] += 1
 
     # -- the mission ------------------------------------------------------------------------
-    def _edge_path(self, u: int, v: int, ahead: _Ahead | None) -> dict[str, Any]:
+    def _edge_path(self, u: int, v: int, ahead: _Ahead | None) -> PathReply:
         """Step 1: the edge's path, planned ahead if it is still valid, else planned now."""
         if ahead is not None and (ahead.u, ahead.v) == (u, v):
             try:
                 path = self._call("path_planner", ahead.future, ahead.asked_s)
                 # The vehicle waits only for what the plan took beyond the flight before it.
-                self.clock_s += max(0.0, float(path["cpu_s"]) - (self.clock_s - ahead.asked_s))
-                if path["safe"] and not self._blocked(np.asarray(path["points"]), self.clock_s):
+                self.clock_s += max(0.0, path.cpu_s - (self.clock_s - ahead.asked_s))
+                if path.safe and not self._blocked(np.asarray(path.points), self.clock_s):
                     return path
             except PlannerError:
                 pass
@@ -350,9 +350,9 @@ class Mission:
             return None
         u, v = route[1], route[2]
         request = self.path_request(self._node(u), self._node(v), self.clock_s)
-        return _Ahead(u, v, self._ask("path_planner", request), self.clock_s)
+        return _Ahead(u, v, self._ask_path(request), self.clock_s)
 
-    def _record_edge(self, u: int, v: int, path: dict[str, Any], t_exp: float, t_path: float) -> None:
+    def _record_edge(self, u: int, v: int, path: PathReply, t_exp: float, t_path: float) -> None:
         e = self._edge_index(u, v)
         self.edges.append(
             {
@@ -361,12 +361,12 @@ class Mission:
                 "task": bool(self.setup.problem.has_task[e]),
                 "t_exp_s": t_exp,
                 "t_path_s": t_path,
-                "t_path_eq25_s": t_path + float(path["cpu_s"]),
-                "path_cpu_s": float(path["cpu_s"]),
-                "path_violation": float(path.get("violation", 0.0)),
-                "path_safe": bool(path.get("safe", True)),
-                "path_broken": {k: float(x) for k, x in path.get("violations", {}).items() if x > 0.0},
-                "path_cost": float(path["time_s"]) + float(path.get("violation", 0.0)),
+                "t_path_eq25_s": t_path + path.cpu_s,
+                "path_cpu_s": path.cpu_s,
+                "path_violation": path.violation,
+                "path_safe": path.safe,
+                "path_broken": {k: float(x) for k, x in path.violations.items() if x > 0.0},
+                "path_cost": path.time_s + path.violation,
                 "start_s": self.clock_s,
                 "replans": 0,
             }
@@ -392,7 +392,7 @@ class Mission:
             u, v = route[0], route[1]
             path = self._edge_path(u, v, ahead)
             e = self._edge_index(u, v)
-            t_exp, t_path = self.expected_s(u, v), float(path["time_s"]) + float(p.duration_s[e])
+            t_exp, t_path = self.expected_s(u, v), path.time_s + float(p.duration_s[e])
             # 2. late: re-route from here (once per waypoint); a new first edge starts over.
             if t_path > t_exp * (1.0 + tolerance) and node not in rerouted_at:
                 rerouted_at.add(node)
@@ -477,3 +477,13 @@ class Mission:
             "obstacles_seen": self.tracks.ids.tolist(),
             "track_m": self.track,
         }
+
+
+def _sent(send: Callable[[], Future[Reply]]) -> Future[Reply]:
+    """``send()``; a planner that raises at once gives a failed future, like a bus error."""
+    try:
+        return send()
+    except Exception as exc:
+        failed: Future[Reply] = Future()
+        failed.set_exception(exc)
+        return failed

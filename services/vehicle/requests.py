@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from auv_mission.common.messages import PathRequest, RouteRequest
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.scenario import Scenario, config_table
 from auv_mission.services.vehicle.flight import Terrain
@@ -44,7 +45,7 @@ def path_request(
     obstacle_centers_m: NDArray[np.float64],
     obstacle_radii_m: NDArray[np.float64],
     seed: int,
-) -> dict[str, Any]:
+) -> PathRequest:
     """The ``path.request`` body of one leg (module docstring).
 
     An obstacle round an end of the leg (where the vehicle is or must go) is shrunk to keep that
@@ -82,7 +83,7 @@ def path_request(
     }
     if setup.navigable is not None:
         problem["map"] = map_window(setup.navigable, setup.cell_m, lo, hi)
-    return {"problem": problem, "seed": seed, "config": config_table(s.path_planner)}
+    return PathRequest(problem=problem, seed=seed, config=config_table(s.path_planner))
 
 
 def map_window(
@@ -100,9 +101,9 @@ def map_window(
 
 def route_request(
     setup: MissionSetup, node: int, used: list[tuple[int, int]], plannable_s: float, seed: int
-) -> dict[str, Any]:
+) -> RouteRequest:
     """The ``route.request`` body from waypoint ``node``, without the ``used`` edges, within
     ``plannable_s`` (section 4.3's re-routing; also the first route, from the start)."""
     problem = setup.problem.rerouted(node, used, plannable_s)
     config = config_table(setup.scenario.route_planner)
-    return {"problem": problem.to_dict(), "planner": "de", "seed": seed, "config": config}
+    return RouteRequest(problem=problem.to_dict(), planner="de", seed=seed, config=config)

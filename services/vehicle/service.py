@@ -26,7 +26,30 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auv_mission.common.bus import DRAIN_S, QUERIES, Bus, BusOptions, Handlers, key
-from auv_mission.common.messages import Message
+from auv_mission.common.messages import (
+    B,
+    Body,
+    Empty,
+    Message,
+    MissionEvent,
+    MissionStart,
+    MissionStarted,
+    MissionSummary,
+    PathReply,
+    PathRequest,
+    RouteReply,
+    RouteRequest,
+    SonarContacts,
+    SonarPing,
+    VehicleState,
+    WorldCurrents,
+    WorldGraph,
+    WorldLoad,
+    WorldLoaded,
+    WorldMap,
+    WorldTruth,
+    message,
+)
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.route_problem import route_problem_from_dict
 from auv_mission.common.scenario import Scenario, scenario_from_toml
@@ -45,22 +68,22 @@ class BusPlanners:
         self.bus, self.vehicle, self.timeout_s, self.mission = bus, vehicle, timeout_s, mission
         self.pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="planner-query")
 
-    def _ask(
-        self, service: str, topic: str, kind: str, body: dict[str, Any], time_s: float
-    ) -> dict[str, Any]:
-        reply = self.bus.query(
-            key(self.vehicle, service, topic), Message(kind, body, time_s), timeout_s=self.timeout_s
+    def _ask(self, service: str, topic: str, request: Body, reply: type[B], time_s: float) -> B:
+        answer = self.bus.query(
+            key(self.vehicle, service, topic),
+            Message(request.TYPE, request, time_s),
+            timeout_s=self.timeout_s,
         )
-        return reply.body
+        return answer.of(reply)
 
-    def route(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]:
-        return self.pool.submit(self._ask, "route_planner", "plan", "route.request", request, time_s)
+    def route(self, request: RouteRequest, time_s: float) -> Future[RouteReply]:
+        return self.pool.submit(self._ask, "route_planner", "plan", request, RouteReply, time_s)
 
-    def path(self, request: dict[str, Any], time_s: float) -> Future[dict[str, Any]]:
-        return self.pool.submit(self._ask, "path_planner", "plan", "path.request", request, time_s)
+    def path(self, request: PathRequest, time_s: float) -> Future[PathReply]:
+        return self.pool.submit(self._ask, "path_planner", "plan", request, PathReply, time_s)
 
-    def sonar(self, position_m: list[float], time_s: float) -> dict[str, Any]:
-        return self._ask("world", "sonar", "sonar.ping", {"position_m": position_m}, time_s)
+    def sonar(self, position_m: list[float], time_s: float) -> SonarContacts:
+        return self._ask("world", "sonar", SonarPing(position_m=position_m), SonarContacts, time_s)
 
     def close(self) -> None:
         """Cancel the queries not started; wait for those under way (each has its deadline)."""
@@ -70,34 +93,35 @@ class BusPlanners:
 def mission_setup(bus: Bus, vehicle: str, scenario_toml: str, scenario: Scenario) -> MissionSetup:
     """Ask the world for the scenario's world and what the vehicle may know of it (and the truth)."""
 
-    def ask(topic: str, kind: str = "empty", body: dict[str, Any] | None = None) -> dict[str, Any]:
-        message = Message(kind, body or {}, 0.0)
-        return bus.query(
+    def ask(topic: str, request: Body, reply: type[B]) -> B:
+        message = Message(request.TYPE, request, 0.0)
+        answer = bus.query(
             key(vehicle, "world", topic), message, timeout_s=scenario.mission.planner_timeout_s
-        ).body
+        )
+        return answer.of(reply)
 
-    ask("load", "world.load", {"scenario_toml": scenario_toml, "seed": scenario.seed})
-    world_map, currents, graph, truth = ask("map"), ask("currents"), ask("graph"), ask("truth")
+    ask("load", WorldLoad(scenario_toml=scenario_toml, seed=scenario.seed), WorldLoaded)
+    world_map = ask("map", Empty(), WorldMap)
+    currents, graph = ask("currents", Empty(), WorldCurrents), ask("graph", Empty(), WorldGraph)
+    truth = ask("truth", Empty(), WorldTruth)
     terrain = Terrain(
-        currents=currents_from_dict(truth["currents"]),
-        navigable=np.asarray(truth["navigable"], dtype=bool),
-        cell_m=float(truth["cell_m"]),
-        obstacle_centers_m=np.asarray(truth["obstacle_centers_m"], dtype=np.float64),
-        obstacle_radii_m=np.asarray(truth["obstacle_radii_m"], dtype=np.float64),
-        obstacle_appear_s=np.asarray(truth["obstacle_appear_s"], dtype=np.float64),
+        currents=currents_from_dict(truth.currents),
+        navigable=np.asarray(truth.navigable, dtype=bool),
+        cell_m=truth.cell_m,
+        obstacle_centers_m=np.asarray(truth.obstacle_centers_m, dtype=np.float64),
+        obstacle_radii_m=np.asarray(truth.obstacle_radii_m, dtype=np.float64),
+        obstacle_appear_s=np.asarray(truth.obstacle_appear_s, dtype=np.float64),
     )
-    land: list[NDArray[np.float64]] = [np.asarray(r, dtype=np.float64) for r in world_map["land"]]
+    land: list[NDArray[np.float64]] = [np.asarray(r, dtype=np.float64) for r in world_map.land]
     return MissionSetup(
         scenario=scenario,
-        problem=route_problem_from_dict(graph["problem"]),
+        problem=route_problem_from_dict(graph.problem),
         land=land,
-        size_m=(float(world_map["width_m"]), float(world_map["height_m"])),
-        currents_known=currents["currents"],
+        size_m=(world_map.width_m, world_map.height_m),
+        currents_known=currents.currents,
         terrain=terrain,
-        navigable=None
-        if world_map.get("navigable") is None
-        else np.asarray(world_map["navigable"], dtype=bool),
-        cell_m=float(world_map["cell_m"]),
+        navigable=None if world_map.navigable is None else np.asarray(world_map.navigable, dtype=bool),
+        cell_m=world_map.cell_m,
     )
 
 
@@ -141,10 +165,10 @@ class VehicleService:
     def start(self, request: Message, key_expr: str) -> Message:
         """mission.start -> mission.started; the mission flies in a thread."""
         vehicle = key_expr.split("/")[1] if key_expr.count("/") >= 3 else self.bus.options.vehicle
-        body = request.body
-        text = body["scenario_toml"]
-        scenario = scenario_from_toml(text, body.get("seed"))
-        mission = body.get("mission") or f"{scenario.name}-{scenario.seed}-{int(time.time())}"
+        body = request.of(MissionStart)
+        text = body.scenario_toml
+        scenario = scenario_from_toml(text, body.seed)
+        mission = body.mission or f"{scenario.name}-{scenario.seed}-{int(time.time())}"
         with self.lock:
             running = self.flying.get(vehicle)
             if running is not None and running.thread.is_alive():
@@ -160,27 +184,22 @@ class VehicleService:
             )
             self.flying[vehicle] = Flying(thread, stop)
             thread.start()
-        return request.reply("mission.started", {"mission": mission})
+        return request.answer(MissionStarted(mission=mission))
 
     def fly(self, vehicle: str, text: str, scenario: Scenario, mission: str, stop: threading.Event) -> None:
         """Run one mission and publish it (module docstring) until it ends or ``stop``; never raises."""
         events, states = key(vehicle, "vehicle", "events"), key(vehicle, "vehicle", "state")
 
         def emit(kind: str, time_s: float, detail: dict[str, Any]) -> None:
-            self.bus.publish(
-                events, Message("mission.event", {"kind": kind, "mission": mission, "detail": detail}, time_s)
-            )
+            self.bus.publish(events, message(MissionEvent(kind=kind, mission=mission, detail=detail), time_s))
 
         def state(
             time_s: float, position: NDArray[np.float64], edge: tuple[int, int], remaining_s: float
         ) -> None:
-            body = {
-                "position_m": position.tolist(),
-                "edge": list(edge),
-                "remaining_s": remaining_s,
-                "mission": mission,
-            }
-            self.bus.publish(states, Message("vehicle.state", body, time_s))
+            body = VehicleState(
+                position_m=position.tolist(), edge=list(edge), remaining_s=remaining_s, mission=mission
+            )
+            self.bus.publish(states, message(body, time_s))
 
         planners = BusPlanners(self.bus, vehicle, scenario.mission.planner_timeout_s, mission)
         started = time.perf_counter()
@@ -201,7 +220,7 @@ class VehicleService:
         summary["wall_s"] = time.perf_counter() - started
         self.bus.publish(
             key(vehicle, "vehicle", "summary"),
-            Message("mission.summary", {"mission": mission, "summary": summary}, summary.get("end_time_s")),
+            message(MissionSummary(mission=mission, summary=summary), summary.get("end_time_s")),
         )
 
 

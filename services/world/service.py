@@ -17,9 +17,19 @@ from typing import Any
 import numpy as np
 
 from auv_mission.common.bus import QUERIES, Bus, BusOptions, Handler, Handlers, key
-from auv_mission.common.messages import Message
+from auv_mission.common.messages import (
+    Message,
+    SonarContacts,
+    SonarPing,
+    WorldCurrents,
+    WorldGraph,
+    WorldLoad,
+    WorldLoaded,
+    WorldMap,
+    WorldTruth,
+)
 from auv_mission.common.scenario import scenario_from_toml
-from auv_mission.common.validation import InputError, check_number, check_vector
+from auv_mission.common.validation import InputError, check_number
 from auv_mission.services.world.model import World, build_world
 from auv_mission.services.world.obstacles import sonar_contacts
 
@@ -40,13 +50,12 @@ class WorldService:
     def load(self, request: Message, key_expr: str) -> Message:
         """world.load -> world.loaded: build the scenario's world and keep it for the vehicle."""
         vehicle = vehicle_of(key_expr)
-        body = request.body
-        scenario = scenario_from_toml(body["scenario_toml"], body.get("seed"))
+        body = request.of(WorldLoad)
+        scenario = scenario_from_toml(body.scenario_toml, body.seed)
         world = build_world(scenario)
         self.put(vehicle, world)
-        return request.reply(
-            "world.loaded",
-            {"scenario": scenario.name, "seed": scenario.seed, "summary": _plain(world.summary())},
+        return request.answer(
+            WorldLoaded(scenario=scenario.name, seed=scenario.seed, summary=_plain(world.summary()))
         )
 
     def map(self, request: Message, key_expr: str) -> Message:
@@ -57,55 +66,52 @@ class WorldService:
             for level, ring in world.coastline.to_local(world.frame)
             if level == 1
         ]
-        return request.reply(
-            "world.map",
-            {
-                "width_m": float(world.frame.width_m),
-                "height_m": float(world.frame.height_m),
-                "cell_m": float(world.seamap.cell_m),
-                "land": land,
-                "values": np.asarray(world.seamap.values, dtype=np.float32),
-                "navigable": np.asarray(world.seamap.navigable, dtype=bool),
-            },
+        return request.answer(
+            WorldMap(
+                width_m=float(world.frame.width_m),
+                height_m=float(world.frame.height_m),
+                cell_m=float(world.seamap.cell_m),
+                land=land,
+                values=np.asarray(world.seamap.values, dtype=np.float32),
+                navigable=np.asarray(world.seamap.navigable, dtype=bool),
+            )
         )
 
     def currents(self, request: Message, key_expr: str) -> Message:
         """empty -> world.currents: the vehicle's ESTIMATE of the current."""
         world = self.world(key_expr)
-        return request.reply("world.currents", {"currents": world.currents_known.to_dict()})
+        return request.answer(WorldCurrents(currents=world.currents_known.to_dict()))
 
     def graph(self, request: Message, key_expr: str) -> Message:
         """empty -> world.graph: the route problem of the whole mission and its task edges."""
         world = self.world(key_expr)
-        return request.reply(
-            "world.graph",
-            {
-                "problem": world.route_problem().to_dict(),
-                "task_edges": [[int(u), int(v)] for u, v in world.task_edges()],
-            },
+        return request.answer(
+            WorldGraph(
+                problem=world.route_problem().to_dict(),
+                task_edges=[[int(u), int(v)] for u, v in world.task_edges()],
+            )
         )
 
     def truth(self, request: Message, key_expr: str) -> Message:
         """empty -> world.truth: the true current, navigable raster and obstacles (simulator only)."""
         world = self.world(key_expr)
         obstacles = world.obstacles
-        return request.reply(
-            "world.truth",
-            {
-                "currents": world.currents.to_dict(),
-                "navigable": np.asarray(world.seamap.navigable, dtype=bool),
-                "cell_m": float(world.seamap.cell_m),
-                "obstacle_centers_m": np.asarray(obstacles.centers_m, dtype=np.float64).reshape(-1, 3),
-                "obstacle_radii_m": np.asarray(obstacles.radii_m, dtype=np.float64),
-                "obstacle_appear_s": np.asarray(obstacles.appear_time_s, dtype=np.float64),
-            },
+        return request.answer(
+            WorldTruth(
+                currents=world.currents.to_dict(),
+                navigable=np.asarray(world.seamap.navigable, dtype=bool),
+                cell_m=float(world.seamap.cell_m),
+                obstacle_centers_m=np.asarray(obstacles.centers_m, dtype=np.float64).reshape(-1, 3),
+                obstacle_radii_m=np.asarray(obstacles.radii_m, dtype=np.float64),
+                obstacle_appear_s=np.asarray(obstacles.appear_time_s, dtype=np.float64),
+            )
         )
 
     def sonar(self, request: Message, key_expr: str) -> Message:
         """sonar.ping -> sonar.contacts at the ping's ``time_s``; also published on world/contacts."""
         vehicle = vehicle_of(key_expr)
         world = self.world(key_expr)
-        position = np.array(check_vector("body.position_m", request.body["position_m"], 3))
+        position = np.array(request.of(SonarPing).position_m)
         if request.time_s is None:
             raise InputError("time_s", None, "a sonar ping needs the mission time it fires at")
         time_s = check_number("time_s", request.time_s, ge=0.0)
@@ -114,13 +120,12 @@ class WorldService:
             np.random.SeedSequence(scenario.seed, spawn_key=(SONAR_STREAM, round(time_s * 1000)))
         )
         contacts = sonar_contacts(world.obstacles, position, time_s, scenario.sonar, rng)
-        reply = request.reply(
-            "sonar.contacts",
-            {
-                "ids": np.asarray(contacts.ids, dtype=np.int64),
-                "centers_m": np.asarray(contacts.centers_m, dtype=np.float64).reshape(-1, 3),
-                "radii_m": np.asarray(contacts.radii_m, dtype=np.float64),
-            },
+        reply = request.answer(
+            SonarContacts(
+                ids=np.asarray(contacts.ids, dtype=np.int64),
+                centers_m=np.asarray(contacts.centers_m, dtype=np.float64).reshape(-1, 3),
+                radii_m=np.asarray(contacts.radii_m, dtype=np.float64),
+            )
         )
         if self._publish is not None:
             self._publish(key(vehicle, SERVICE, "contacts"), reply)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from auv_mission.common.messages import Message, encode, schema_json
+from auv_mission.common.messages import Body, Message, encode, schema_json
 from auv_mission.common.validation import InputError
 from auv_mission.recording import (
     UNDECODABLE,
@@ -69,7 +69,7 @@ def _messages() -> list[tuple[str, Message]]:
             "auv/vehicle/state",
             Message(
                 "vehicle.state",
-                {"position_m": [1.0, 2.0], "edge": [0, 1], "remaining_s": 3.0, "mission": "m1"},
+                {"position_m": [1.0, 2.0, 3.0], "edge": [0, 1], "remaining_s": 3.0, "mission": "m1"},
                 14.0,
             ),
         ),
@@ -77,7 +77,7 @@ def _messages() -> list[tuple[str, Message]]:
             "auv/vehicle/state",
             Message(
                 "vehicle.state",
-                {"position_m": [1.5, 2.5], "edge": [0, 1], "remaining_s": 2.0, "mission": "m1"},
+                {"position_m": [1.5, 2.5, 3.0], "edge": [0, 1], "remaining_s": 2.0, "mission": "m1"},
                 15.0,
             ),
         ),
@@ -92,7 +92,8 @@ def _messages() -> list[tuple[str, Message]]:
     ]
 
 
-def _same_body(a: dict[str, Any], b: dict[str, Any]) -> None:
+def _same_body(first: Body, second: Body) -> None:
+    a, b = first.to_dict(), second.to_dict()
     assert a.keys() == b.keys()
     for name, value in a.items():
         if isinstance(value, np.ndarray):

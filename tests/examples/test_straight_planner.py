@@ -21,13 +21,14 @@ from types import ModuleType
 from typing import Any
 
 import msgpack
+import msgspec
 import numpy as np
 import pytest
 from numpy.typing import NDArray
 
 from auv_mission.common.bus import QUERIES, Bus, BusOptions, key
 from auv_mission.common.currents import LambField
-from auv_mission.common.messages import TYPES, Message, decode, encode
+from auv_mission.common.messages import TYPES, Message, decode, encode, unchecked
 from auv_mission.common.path_problem import path_problem_from_dict
 from auv_mission.common.scenario import load_scenario
 from auv_mission.inprocess import InProcessPlanners, setup_of
@@ -81,8 +82,8 @@ def test_the_example_speaks_the_projects_keys_versions_and_terms() -> None:
     assert key("*", "path_planner", "plan") == sp.PLAN_KEY
     assert QUERIES[("path_planner", "plan")] == (sp.REQUEST_TYPE, sp.REPLY_TYPE)
     for name, version in sp.VERSIONS.items():
-        assert TYPES[name].version == version, name
-    assert set(TYPES[sp.REPLY_TYPE].fields) == {
+        assert version == TYPES[name].VERSION, name
+    assert set(TYPES[sp.REPLY_TYPE].__struct_fields__) == {
         "points",
         "time_s",
         "length_m",
@@ -366,14 +367,15 @@ BAD: list[tuple[bytes | dict[str, Any], str, object]] = [
 def test_a_bad_request_is_an_error_reply_naming_the_field_and_the_service_goes_on(
     request_: bytes | dict[str, Any], field: str, value: object
 ) -> None:
-    sent = Message("path.request", request_, 3.0) if isinstance(request_, dict) else None
-    reply = decode(sp.answer(encode(sent) if sent is not None else request_), ("error",))
+    # What a faulty sender could put on the bus: not checked against the project's types.
+    sent = unchecked("path.request", request_, 3.0, "bad-1") if isinstance(request_, dict) else None
+    reply = decode(sp.answer(sent if sent is not None else request_), ("error",))
     assert reply.body["field"] == field, reply.body
     assert reply.body["error"].startswith(f"{field} = ")
     if value is not None:
         assert reply.body["value"] == value
     if sent is not None:
-        assert reply.id == sent.id
+        assert reply.id == "bad-1"
     assert ask({"problem": OPEN_WATER}).type == "path.reply"
 
 
@@ -416,8 +418,8 @@ def test_a_request_built_as_the_vehicle_builds_it_round_trips_through_the_projec
     legs = [(nodes[u], nodes[v]) for u, v in edges[:: max(len(edges) // 4, 1)]]
     legs.append(across_land(mission.setup))  # off the graph, from open water to open water
     for start, goal in legs:
-        body = mission.path_request(np.asarray(start), np.asarray(goal), 120.0)
-        body["planner"] = "grid"  # whatever it names, the answer is the straight leg
+        asked = mission.path_request(np.asarray(start), np.asarray(goal), 120.0)
+        body = msgspec.structs.replace(asked, planner="grid")  # whatever it names: the straight leg
         sent = Message("path.request", body, 120.0)
         reply = decode(sp.answer(encode(sent)), ("path.reply",))
         assert (reply.id, reply.time_s) == (sent.id, 120.0)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from auv_mission.common.bus import Bus
-from auv_mission.common.messages import Message, decode, encode
+from auv_mission.common.messages import Message, decode, encode, unchecked
 from auv_mission.common.path_problem import path_problem_from_dict
 from auv_mission.common.scenario import PathPlannerConfig
 from auv_mission.services.path_planner.planner import DEFAULT_ALTERNATIVES, MAX_SPACING_M, plan_path
@@ -33,6 +33,11 @@ def ask(payload: bytes | Message) -> Message:
     handler, expect = handlers()["plan"]
     raw = encode(payload) if isinstance(payload, Message) else payload
     return decode(encode(BUS.answer(raw, handler, expect, KEY)))
+
+
+def unchecked_request(problem: dict[str, Any] = BASE, **body: Any) -> bytes:
+    """A request as a faulty sender could send it: not checked against its type."""
+    return unchecked("path.request", {"problem": problem, **body})
 
 
 def request(problem: dict[str, Any] = BASE, **body: Any) -> Message:
@@ -81,14 +86,14 @@ def test_alternatives_and_seed() -> None:
     [
         (b"\x00garbage", "payload"),
         (msgpack.packb({"type": "path.request", "version": 2, "body": {"problem": []}}), "body.problem"),
-        (Message("route.request", {"problem": BASE}), "type"),
-        (request({**BASE, "land": LAND}), "body.problem.start"),
-        (request({**BASE, "speed_mps": -1.0}), "body.problem.speed_mps"),
-        (request({**BASE, "goal": [1700.0, 1600.0, 15.0]}), "body.problem.goal"),
-        (request(planner="astar"), "body.planner"),
-        (request(config={"population": 1}), "body.config.population"),
-        (request(seed=-3), "body.seed"),
-        (request(alternatives=-1), "body.alternatives"),
+        (unchecked("route.request", {"problem": BASE}), "type"),
+        (unchecked_request({**BASE, "land": LAND}), "body.problem.start"),
+        (unchecked_request({**BASE, "speed_mps": -1.0}), "body.problem.speed_mps"),
+        (unchecked_request({**BASE, "goal": [1700.0, 1600.0, 15.0]}), "body.problem.goal"),
+        (unchecked_request(planner="astar"), "body.planner"),
+        (unchecked_request(config={"population": 1}), "body.config.population"),
+        (unchecked_request(seed=-3), "body.seed"),
+        (unchecked_request(alternatives=-1), "body.alternatives"),
     ],
 )
 def test_a_bad_request_is_an_error_naming_the_field_and_the_service_keeps_serving(

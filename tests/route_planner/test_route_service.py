@@ -9,7 +9,7 @@ import pytest
 from conftest import random_problem
 
 from auv_mission.common.bus import Bus
-from auv_mission.common.messages import Message, decode, encode
+from auv_mission.common.messages import Message, decode, encode, unchecked
 from auv_mission.services.route_planner.service import handlers
 
 BUS = Bus(session=object())  # answer() needs no session: nothing is opened
@@ -22,6 +22,11 @@ def ask(payload: bytes | Message) -> Message:
     handler, expect = handlers()["plan"]
     raw = encode(payload) if isinstance(payload, Message) else payload
     return decode(encode(BUS.answer(raw, handler, expect, KEY)))
+
+
+def unchecked_request(**body: Any) -> bytes:
+    """A request as a faulty sender could send it: not checked against its type."""
+    return unchecked("route.request", {"problem": PROBLEM, **body})
 
 
 def request(**body: Any) -> Message:
@@ -55,14 +60,14 @@ def test_the_same_seed_gives_the_same_route() -> None:
     [
         (b"\x00garbage", "payload"),
         (msgpack.packb({"type": "route.request", "version": 1, "body": {"problem": 5}}), "body.problem"),
-        (Message("path.request", {"problem": PROBLEM}), "type"),
-        (Message("route.request", {"problem": {**PROBLEM, "speed_mps": -2.0}}), "body.problem.speed_mps"),
-        (Message("route.request", {"problem": {**PROBLEM, "start": 99}}), "body.problem.start"),
-        (request(planner="genetic"), "body.planner"),
-        (request(config={"population": 1}), "body.config.population"),
-        (request(config={"populaton": 20}), "body.config.populaton"),
-        (request(seed=-1), "body.seed"),
-        (request(time_limit_s=0.0), "body.time_limit_s"),
+        (unchecked("path.request", {"problem": PROBLEM}), "type"),
+        (unchecked("route.request", {"problem": {**PROBLEM, "speed_mps": -2.0}}), "body.problem.speed_mps"),
+        (unchecked("route.request", {"problem": {**PROBLEM, "start": 99}}), "body.problem.start"),
+        (unchecked_request(planner="genetic"), "body.planner"),
+        (unchecked_request(config={"population": 1}), "body.config.population"),
+        (unchecked_request(config={"populaton": 20}), "body.config.populaton"),
+        (unchecked_request(seed=-1), "body.seed"),
+        (unchecked_request(time_limit_s=0.0), "body.time_limit_s"),
     ],
 )
 def test_a_bad_request_is_an_error_naming_the_field_and_the_service_keeps_serving(

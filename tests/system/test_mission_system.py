@@ -24,7 +24,7 @@ import pytest
 
 from auv_mission.cli import main
 from auv_mission.common.bus import QUERIES, SERVICES, Bus, BusOptions, key
-from auv_mission.common.messages import Message, decode, encode
+from auv_mission.common.messages import Body, Message, decode, encode
 from auv_mission.recording import UNDECODABLE, read_recording
 from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, endpoint_reachable, free_endpoint
@@ -296,7 +296,7 @@ def ask(bus: Bus, service: str, topic: str, message: Message) -> Message:
 
 
 @pytest.fixture(scope="module")
-def probe_world(probe: Bus) -> dict[str, Any]:
+def probe_world(probe: Bus) -> Body:
     """The small scenario's world loaded for ``probe``; its graph reply body."""
     load = Message("world.load", {"scenario_toml": SMALL.read_text()})
     loaded = ask(probe, "world", "load", load)
@@ -306,7 +306,7 @@ def probe_world(probe: Bus) -> dict[str, Any]:
     return graph.body
 
 
-def good_request(service: str, topic: str, graph: dict[str, Any]) -> Message:
+def good_request(service: str, topic: str, graph: Body) -> Message:
     """A valid request of ``service/topic`` for the probe vehicle (small problems)."""
     if (service, topic) == ("world", "load"):
         return Message("world.load", {"scenario_toml": SMALL.read_text()})
@@ -327,7 +327,7 @@ def good_request(service: str, topic: str, graph: dict[str, Any]) -> Message:
 
 @pytest.mark.parametrize(("service", "topic"), list(QUERIES), ids=lambda s: str(s))
 def test_queryable_answers_garbage_with_an_error_then_serves(
-    probe: Bus, probe_world: dict[str, Any], service: str, topic: str
+    probe: Bus, probe_world: Body, service: str, topic: str
 ) -> None:
     key_expr = key(PROBE, service, topic)
     [garbage] = raw_get(probe, key_expr, GARBAGE)
@@ -355,7 +355,7 @@ def test_queryable_answers_garbage_with_an_error_then_serves(
         assert "outcome" in summary.body["summary"]
 
 
-def check_reply(reply: Message, graph: dict[str, Any]) -> None:
+def check_reply(reply: Message, graph: Body) -> None:
     """What each good reply must hold beyond its type."""
     body = reply.body
     if reply.type == "world.loaded":

@@ -13,8 +13,9 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
+import msgspec
 import networkx as nx
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from numpy.typing import NDArray
 
 from auv_mission.common.currents import LambField
 from auv_mission.common.expected_times import travel_through_current_s
+from auv_mission.common.messages import PathReply, PathRequest, RouteReply, RouteRequest, SonarContacts
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.route_problem import RouteProblem, route_problem_from_dict
 from auv_mission.common.scenario import Scenario, load_scenario
@@ -37,57 +39,63 @@ SMALL = Path(__file__).resolve().parents[2] / "scenarios" / "small.toml"
 SPEED = 2.0
 
 Reply = dict[str, Any]
+"""A summary (or one of its records): a plain mapping."""
 Event = tuple[str, float, dict[str, Any]]
+T = TypeVar("T")
 
 
 # -- fakes -------------------------------------------------------------------------------------
-def done(value: Reply) -> Future[Reply]:
-    future: Future[Reply] = Future()
+def done(value: T) -> Future[T]:
+    future: Future[T] = Future()
     future.set_result(value)
     return future
 
 
-def failed(message: str) -> Future[Reply]:
-    future: Future[Reply] = Future()
+def failed(message: str) -> Future[Any]:
+    future: Future[Any] = Future()
     future.set_exception(RuntimeError(message))
     return future
 
 
-def no_contacts(position_m: list[float], time_s: float) -> Reply:
-    return {"ids": [], "centers_m": [], "radii_m": []}
+def no_contacts(position_m: list[float], time_s: float) -> SonarContacts:
+    return SonarContacts(ids=np.zeros(0, np.int64), centers_m=np.zeros((0, 3)), radii_m=np.zeros(0))
 
 
-def straight_path(request: Reply, cpu_s: float = 0.0, time_factor: float = 1.0) -> Reply:
+def straight_path(request: PathRequest, cpu_s: float = 0.0, time_factor: float = 1.0) -> PathReply:
     """A path reply: the straight leg sampled 10 m apart, its still-water time times ``time_factor``."""
-    problem = request["problem"]
+    problem = request.problem
     a, b = np.asarray(problem["start"], dtype=float), np.asarray(problem["goal"], dtype=float)
     length = float(np.linalg.norm(b - a))
-    return {
-        "points": np.linspace(a, b, max(int(np.ceil(length / 10.0)) + 1, 2)),
-        "time_s": time_factor * length / float(problem["speed_mps"]),
-        "length_m": length,
-        "violation": 0.0,
-        "violations": {},
-        "safe": True,
-        "cpu_s": cpu_s,
-        "reason": "",
-        "alternatives": [],
-    }
+    return PathReply(
+        points=np.linspace(a, b, max(int(np.ceil(length / 10.0)) + 1, 2)),
+        time_s=time_factor * length / float(problem["speed_mps"]),
+        length_m=length,
+        violation=0.0,
+        violations={},
+        safe=True,
+        cpu_s=cpu_s,
+        reason="",
+        alternatives=[],
+    )
 
 
-def route_reply(problem: RouteProblem, nodes: list[int], cpu_s: float) -> Reply:
+def route_reply(problem: RouteProblem, nodes: list[int], cpu_s: float) -> RouteReply:
     """A route reply for ``nodes`` (infeasible if empty or over the problem's budget)."""
     index = [_edge_index(problem, a, b) for a, b in itertools.pairwise(nodes)]
     times = [float(problem.times_s[e]) for e in index]
     feasible = bool(nodes) and sum(times) <= problem.time_budget_s
-    return {
-        "nodes": nodes if feasible else [],
-        "feasible": feasible,
-        "weight": float(sum(problem.weights[e] for e in index)),
-        "time_s": float(sum(times)),
-        "cpu_s": cpu_s,
-        "edge_times_s": times,
-    }
+    return RouteReply(
+        nodes=nodes if feasible else [],
+        weight=float(sum(problem.weights[e] for e in index)),
+        time_s=float(sum(times)),
+        tasks=int(sum(problem.has_task[e] for e in index)),
+        feasible=feasible,
+        optimal=False,
+        cpu_s=cpu_s,
+        planner="fake",
+        message="",
+        edge_times_s=times,
+    )
 
 
 def _edge_index(problem: RouteProblem, u: int, v: int) -> int:
@@ -104,9 +112,9 @@ def free_graph(problem: RouteProblem, weight: NDArray[np.float64]) -> nx.Graph:
     return graph
 
 
-def quickest_route(request: Reply, cpu_s: float = 0.0) -> Reply:
+def quickest_route(request: RouteRequest, cpu_s: float = 0.0) -> RouteReply:
     """A route reply: the quickest route (eq. 3 times) over the edges not excluded."""
-    problem = route_problem_from_dict(request["problem"])
+    problem = route_problem_from_dict(request.problem)
     try:
         nodes = nx.shortest_path(free_graph(problem, problem.times_s), problem.start, problem.goal, "time")
     except (nx.NetworkXNoPath, nx.NodeNotFound):
@@ -122,25 +130,25 @@ MAX_REQUESTS = 50
 class FakePlanners:
     """The mission's ``Planners`` from three functions; remembers what it was asked."""
 
-    route_fn: Callable[[Reply], Future[Reply]]
-    path_fn: Callable[[Reply], Future[Reply]]
-    sonar_fn: Callable[[list[float], float], Reply] = no_contacts
-    route_requests: list[Reply] = field(default_factory=list)
-    path_requests: list[Reply] = field(default_factory=list)
+    route_fn: Callable[[RouteRequest], Future[RouteReply]]
+    path_fn: Callable[[PathRequest], Future[PathReply]]
+    sonar_fn: Callable[[list[float], float], SonarContacts] = no_contacts
+    route_requests: list[RouteRequest] = field(default_factory=list)
+    path_requests: list[PathRequest] = field(default_factory=list)
 
-    def route(self, request: Reply, time_s: float) -> Future[Reply]:
+    def route(self, request: RouteRequest, time_s: float) -> Future[RouteReply]:
         self.route_requests.append(request)
         if len(self.route_requests) > MAX_REQUESTS:
             return failed("too many route requests")
         return self.route_fn(request)
 
-    def path(self, request: Reply, time_s: float) -> Future[Reply]:
+    def path(self, request: PathRequest, time_s: float) -> Future[PathReply]:
         self.path_requests.append(request)
         if len(self.path_requests) > MAX_REQUESTS:
             return failed("too many path requests")
         return self.path_fn(request)
 
-    def sonar(self, position_m: list[float], time_s: float) -> Reply:
+    def sonar(self, position_m: list[float], time_s: float) -> SonarContacts:
         return self.sonar_fn(position_m, time_s)
 
 
@@ -150,14 +158,14 @@ class FixedCpu:
     def __init__(self, inner: InProcessPlanners, route_cpu_s: float = 0.25, path_cpu_s: float = 0.5) -> None:
         self.inner, self.route_cpu_s, self.path_cpu_s = inner, route_cpu_s, path_cpu_s
 
-    def route(self, request: Reply, time_s: float) -> Future[Reply]:
+    def route(self, request: RouteRequest, time_s: float) -> Future[RouteReply]:
         reply = self.inner.route(request, time_s).result()
-        return done({**reply, "cpu_s": self.route_cpu_s})
+        return done(msgspec.structs.replace(reply, cpu_s=self.route_cpu_s))
 
-    def path(self, request: Reply, time_s: float) -> Future[Reply]:
-        return done({**self.inner.path(request, time_s).result(), "cpu_s": self.path_cpu_s})
+    def path(self, request: PathRequest, time_s: float) -> Future[PathReply]:
+        return done(msgspec.structs.replace(self.inner.path(request, time_s).result(), cpu_s=self.path_cpu_s))
 
-    def sonar(self, position_m: list[float], time_s: float) -> Reply:
+    def sonar(self, position_m: list[float], time_s: float) -> SonarContacts:
         return self.inner.sonar(position_m, time_s)
 
 
@@ -167,17 +175,17 @@ class SlowPaths:
     def __init__(self, inner: InProcessPlanners, factor: float) -> None:
         self.inner, self.factor, self.route_requests = inner, factor, 0
 
-    def route(self, request: Reply, time_s: float) -> Future[Reply]:
+    def route(self, request: RouteRequest, time_s: float) -> Future[RouteReply]:
         self.route_requests += 1
         if self.route_requests > MAX_REQUESTS:
             return failed("too many route requests")
         return self.inner.route(request, time_s)
 
-    def path(self, request: Reply, time_s: float) -> Future[Reply]:
+    def path(self, request: PathRequest, time_s: float) -> Future[PathReply]:
         reply = self.inner.path(request, time_s).result()
-        return done({**reply, "time_s": self.factor * float(reply["time_s"])})
+        return done(msgspec.structs.replace(reply, time_s=self.factor * reply.time_s))
 
-    def sonar(self, position_m: list[float], time_s: float) -> Reply:
+    def sonar(self, position_m: list[float], time_s: float) -> SonarContacts:
         return self.inner.sonar(position_m, time_s)
 
 
@@ -484,12 +492,12 @@ def test_paths_slower_than_expected_make_the_vehicle_reroute_once_per_waypoint()
     assert_clock_runs_forward(summary)
 
 
-def cycling_routes(graph_edges: list[tuple[int, int]]) -> Callable[[Reply], Future[Reply]]:
+def cycling_routes(graph_edges: list[tuple[int, int]]) -> Callable[[RouteRequest], Future[RouteReply]]:
     """A route planner that answers each request with a different simple route (in turn)."""
     calls = itertools.count()
 
-    def answer(request: Reply) -> Future[Reply]:
-        problem = route_problem_from_dict(request["problem"])
+    def answer(request: RouteRequest) -> Future[RouteReply]:
+        problem = route_problem_from_dict(request.problem)
         graph = free_graph(problem, problem.times_s)
         if problem.start not in graph or problem.goal not in graph:
             return done(route_reply(problem, [], 0.0))
@@ -622,7 +630,7 @@ def blocked_mission() -> Blocked:
     problem = Mission(
         setup, FakePlanners(lambda r: failed("unused"), lambda r: failed("unused"))
     ).setup.problem
-    first = quickest_route({"problem": problem.to_dict()})["nodes"][:2]
+    first = quickest_route(RouteRequest(problem=problem.to_dict())).nodes[:2]
     a, b = problem.nodes_m[first[0]], problem.nodes_m[first[1]]
     center, radius, range_m = 0.5 * (a + b), 60.0, setup.scenario.sonar.range_m
     # Out of the sonar's range from the start: the vehicle meets it on the way.
@@ -635,14 +643,14 @@ def blocked_mission() -> Blocked:
     )
     inner = InProcessPlanners(world)
 
-    def sonar(position_m: list[float], time_s: float) -> Reply:
+    def sonar(position_m: list[float], time_s: float) -> SonarContacts:
         if np.linalg.norm(center - np.asarray(position_m)) - radius <= range_m:
-            return {"ids": [0], "centers_m": [center.tolist()], "radii_m": [radius]}
+            return SonarContacts(ids=np.array([0]), centers_m=center[None, :], radii_m=np.array([radius]))
         return no_contacts(position_m, time_s)
 
-    def path(request: Reply) -> Future[Reply]:
+    def path(request: PathRequest) -> Future[PathReply]:
         # What it knows of no obstacle: straight (through the obstacle on the first edge).
-        return inner.path(request, 0.0) if request["problem"]["obstacles"] else done(straight_path(request))
+        return inner.path(request, 0.0) if request.problem["obstacles"] else done(straight_path(request))
 
     planners = FakePlanners(route_fn=lambda r: done(quickest_route(r)), path_fn=path, sonar_fn=sonar)
     summary, events = run(dataclasses.replace(setup, terrain=terrain), planners)

@@ -145,7 +145,8 @@ def test_streams_are_independent(world: World) -> None:
 @given(seed=st.integers(0, 2**31 - 1), waypoints=st.integers(12, 60))
 def test_any_seed_gives_a_connected_graph_on_water(seed: int, waypoints: int) -> None:
     scenario = replace(Scenario(seed=seed), graph=replace(GraphConfig(), waypoints=(waypoints, waypoints)))
-    w = build_world(scenario)
+    # The graph alone: 12 waypoints may give fewer edges than the 15 tasks (then an input error).
+    w = build_world(replace(scenario, tasks=replace(scenario.tasks, count=0)))
     assert w.graph.number_of_nodes() == waypoints
     assert nx.is_connected(w.graph)
     nodes = w.nodes_m

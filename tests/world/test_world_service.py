@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from auv_mission.common.bus import Bus
-from auv_mission.common.messages import Message, decode, encode
+from auv_mission.common.messages import Message, decode, encode, unchecked
 from auv_mission.services.world.service import WorldService, handlers
 
 SMALL = (Path(__file__).parents[2] / "scenarios" / "small.toml").read_text(encoding="utf-8")
@@ -79,10 +79,10 @@ def test_load_replies_with_the_scenario_and_a_plain_summary() -> None:
             msgpack.packb({"type": "world.load", "version": 1, "body": {"scenario_toml": 5}}),
             "body.scenario_toml",
         ),
-        (Message("world.load", {"scenario_toml": "name = [unclosed"}), "body.scenario_toml"),
-        (Message("world.load", {"scenario_toml": "[graph]\nwaypoints = -1\n"}), "graph.waypoints"),
-        (Message("world.load", {"scenario_toml": SMALL, "seed": -1}), "body.seed"),
-        (Message("empty", {}), "type"),
+        (unchecked("world.load", {"scenario_toml": "name = [unclosed"}), "body.scenario_toml"),
+        (unchecked("world.load", {"scenario_toml": "[graph]\nwaypoints = -1\n"}), "graph.waypoints"),
+        (unchecked("world.load", {"scenario_toml": SMALL, "seed": -1}), "body.seed"),
+        (unchecked("empty", {}), "type"),
     ],
 )
 def test_a_bad_load_is_an_error_naming_the_field_and_the_service_keeps_serving(
@@ -159,8 +159,8 @@ def test_the_same_ping_gives_the_same_contacts(loaded: WorldService, published: 
 @pytest.mark.parametrize(
     ("request_", "field"),
     [
-        (ping([1.0, 2.0], 10.0), "body.position_m"),
-        (ping([1.0, 2.0, float("nan")], 10.0), "body.position_m[2]"),
+        (unchecked("sonar.ping", {"position_m": [1.0, 2.0]}, 10.0), "body.position_m"),
+        (unchecked("sonar.ping", {"position_m": [1.0, 2.0, float("nan")]}, 10.0), "body.position_m[2]"),
         (ping([1.0, 2.0, 3.0], None), "time_s"),
         (ping([1.0, 2.0, 3.0], -5.0), "time_s"),
     ],
