@@ -194,16 +194,22 @@ class SonarContacts(Body):
     radii_m: np.ndarray
 
 
-class RouteRequest(Body):
+class PlanRequest(Body):
+    """What both planners are asked with: a problem (checked by the planner's domain reader), a
+    seed of its random draws (default 0) and its config table (missing fields: the defaults)."""
+
+    problem: dict[str, Any]
+    seed: Seed | None = None
+    config: dict[str, Any] | None = None
+
+
+class RouteRequest(PlanRequest):
     """Plan a route: the route problem of docs/contracts.md, the planner, a seed, a
     ``[route_planner]`` config table and the exact planner's time limit."""
 
     TYPE = "route.request"
     VERSION = 1
-    problem: dict[str, Any]
     planner: Literal["de", "exact"] | None = None
-    seed: Seed | None = None
-    config: dict[str, Any] | None = None
     time_limit_s: Annotated[float, msgspec.Meta(gt=0)] | None = None
 
 
@@ -224,16 +230,13 @@ class RouteReply(Body):
     edge_times_s: list[float]
 
 
-class PathRequest(Body):
+class PathRequest(PlanRequest):
     """Plan a path: the path problem of docs/contracts.md, the planner, a seed, a
     ``[path_planner]`` config table and how many next-best alternatives to return."""
 
     TYPE = "path.request"
     VERSION = 2
-    problem: dict[str, Any]
     planner: Literal["firefly", "grid"] | None = None
-    seed: Seed | None = None
-    config: dict[str, Any] | None = None
     alternatives: Annotated[int, msgspec.Meta(ge=0)] | None = None
 
 

@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, get_args, get_type_hints
 
 import msgpack
 import numpy as np
 import pytest
 
 from auv_mission.common.bus import Bus
-from auv_mission.common.messages import Message, decode, encode, unchecked
+from auv_mission.common.messages import Message, PathRequest, decode, encode, unchecked
 from auv_mission.common.path_problem import path_problem_from_dict
 from auv_mission.common.scenario import PathPlannerConfig
-from auv_mission.services.path_planner.planner import DEFAULT_ALTERNATIVES, MAX_SPACING_M, plan_path
+from auv_mission.services.path_planner.planner import DEFAULT_ALTERNATIVES, MAX_SPACING_M, PLANNERS, plan_path
 from auv_mission.services.path_planner.service import handlers
 
 BUS = Bus(session=object())  # answer() needs no session: nothing is opened
@@ -127,3 +127,8 @@ def test_limits_travel_in_radians() -> None:
     assert reply.type == "error"
     assert reply.body["field"] == "body.problem.limits.theta_max_deg"
     assert "not a known field" in reply.body["error"]
+
+
+def test_the_message_names_the_planners_there_are() -> None:
+    literal = next(a for a in get_args(get_type_hints(PathRequest)["planner"]) if a is not type(None))
+    assert get_args(literal) == PLANNERS

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, get_args, get_type_hints
 
 import msgpack
 import pytest
 from conftest import random_problem
 
 from auv_mission.common.bus import Bus
-from auv_mission.common.messages import Message, decode, encode, unchecked
+from auv_mission.common.messages import Message, RouteRequest, decode, encode, unchecked
+from auv_mission.services.route_planner.planner import PLANNERS
 from auv_mission.services.route_planner.service import handlers
 
 BUS = Bus(session=object())  # answer() needs no session: nothing is opened
@@ -77,3 +78,8 @@ def test_a_bad_request_is_an_error_naming_the_field_and_the_service_keeps_servin
     assert reply.type == "error"
     assert reply.body["field"] == field, reply.body
     assert ask(request()).type == "route.reply"
+
+
+def test_the_message_names_the_planners_there_are() -> None:
+    literal = next(a for a in get_args(get_type_hints(RouteRequest)["planner"]) if a is not type(None))
+    assert get_args(literal) == PLANNERS
