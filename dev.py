@@ -6,6 +6,7 @@
     python3 dev.py lint               ruff (lint and format check) and mypy
     python3 dev.py golden             re-record the golden missions (tests/golden/), after changing
                                       a planner on purpose
+    python3 dev.py docs               write docs/scenario.md's field tables from the declarations
     python3 dev.py setup              only create or update .venv
 
 Needs only Python 3.11+. ``.venv`` is rebuilt whenever ``requirements.lock`` or
@@ -90,7 +91,7 @@ def _run(*command: str | Path, env: dict[str, str] | None = None) -> int:
 
 
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in {"run", "test", "lint", "setup", "golden"}:
+    if not argv or argv[0] not in {"run", "test", "lint", "setup", "golden", "docs"}:
         print(__doc__, file=sys.stderr)
         return 2
     action, rest = argv[0], argv[1:]
@@ -104,6 +105,9 @@ def main(argv: list[str]) -> int:
         return _run(PYTHON, "-m", "pytest", *rest)
     if action == "golden":
         return _golden()
+    if action == "docs":
+        write = "from auv_mission.common.scenario_docs import rewrite; rewrite('docs/scenario.md')"
+        return _run(PYTHON, "-c", write)
     for command in ((BIN / "ruff", "check", "."), (BIN / "ruff", "format", "--check", ".")):
         code = _run(*command)
         if code:

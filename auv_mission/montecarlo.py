@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from auv_mission.common.scenario import Scenario, load_scenario
+from auv_mission.common.scenario import Scenario
+from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, free_endpoint
 

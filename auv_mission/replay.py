@@ -27,7 +27,7 @@ from auv_mission.common.bus import Bus, BusOptions
 from auv_mission.common.messages import Body, Message, decode, encode
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.route_problem import route_problem_from_dict
-from auv_mission.common.scenario import scenario_from_toml
+from auv_mission.common.scenario_reader import scenario_from_toml
 from auv_mission.common.validation import InputError
 from auv_mission.figures import Scene, render_mission
 from auv_mission.recording import RecordedMessage, Recording

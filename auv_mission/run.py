@@ -22,7 +22,8 @@ from tqdm import tqdm
 
 from auv_mission.common.bus import SERVICES, Bus, BusOptions, key
 from auv_mission.common.messages import Message, decode
-from auv_mission.common.scenario import Scenario, load_scenario
+from auv_mission.common.scenario import Scenario
+from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.common.validation import InputError
 from auv_mission.supervisor import Child, Supervisor, endpoint_reachable, read_pid_file, serve_command
 

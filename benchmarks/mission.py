@@ -24,7 +24,7 @@ import numpy as np
 
 from auv_mission.common.bus import Bus, BusOptions, key
 from auv_mission.common.messages import Message
-from auv_mission.common.scenario import load_scenario
+from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.inprocess import fly_in_process
 from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, free_endpoint

@@ -21,7 +21,7 @@ import numpy as np
 from tqdm import tqdm
 
 from auv_mission.common.route_problem import RouteProblem
-from auv_mission.common.scenario import GraphConfig, RoutePlannerConfig, Scenario, TasksConfig
+from auv_mission.common.scenario import GraphConfig, RoutePlannerConfig, Scenario, TasksConfig, WeightModel
 from auv_mission.services.route_planner.planner import RouteResult, plan_route
 from auv_mission.services.world.model import build_world
 
@@ -37,7 +37,9 @@ VARIANTS = [
 ]
 
 
-def problem_for(seed: int, waypoints: tuple[int, int] = (30, 50), model: str = "intent") -> RouteProblem:
+def problem_for(
+    seed: int, waypoints: tuple[int, int] = (30, 50), model: WeightModel = "intent"
+) -> RouteProblem:
     scenario = replace(
         Scenario(seed=seed),
         graph=replace(GraphConfig(), waypoints=waypoints),

@@ -20,7 +20,8 @@ import numpy as np
 
 from auv_mission.common.currents import LambField
 from auv_mission.common.geo import LocalFrame
-from auv_mission.common.scenario import WEIGHT_MODELS, load_scenario
+from auv_mission.common.scenario import WEIGHT_MODELS
+from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.services.world import coastline
 from auv_mission.services.world.graph import assign_tasks, edge_weight
 from auv_mission.services.world.model import build_world

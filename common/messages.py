@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import uuid
 from builtins import type as builtins_type
 from collections.abc import Mapping
@@ -31,6 +30,8 @@ import msgpack
 import msgspec
 import numpy as np
 from numpy.typing import NDArray
+
+from auv_mission.common.validation import msgspec_problem
 
 ARRAY_TAG = "__ndarray__"
 _DTYPES = {"b1", "i1", "i2", "i4", "i8", "u1", "u2", "u4", "u8", "f4", "f8"}
@@ -466,41 +467,13 @@ class _Envelope(msgspec.Struct):
 
 
 _ENVELOPE = msgspec.msgpack.Decoder(_Envelope)
-_PATH_STEP = re.compile(r"\.([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
 
 
 def _validation_error(exc: msgspec.ValidationError, plain: object, prefix: str) -> MessageError:
-    """:class:`MessageError` from msgspec's ``"PROBLEM - at `$.a.b[2]`"``: the dotted field and
-    its value (looked up in ``plain``, the same body decoded without types)."""
-    text = str(exc)
-    problem, at, where = text.rpartition(" - at `")
-    if not at:  # an error of the body as a whole
-        problem, where = text, "$`"
-    value: object = plain
-    path = where.rstrip("`")[1:]
-    for name, index in _PATH_STEP.findall(path):
-        try:
-            value = value[name] if name else value[int(index)]  # type: ignore[index]
-        except (KeyError, IndexError, TypeError):
-            value = None
-            break
-    field_name = prefix + path
-    inner = re.match(r"(\w+)((?:\[\d+\])?) = (.*?): (.*)$", problem)  # __post_init__ names its field
-    if inner:
-        name, index = inner.group(1), inner.group(2)
-        field_name, problem = f"{field_name}.{name}{index}", inner.group(4)
-        value = getattr(value, "get", lambda _: None)(name)
-        if index and isinstance(value, list):
-            value = value[int(index[1:-1])]
-    missing = re.match(r"Object missing required field `(\w+)`", problem)
-    if missing:
-        field_name, value, problem = f"{field_name}.{missing.group(1)}", None, "missing (required)"
-    unknown = re.match(r"Object contains unknown field `(\w+)`", problem)
-    if unknown:
-        field_name = f"{field_name}.{unknown.group(1)}"
-        value = getattr(value, "get", lambda _: None)(unknown.group(1))
-        problem = "is not a field of this message"
-    return MessageError(field_name, value, problem)
+    """:class:`MessageError` naming the field below ``prefix`` and its value in ``plain`` (the same
+    body decoded without types): :func:`auv_mission.common.validation.msgspec_problem`."""
+    where, value, problem = msgspec_problem(exc, plain)
+    return MessageError(f"{prefix}.{where}".rstrip(".").replace(".[", "["), value, problem)
 
 
 def _builtin_scalars(value: Any) -> Any:

@@ -1,60 +1,77 @@
-"""Scenario files: one TOML document that describes a whole mission.
+"""Scenario files: one TOML document that describes a whole mission, declared field by field.
 
 A scenario holds the map region and cell size, the currents, the obstacles and the sonar, the
 waypoint graph (or the parameters that generate it), the tasks, the vehicle's limits, the time
-budget, the planners' parameters and the seed. Every field has a default, and the defaults are
-the paper's setting (sections 2-5), so an empty file is the paper's mission; ``scenarios/paper.toml``
-spells them all out. The format is documented field by field in ``docs/scenario.md``.
+budget, the planners' parameters and the seed. Every field is declared once, here: its type, its
+bounds, its default and what it means (``Annotated[..., Meta(...)]``). The defaults are the
+paper's setting (sections 2-5), so an empty file is the paper's mission; ``scenarios/paper.toml``
+spells them all out. :mod:`auv_mission.common.scenario_reader` reads and validates a file against
+these declarations; the tables of ``docs/scenario.md`` are generated from them
+(:func:`auv_mission.common.declared.reference`, ``python3 dev.py docs``).
 
-Reading validates everything: an unknown field, a wrong type or a value out of range raises
-:class:`auv_mission.common.validation.InputError` naming the dotted field and the value (exit code 2).
+Intervals are ``[low, high]`` (a single number means ``[x, x]``). Units are in the names.
 """
 
 from __future__ import annotations
 
 import math
-import tomllib
 import zlib
-from dataclasses import asdict, dataclass, field, replace
-from pathlib import Path
-from typing import Any
+from dataclasses import asdict, dataclass, field
+from typing import Annotated, Any, Literal, get_args
 
 import numpy as np
+from msgspec import Meta
 
+from auv_mission.common.declared import INTERVAL, Declared
 from auv_mission.common.kinematics import VehicleLimits
-from auv_mission.common.validation import Fields, InputError, check_vector
 
-Interval = tuple[float, float]
+Positive = Annotated[float, Meta(gt=0)]
+NonNegative = Annotated[float, Meta(ge=0)]
 Point2 = tuple[float, float]
 Point3 = tuple[float, float, float]
+Interval = tuple[float, float]
+
+
+def about(text: str, **bounds: Any) -> Meta:
+    """A field's bounds and meaning (its row in docs/scenario.md)."""
+    return Meta(description=text, **bounds)
 
 
 @dataclass(frozen=True)
-class MapConfig:
-    """The operating box and its raster (section 2; defaults: off Port Adelaide, SA)."""
+class MapConfig(Declared):
+    """`[map]`: the box and its raster (section 2; defaults: off Port Adelaide, SA)."""
 
-    center_lat_deg: float = -34.85
-    center_lon_deg: float = 138.49
-    width_m: float = 10_000.0
-    height_m: float = 10_000.0
-    cell_m: float = 50.0
-    coast_band_m: float = 150.0
-    coastline: str = "builtin"
-    """``"builtin"`` (the shipped Gulf St Vincent extract) or the path of an extract file."""
+    center_lat_deg: Annotated[float, about("box centre latitude", ge=-85.0, le=85.0)] = -34.85
+    center_lon_deg: Annotated[float, about("box centre longitude", ge=-180.0, le=180.0)] = 138.49
+    width_m: Annotated[float, about("east-west size (at most 200 km)", gt=0.0, le=200_000.0)] = 10_000.0
+    height_m: Annotated[float, about("north-south size (at most 200 km)", gt=0.0, le=200_000.0)] = 10_000.0
+    cell_m: Annotated[
+        float, about("raster cell size (at most a quarter of the box; at most 25 million cells)", gt=0.0)
+    ] = 50.0
+    coast_band_m: Annotated[
+        float, about("sea cells this close to the shore are uncertain, valued in (0, 0.3]", ge=0.0)
+    ] = 150.0
+    coastline: Annotated[
+        str,
+        about(
+            "the shipped Gulf St Vincent extract (`builtin`), or the path of an extract file made by"
+            " `auv-mission world extract-coastline`; the box must lie inside its region"
+        ),
+    ] = "builtin"
 
 
 @dataclass(frozen=True)
-class VortexSpec:
-    """One Lamb vortex of eq. 5 given explicitly."""
+class VortexSpec(Declared):
+    """`[[currents.vortices]]`: one Lamb vortex of eq. 5 given explicitly."""
 
-    center_m: Point2
-    radius_m: float
-    strength_m2ps: float
+    center_m: Annotated[Point2, about("[x, y] of the centre")]
+    radius_m: Annotated[float, about("the vortex radius", gt=0.0)]
+    strength_m2ps: Annotated[float, about("circulation (positive: counter-clockwise)")]
 
 
 @dataclass(frozen=True)
-class CurrentsConfig:
-    """The true current (eq. 5) and the error of the vehicle's estimate of it.
+class CurrentsConfig(Declared):
+    """`[currents]`: the true current (eq. 5) and the error of the vehicle's estimate of it.
 
     Random vortices (when ``vortices`` lists none): ``count`` centres uniform over the box grown by
     ``center_margin_m``, radii uniform in ``radius_m``, a random sense of rotation, and a strength
@@ -63,31 +80,49 @@ class CurrentsConfig:
     down to meet it, so the current never beats the vehicle.
     """
 
-    count: int = 12
-    radius_m: Interval = (300.0, 1000.0)
-    peak_speed_mps: Interval = (0.1, 0.5)
-    max_speed_mps: float = 1.0
-    center_margin_m: float = 1000.0
-    uniform_mps: Point2 = (0.0, 0.0)
-    vortices: tuple[VortexSpec, ...] = ()
-    estimate_center_sigma_m: float = 50.0
-    estimate_radius_sigma: float = 0.05
-    estimate_strength_sigma: float = 0.1
-    """Relative (radius, strength) and absolute (centre) Gaussian errors of the known field."""
+    count: Annotated[
+        int, about("number of random Lamb vortices (ignored when `vortices` lists some)", ge=0, le=1000)
+    ] = 12
+    radius_m: Annotated[tuple[Positive, Positive], INTERVAL, about("vortex radius")] = (300.0, 1000.0)
+    peak_speed_mps: Annotated[
+        tuple[NonNegative, NonNegative],
+        INTERVAL,
+        about("the peak speed of each vortex alone; sets its strength"),
+    ] = (0.1, 0.5)
+    max_speed_mps: Annotated[
+        float, about("the whole field is scaled down to peak at most this (0: no current)", ge=0.0)
+    ] = 1.0
+    center_margin_m: Annotated[float, about("vortex centres may lie this far outside the box", ge=0.0)] = (
+        1000.0
+    )
+    uniform_mps: Annotated[Point2, about("a constant stream (east, north) added to the vortices")] = (
+        0.0,
+        0.0,
+    )
+    vortices: Annotated[tuple[VortexSpec, ...], about("listed vortices, in place of the random ones")] = ()
+    estimate_center_sigma_m: Annotated[
+        float, about("error of the vehicle's estimate: vortex centres, per axis", ge=0.0)
+    ] = 50.0
+    estimate_radius_sigma: Annotated[
+        float, about("relative error of the estimated radii", ge=0.0, lt=1.0)
+    ] = 0.05
+    estimate_strength_sigma: Annotated[float, about("relative error of the estimated strengths", ge=0.0)] = (
+        0.1
+    )
 
 
 @dataclass(frozen=True)
-class ObstacleSpec:
-    """One true obstacle, a sphere, present from ``appear_time_s`` on."""
+class ObstacleSpec(Declared):
+    """`[[obstacles.obstacles]]`: one true obstacle, a sphere, present from ``appear_time_s`` on."""
 
-    center_m: Point3
-    radius_m: float
-    appear_time_s: float = 0.0
+    center_m: Annotated[Point3, about("[x, y, z] of the centre, in the map box")]
+    radius_m: Annotated[float, about("the sphere's radius", gt=0.0)]
+    appear_time_s: Annotated[float, about("when it appears (0: from the start)", ge=0.0)] = 0.0
 
 
 @dataclass(frozen=True)
-class ObstaclesConfig:
-    """True obstacles (section 2): random near the graph's edges, or listed.
+class ObstaclesConfig(Declared):
+    """`[obstacles]`: true obstacles (section 2), random near the graph's edges, or listed.
 
     A random obstacle sits on a random edge (uniform along it, Gaussian ``lateral_sigma_m``
     across it: the paper's ``Theta_p ~ N(0, sigma_p^2)`` between ``p^a`` and ``p^b``), at a depth
@@ -96,45 +131,73 @@ class ObstaclesConfig:
     mission at times uniform in ``appear_time_s`` (the paper's sudden changes).
     """
 
-    count: int = 6
-    radius_m: Interval = (50.0, 150.0)
-    depth_m: Interval = (0.0, 100.0)
-    lateral_sigma_m: float = 100.0
-    clearance_m: float = 50.0
-    sudden: int = 2
-    """How many of ``count`` appear later (when not given: 2, or ``count`` if that is less)."""
-    appear_time_s: Interval = (600.0, 3600.0)
-    obstacles: tuple[ObstacleSpec, ...] = ()
+    count: Annotated[
+        int, about("number of random obstacles (ignored when `obstacles` lists some)", ge=0, le=1000)
+    ] = 6
+    radius_m: Annotated[tuple[Positive, Positive], INTERVAL, about("obstacle radius (spheres)")] = (
+        50.0,
+        150.0,
+    )
+    depth_m: Annotated[Interval, INTERVAL, about("depth of the centre")] = (0.0, 100.0)
+    lateral_sigma_m: Annotated[float, about("spread across the edge an obstacle is placed on", ge=0.0)] = (
+        100.0
+    )
+    clearance_m: Annotated[
+        float, about("every waypoint stays this far beyond an obstacle's radius (horizontally)", ge=0.0)
+    ] = 50.0
+    sudden: Annotated[
+        int, about("how many appear during the mission (default 2, or `count` if less)", ge=0)
+    ] = 2
+    appear_time_s: Annotated[
+        tuple[NonNegative, NonNegative], INTERVAL, about("when the sudden ones appear")
+    ] = (
+        600.0,
+        3600.0,
+    )
+    obstacles: Annotated[
+        tuple[ObstacleSpec, ...], about("listed obstacles, in place of the random ones")
+    ] = ()
 
 
 @dataclass(frozen=True)
-class SonarConfig:
-    """The sonar: contacts within ``range_m``, Gaussian noise, uncertainty growing with time.
+class SonarConfig(Declared):
+    """`[sonar]`: contacts within ``range_m``, Gaussian noise, uncertainty growing with time.
 
     A track's uncertainty radius is ``sigmas * position_sigma_m`` when just seen and grows by
     ``uncertainty_growth_mps`` for every second since the obstacle was last seen.
     """
 
-    range_m: float = 400.0
-    position_sigma_m: float = 10.0
-    radius_sigma_m: float = 5.0
-    sigmas: float = 3.0
-    uncertainty_growth_mps: float = 0.2
+    range_m: Annotated[float, about("obstacles whose surface is this close are seen", gt=0.0)] = 400.0
+    position_sigma_m: Annotated[float, about("Gaussian noise of a contact's centre, per axis", ge=0.0)] = 10.0
+    radius_sigma_m: Annotated[float, about("Gaussian noise of a contact's radius", ge=0.0)] = 5.0
+    sigmas: Annotated[
+        float,
+        about(
+            "uncertainty radius right after a contact, in position sigmas (divided by the square"
+            " root of the number of contacts)",
+            ge=0.0,
+        ),
+    ] = 3.0
+    uncertainty_growth_mps: Annotated[
+        float, about("growth of the uncertainty radius per second since last seen", ge=0.0)
+    ] = 0.2
 
 
 @dataclass(frozen=True)
-class TaskSpec:
-    """One task (eq. 1) on the edge ``(u, v)``."""
+class TaskSpec(Declared):
+    """`[[tasks.tasks]]`: one task (eq. 1) on the edge ``(u, v)`` (needs a listed graph)."""
 
-    edge: tuple[int, int]
-    priority: float
-    risk_pct: float
-    duration_s: float
+    edge: Annotated[
+        tuple[Annotated[int, Meta(ge=0)], Annotated[int, Meta(ge=0)]], about("[u, v] of graph.edges")
+    ]
+    priority: Annotated[float, about("within [1, 10]", ge=1.0, le=10.0)]
+    risk_pct: Annotated[float, about("in (0, 100]", gt=0.0, le=100.0)]
+    duration_s: Annotated[float, about("time to do the task", ge=0.0)]
 
 
 @dataclass(frozen=True)
-class GraphConfig:
-    """The waypoint graph (eq. 2, 4): generated, or listed as ``nodes`` and ``edges``.
+class GraphConfig(Declared):
+    """`[graph]`: the waypoint graph (eq. 2, 4): generated, or listed as ``nodes`` and ``edges``.
 
     Generated: ``waypoints`` nodes uniform over navigable water at depths uniform in ``depth_m``;
     edges from the Delaunay triangulation that are no longer than ``max_edge_m`` and whose straight
@@ -143,52 +206,91 @@ class GraphConfig:
     ``min_start_goal_m`` apart (the farthest pair if none is).
     """
 
-    waypoints: tuple[int, int] = (30, 50)
-    depth_m: Interval = (0.0, 100.0)
-    max_edge_m: float = 3000.0
-    min_start_goal_m: float = 5000.0
-    start: int | None = None
-    goal: int | None = None
-    nodes: tuple[Point3, ...] = ()
-    edges: tuple[tuple[int, int], ...] = ()
+    waypoints: Annotated[
+        tuple[Annotated[int, Meta(ge=2, le=5000)], Annotated[int, Meta(ge=2, le=5000)]],
+        INTERVAL,
+        about("number of waypoints, an integer or a uniform integer range [low, high] within [2, 5000]"),
+    ] = (30, 50)
+    depth_m: Annotated[Interval, INTERVAL, about("waypoint depth")] = (0.0, 100.0)
+    max_edge_m: Annotated[
+        float, about("longest Delaunay edge kept (longer ones only to connect pieces)", gt=0.0)
+    ] = 3000.0
+    min_start_goal_m: Annotated[
+        float, about("a random start and goal are at least this far apart", ge=0.0)
+    ] = 5000.0
+    start: Annotated[
+        Annotated[int, Meta(ge=0)] | None, about("node index of the start (default: random)")
+    ] = None
+    goal: Annotated[Annotated[int, Meta(ge=0)] | None, about("node index of the goal (default: random)")] = (
+        None
+    )
+    nodes: Annotated[
+        tuple[Point3, ...], about("listed waypoints [[x, y, z], ...], each on navigable water; needs `edges`")
+    ] = ()
+    edges: Annotated[
+        tuple[tuple[Annotated[int, Meta(ge=0)], Annotated[int, Meta(ge=0)]], ...],
+        about("listed edges [[u, v], ...]; the graph must be connected"),
+    ] = ()
 
 
-WEIGHT_MODELS = ("intent", "paper")
+WeightModel = Literal["intent", "paper"]
+WEIGHT_MODELS: tuple[WeightModel, ...] = get_args(WeightModel)
 
 
 @dataclass(frozen=True)
-class TasksConfig:
-    """Tasks (eq. 1) on random distinct edges, or listed, and the edge weight model (eq. 3).
+class TasksConfig(Declared):
+    """`[tasks]`: tasks (eq. 1) on random distinct edges, or listed, and the weight model (eq. 3).
 
     ``weight_model``: ``"paper"`` is eq. 3 as printed (``priority / risk``); ``"intent"`` (the
     default) is ``plain_edge_weight + priority * (1 - risk / 100)`` (docs/world.md explains why).
     """
 
-    count: int = 15
-    priority: Interval = (1.0, 10.0)
-    risk_pct: Interval = (0.0, 100.0)
-    duration_s: Interval = (20.0, 200.0)
-    weight_model: str = "intent"
-    plain_edge_weight: float = 1.0
-    tasks: tuple[TaskSpec, ...] = ()
+    count: Annotated[int, about("tasks on distinct random edges (ignored when `tasks` lists some)", ge=0)] = (
+        15
+    )
+    priority: Annotated[
+        tuple[Annotated[float, Meta(ge=1.0, le=10.0)], Annotated[float, Meta(ge=1.0, le=10.0)]],
+        INTERVAL,
+        about("within [1, 10]"),
+    ] = (1.0, 10.0)
+    risk_pct: Annotated[
+        tuple[Annotated[float, Meta(ge=0.0, le=100.0)], Annotated[float, Meta(ge=0.0, le=100.0)]],
+        INTERVAL,
+        about("drawn in (low, high]: never 0"),
+    ] = (0.0, 100.0)
+    duration_s: Annotated[tuple[NonNegative, NonNegative], INTERVAL, about("time to do the task")] = (
+        20.0,
+        200.0,
+    )
+    weight_model: Annotated[
+        WeightModel,
+        about(
+            "`intent`: `plain + priority * (1 - risk/100)`; `paper`: eq. 3 as printed, `priority /"
+            " risk` (see world.md)"
+        ),
+    ] = "intent"
+    plain_edge_weight: Annotated[float, about("weight of an edge without a task", ge=0.0)] = 1.0
+    tasks: Annotated[tuple[TaskSpec, ...], about("listed tasks, in place of the random ones")] = ()
 
 
 @dataclass(frozen=True)
-class VehicleConfig:
-    """Speed through the water and the kinodynamic limits of section 3.3.
+class VehicleConfig(Declared):
+    """`[vehicle]`: speed through the water and the kinodynamic limits of section 3.3.
 
     Angles are given in degrees here (a scenario is written by people); :meth:`limits` gives the
     limits in SI units, radians, as the messages carry them.
     """
 
-    speed_mps: float = 2.0
-    z_min_m: float = 0.0
-    z_max_m: float = 100.0
-    u_max_mps: float = 2.7
-    v_min_mps: float = -0.5
-    v_max_mps: float = 0.5
-    theta_max_deg: float = 20.0
-    yaw_rate_max_dps: float = 17.0
+    speed_mps: Annotated[float, about("speed through the water", gt=0.0)] = 2.0
+    z_min_m: Annotated[float, about("shallowest depth", ge=0.0)] = 0.0
+    z_max_m: Annotated[float, about("deepest depth (more than `z_min_m`)", gt=0.0)] = 100.0
+    u_max_mps: Annotated[float, about("surge limit", gt=0.0)] = 2.7
+    v_min_mps: Annotated[float, about("sway limit to port", le=0.0)] = -0.5
+    v_max_mps: Annotated[float, about("sway limit to starboard", ge=0.0)] = 0.5
+    theta_max_deg: Annotated[float, about("pitch limit", gt=0.0, le=90.0)] = 20.0
+    yaw_rate_max_dps: Annotated[
+        float, about("yaw rate limit (the paper's psi bounds of +-17 deg)", gt=0.0)
+    ] = 17.0
 
     def limits(self) -> VehicleLimits:
         """The limits of section 3.3 in SI units (radians), as a path problem carries them."""
@@ -204,83 +306,148 @@ class VehicleConfig:
 
 
 @dataclass(frozen=True)
-class MissionConfig:
-    """The mission logic of section 4.3 (the vehicle service).
+class MissionConfig(Declared):
+    """`[mission]`: the mission logic of section 4.3 (the vehicle service).
 
     Before an edge the vehicle compares the path's time ``T_path`` with the route's expected time
     ``T_exp`` and re-routes when ``T_path > T_exp * (1 + reroute_tolerance)`` (at most once per
     waypoint); after an edge it re-routes when the rest of the route no longer fits the time
-    left. Routes are planned for the time left less ``time_reserve`` of it (the paper: 0; its
-    expected times are still-water times). With ``current_aware_times`` the expected time of an
-    edge is its straight leg through the known current (the slower direction) instead of the
-    still-water ``d / V`` of eq. 3. ``state_period_s``/``sonar_period_s``: how often (in mission
-    time) it publishes its state and pings the sonar while flying. A path is planned in the box
-    around its two waypoints grown by ``path_margin_m``; obstacles are avoided at their radius
-    plus uncertainty plus ``obstacle_margin_m``. Planner queries time out after
-    ``planner_timeout_s`` and are retried.
+    left. Routes are planned for the time left less ``time_reserve`` of it.
     """
 
-    time_budget_s: float = 7200.0
-    time_reserve: float = 0.05
-    current_aware_times: bool = True
-    reroute_tolerance: float = 0.0
-    state_period_s: float = 10.0
-    sonar_period_s: float = 20.0
-    path_margin_m: float = 800.0
-    obstacle_margin_m: float = 10.0
-    planner_timeout_s: float = 30.0
-
-
-ROUTE_OBJECTIVES = ("weight", "paper-cost")
+    time_budget_s: Annotated[float, about("the mission's total time", gt=0.0)] = 7200.0
+    time_reserve: Annotated[
+        float,
+        about(
+            "routes are planned for the time left less this share of it (the paper: 0): paths"
+            " detour round obstacles and the known current is an estimate, so most edges take"
+            " longer than their straight leg (docs/mission.md measures it)",
+            ge=0.0,
+            lt=1.0,
+        ),
+    ] = 0.05
+    current_aware_times: Annotated[
+        bool,
+        about(
+            "an edge's expected time `T_exp` is its straight leg through the known current, the"
+            " slower direction (the paper, `false`: still-water `d / V`, eq. 3)"
+        ),
+    ] = True
+    reroute_tolerance: Annotated[
+        float,
+        about(
+            "re-route before an edge when its path time `T_path > T_exp * (1 + this)` (the paper:"
+            " 0), at most once per waypoint; 0.01 re-routes less (median 0.5 against 4 per mission"
+            " over seeds 1-10) but obtains less weight (mean 29.5 against 30.3)",
+            ge=0.0,
+        ),
+    ] = 0.0
+    state_period_s: Annotated[float, about("mission time between two published vehicle states", gt=0.0)] = (
+        10.0
+    )
+    sonar_period_s: Annotated[float, about("mission time between two sonar pings while flying", gt=0.0)] = (
+        20.0
+    )
+    path_margin_m: Annotated[
+        float,
+        about(
+            "a path is planned in the box around its two waypoints grown by this (clipped to the map)", ge=0.0
+        ),
+    ] = 800.0
+    obstacle_margin_m: Annotated[
+        float, about("planners avoid an obstacle at its radius plus its uncertainty plus this", ge=0.0)
+    ] = 10.0
+    planner_timeout_s: Annotated[
+        float,
+        about(
+            "the deadline of a planner or world query (wall time), within which it is sent again"
+            " while nobody answers",
+            gt=0.0,
+        ),
+    ] = 30.0
 
 
 @dataclass(frozen=True)
-class RoutePlannerConfig:
-    """Differential Evolution (section 4.1): the paper's parameters, then our additions.
+class RoutePlannerConfig(Declared):
+    """`[route_planner]`: Differential Evolution (section 4.1): the paper's parameters, then ours.
 
     ``greed`` adds ``greed * (edge weight per second, scaled to [0, 1])`` to a node's key when
     the decoder chooses the next node (0: keys alone, as in the paper); ``budget_aware`` only
     offers steps from which the goal is still reachable in time; ``polish`` runs local search on
     the ``polish_top`` best final routes; after ``patience`` generations without improvement the
     population is drawn anew but for its best, up to ``restarts`` times, then the search stops.
-    The paper gives no generation limit; ``generations`` caps them all. ``objective``:
-    ``"weight"`` (eq. 16-17) or ``"paper-cost"`` (eq. 22-23 with ``phi = [phi1, phi2]``).
     """
 
-    population: int = 100
-    scale_factor: Interval = (0.2, 0.8)
-    crossover_rate: float = 0.2
-    generations: int = 200
-    patience: int = 15
-    restarts: int = 3
-    greed: float = 1.0
-    budget_aware: bool = True
-    polish: bool = True
-    polish_top: int = 2
-    objective: str = "weight"
-    phi: Interval = (1.0, 1.0)
+    population: Annotated[int, about("routes per generation", ge=4)] = 100
+    scale_factor: Annotated[
+        tuple[Annotated[float, Meta(gt=0.0, le=2.0)], Annotated[float, Meta(gt=0.0, le=2.0)]],
+        INTERVAL,
+        about("F, drawn per mutation, within (0, 2]"),
+    ] = (0.2, 0.8)
+    crossover_rate: Annotated[float, about("CR", ge=0.0, le=1.0)] = 0.2
+    generations: Annotated[
+        int, about("at most this many generations in all (the paper gives no limit)", ge=1)
+    ] = 200
+    patience: Annotated[
+        int, about("after this many generations without improvement: restart, or stop", ge=1)
+    ] = 15
+    restarts: Annotated[
+        int, about("restarts on stagnation: a new random population but for the best individual", ge=0)
+    ] = 3
+    greed: Annotated[
+        float,
+        about(
+            "the decoder adds this times the edge's scaled weight per second to a node's key (0:"
+            " keys alone, as in the paper)",
+            ge=0.0,
+        ),
+    ] = 1.0
+    budget_aware: Annotated[
+        bool, about("the decoder offers only steps from which the goal can still be reached in time")
+    ] = True
+    polish: Annotated[bool, about("local search on the best final routes")] = True
+    polish_top: Annotated[int, about("how many of the best distinct final routes are polished", ge=1)] = 2
+    objective: Annotated[
+        Literal["weight", "paper-cost"],
+        about("`weight`: most weight within the budget (eq. 16-17); `paper-cost`: eq. 22-23"),
+    ] = "weight"
+    phi: Annotated[tuple[NonNegative, NonNegative], about("Phi1, Phi2 of eq. 23 (for `paper-cost`)")] = (
+        1.0,
+        1.0,
+    )
 
 
 @dataclass(frozen=True)
-class PathPlannerConfig:
-    """Firefly optimisation (section 3.1, 3.3), the paper's parameters."""
+class PathPlannerConfig(Declared):
+    """`[path_planner]`: Firefly optimisation (sections 3.1, 3.3), the paper's parameters."""
 
-    control_points: int = 5
-    population: int = 100
-    beta0: float = 2.0
-    gamma: float = 1.0
-    damping: Interval = (0.95, 0.97)
-    alpha0: float = 0.4
-    iterations: int = 100
-    grid_seed_cell_m: float = 50.0
-    """Our addition: seed the swarm with a fit of a coarse grid path of this cell (0: off)."""
+    control_points: Annotated[int, about("B-spline control points", ge=1, le=50)] = 5
+    population: Annotated[int, about("fireflies", ge=2)] = 100
+    beta0: Annotated[float, about("attraction at distance 0", ge=0.0)] = 2.0
+    gamma: Annotated[float, about("light absorption", ge=0.0)] = 1.0
+    damping: Annotated[
+        tuple[Annotated[float, Meta(gt=0.0, le=1.0)], Annotated[float, Meta(gt=0.0, le=1.0)]],
+        INTERVAL,
+        about("kappa: randomness decay per iteration, within (0, 1]"),
+    ] = (0.95, 0.97)
+    alpha0: Annotated[float, about("initial randomness", ge=0.0)] = 0.4
+    iterations: Annotated[int, about("at most this many iterations", ge=1)] = 100
+    grid_seed_cell_m: Annotated[
+        float,
+        about(
+            "our addition: the start swarm holds a fit of a coarse grid path of this cell size (0: off)",
+            ge=0.0,
+        ),
+    ] = 50.0
 
 
 @dataclass(frozen=True)
-class Scenario:
-    name: str = "paper"
-    description: str = ""
-    seed: int = 1
+class Scenario(Declared):
+    """The top level: a scenario's name, description and seed, and its sections."""
+
+    name: Annotated[str, about("a label for outputs")] = "paper"
+    description: Annotated[str, about("free text")] = ""
+    seed: Annotated[int, about("seeds every random stream of the world and the planners", ge=0)] = 1
     map: MapConfig = field(default_factory=MapConfig)
     currents: CurrentsConfig = field(default_factory=CurrentsConfig)
     obstacles: ObstaclesConfig = field(default_factory=ObstaclesConfig)
@@ -303,397 +470,6 @@ class Scenario:
         )
 
 
-def load_scenario(path: Path | str | None = None, seed: int | None = None) -> Scenario:
-    """Read a scenario file (``None``: the paper's default); ``seed`` overrides the file's."""
-    if path is None:
-        scenario = Scenario()
-    else:
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError as exc:
-            raise InputError("--scenario", str(path), "no such file") from exc
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError("--scenario", str(path), f"cannot be read ({exc})") from exc
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError("--scenario", str(path), f"is not valid TOML ({exc})") from exc
-        scenario = scenario_from_dict(data)
-    return seeded(scenario, seed, "--seed")
-
-
-def scenario_from_toml(
-    text: str, seed: int | None = None, field_name: str = "body.scenario_toml"
-) -> Scenario:
-    """The scenario of a TOML text (empty: the paper's), with the seed overridden if given.
-
-    What a request carries (``world.load``, ``mission.start``); errors name ``field_name``.
-    """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(field_name, str(exc).splitlines()[0], "not valid TOML") from None
-    return seeded(scenario_from_dict(data), seed, "body.seed")
-
-
-def seeded(scenario: Scenario, seed: int | None, field_name: str) -> Scenario:
-    """``scenario`` with its seed overridden (``None``: kept); a bad seed names ``field_name``."""
-    if seed is None:
-        return scenario
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InputError(field_name, seed, "must be an integer >= 0")
-    return replace(scenario, seed=seed)
-
-
 def config_table(config: Any) -> dict[str, Any]:
     """A config dataclass (flat, as ``[route_planner]``) as the TOML table that reads back to it."""
     return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(config).items()}
-
-
-def scenario_from_dict(data: object) -> Scenario:
-    """A :class:`Scenario` from the parsed TOML document (validated, see module docstring)."""
-    root = Fields(data)
-    d = Scenario()
-    scenario = Scenario(
-        name=root.string("name", d.name),
-        description=root.string("description", ""),
-        seed=root.integer("seed", d.seed, ge=0),
-        map=_map(root.table("map")),
-        currents=_currents(root.table("currents")),
-        obstacles=_obstacles(root.table("obstacles")),
-        sonar=_sonar(root.table("sonar")),
-        graph=_graph(root.table("graph")),
-        tasks=_tasks(root.table("tasks")),
-        vehicle=_vehicle(root.table("vehicle")),
-        mission=_mission(root.table("mission")),
-        route_planner=_route_planner(root.table("route_planner")),
-        path_planner=_path_planner(root.table("path_planner")),
-    )
-    root.done()
-    _check_consistency(scenario)
-    return scenario
-
-
-def _map(t: Fields) -> MapConfig:
-    d = MapConfig()
-    out = MapConfig(
-        center_lat_deg=t.number("center_lat_deg", d.center_lat_deg, ge=-85.0, le=85.0),
-        center_lon_deg=t.number("center_lon_deg", d.center_lon_deg, ge=-180.0, le=180.0),
-        width_m=t.number("width_m", d.width_m, gt=0.0, le=200_000.0),
-        height_m=t.number("height_m", d.height_m, gt=0.0, le=200_000.0),
-        cell_m=t.number("cell_m", d.cell_m, gt=0.0),
-        coast_band_m=t.number("coast_band_m", d.coast_band_m, ge=0.0),
-        coastline=t.string("coastline", d.coastline),
-    )
-    cells = (out.width_m / out.cell_m) * (out.height_m / out.cell_m)
-    if out.cell_m > min(out.width_m, out.height_m) / 4:
-        raise InputError(t.name("cell_m"), out.cell_m, "must be at most a quarter of the box size")
-    if cells > 25_000_000:
-        raise InputError(t.name("cell_m"), out.cell_m, "gives over 25 million cells: too fine")
-    t.done()
-    return out
-
-
-def _currents(t: Fields) -> CurrentsConfig:
-    d = CurrentsConfig()
-    vortices = []
-    for v in t.tables("vortices"):
-        vortices.append(
-            VortexSpec(
-                center_m=_point2(v.vector("center_m", 2)),
-                radius_m=v.number("radius_m", gt=0.0),
-                strength_m2ps=v.number("strength_m2ps"),
-            )
-        )
-        v.done()
-    out = CurrentsConfig(
-        count=t.integer("count", d.count, ge=0, le=1000),
-        radius_m=t.interval("radius_m", d.radius_m, gt=0.0),
-        peak_speed_mps=t.interval("peak_speed_mps", d.peak_speed_mps, ge=0.0),
-        max_speed_mps=t.number("max_speed_mps", d.max_speed_mps, ge=0.0),
-        center_margin_m=t.number("center_margin_m", d.center_margin_m, ge=0.0),
-        uniform_mps=_point2(t.vector("uniform_mps", 2, d.uniform_mps)),
-        vortices=tuple(vortices),
-        estimate_center_sigma_m=t.number("estimate_center_sigma_m", d.estimate_center_sigma_m, ge=0.0),
-        estimate_radius_sigma=t.number("estimate_radius_sigma", d.estimate_radius_sigma, ge=0.0, lt=1.0),
-        estimate_strength_sigma=t.number("estimate_strength_sigma", d.estimate_strength_sigma, ge=0.0),
-    )
-    t.done()
-    return out
-
-
-def _obstacles(t: Fields) -> ObstaclesConfig:
-    d = ObstaclesConfig()
-    listed = []
-    for o in t.tables("obstacles"):
-        listed.append(
-            ObstacleSpec(
-                center_m=_point3(o.vector("center_m", 3)),
-                radius_m=o.number("radius_m", gt=0.0),
-                appear_time_s=o.number("appear_time_s", 0.0, ge=0.0),
-            )
-        )
-        o.done()
-    count = t.integer("count", d.count, ge=0, le=1000)
-    out = ObstaclesConfig(
-        count=count,
-        radius_m=t.interval("radius_m", d.radius_m, gt=0.0),
-        depth_m=t.interval("depth_m", d.depth_m),
-        lateral_sigma_m=t.number("lateral_sigma_m", d.lateral_sigma_m, ge=0.0),
-        clearance_m=t.number("clearance_m", d.clearance_m, ge=0.0),
-        sudden=t.integer("sudden", min(d.sudden, count), ge=0),
-        appear_time_s=t.interval("appear_time_s", d.appear_time_s, ge=0.0),
-        obstacles=tuple(listed),
-    )
-    if out.sudden > out.count:
-        raise InputError(t.name("sudden"), out.sudden, f"must be <= obstacles.count ({out.count})")
-    t.done()
-    return out
-
-
-def _sonar(t: Fields) -> SonarConfig:
-    d = SonarConfig()
-    out = SonarConfig(
-        range_m=t.number("range_m", d.range_m, gt=0.0),
-        position_sigma_m=t.number("position_sigma_m", d.position_sigma_m, ge=0.0),
-        radius_sigma_m=t.number("radius_sigma_m", d.radius_sigma_m, ge=0.0),
-        sigmas=t.number("sigmas", d.sigmas, ge=0.0),
-        uncertainty_growth_mps=t.number("uncertainty_growth_mps", d.uncertainty_growth_mps, ge=0.0),
-    )
-    t.done()
-    return out
-
-
-def _graph(t: Fields) -> GraphConfig:
-    d = GraphConfig()
-    raw_waypoints = t.raw("waypoints", list(d.waypoints))
-    if isinstance(raw_waypoints, int) and not isinstance(raw_waypoints, bool):
-        raw_waypoints = [raw_waypoints, raw_waypoints]
-    if (
-        not isinstance(raw_waypoints, list)
-        or len(raw_waypoints) != 2
-        or not all(isinstance(n, int) and not isinstance(n, bool) for n in raw_waypoints)
-        or not 2 <= raw_waypoints[0] <= raw_waypoints[1] <= 5000
-    ):
-        raise InputError(
-            t.name("waypoints"),
-            raw_waypoints,
-            "must be an integer or [low, high] with 2 <= low <= high <= 5000",
-        )
-    nodes = tuple(_point3(_vec(t.name("nodes"), i, n, 3)) for i, n in enumerate(_list(t, "nodes")))
-    edges = tuple(_edge(t.name("edges"), i, e) for i, e in enumerate(_list(t, "edges")))
-    out = GraphConfig(
-        waypoints=(raw_waypoints[0], raw_waypoints[1]),
-        depth_m=t.interval("depth_m", d.depth_m),
-        max_edge_m=t.number("max_edge_m", d.max_edge_m, gt=0.0),
-        min_start_goal_m=t.number("min_start_goal_m", d.min_start_goal_m, ge=0.0),
-        start=t.optional_integer("start", ge=0),
-        goal=t.optional_integer("goal", ge=0),
-        nodes=nodes,
-        edges=edges,
-    )
-    if edges and not nodes:
-        raise InputError(t.name("edges"), list(edges[0]), "needs graph.nodes as well")
-    if nodes and not edges:
-        raise InputError(t.name("nodes"), f"{len(nodes)} nodes", "needs graph.edges as well")
-    for i, (u, v) in enumerate(edges):
-        for end in (u, v):
-            if end >= len(nodes):
-                raise InputError(
-                    f"{t.name('edges')}[{i}]", [u, v], f"node {end} does not exist ({len(nodes)} nodes)"
-                )
-        if u == v:
-            raise InputError(f"{t.name('edges')}[{i}]", [u, v], "must join two different nodes")
-    t.done()
-    return out
-
-
-def _tasks(t: Fields) -> TasksConfig:
-    d = TasksConfig()
-    listed = []
-    for item in t.tables("tasks"):
-        listed.append(
-            TaskSpec(
-                edge=_edge(item.name("edge"), None, item.raw("edge")),
-                priority=item.number("priority", ge=1.0, le=10.0),
-                risk_pct=item.number("risk_pct", gt=0.0, le=100.0),
-                duration_s=item.number("duration_s", ge=0.0),
-            )
-        )
-        item.done()
-    out = TasksConfig(
-        count=t.integer("count", d.count, ge=0),
-        priority=t.interval("priority", d.priority, ge=1.0, le=10.0),
-        risk_pct=t.interval("risk_pct", d.risk_pct, ge=0.0, le=100.0),
-        duration_s=t.interval("duration_s", d.duration_s, ge=0.0),
-        weight_model=t.string("weight_model", d.weight_model, choices=WEIGHT_MODELS),
-        plain_edge_weight=t.number("plain_edge_weight", d.plain_edge_weight, ge=0.0),
-        tasks=tuple(listed),
-    )
-    t.done()
-    return out
-
-
-def _vehicle(t: Fields) -> VehicleConfig:
-    d = VehicleConfig()
-    out = VehicleConfig(
-        speed_mps=t.number("speed_mps", d.speed_mps, gt=0.0),
-        z_min_m=t.number("z_min_m", d.z_min_m, ge=0.0),
-        z_max_m=t.number("z_max_m", d.z_max_m, gt=0.0),
-        u_max_mps=t.number("u_max_mps", d.u_max_mps, gt=0.0),
-        v_min_mps=t.number("v_min_mps", d.v_min_mps, le=0.0),
-        v_max_mps=t.number("v_max_mps", d.v_max_mps, ge=0.0),
-        theta_max_deg=t.number("theta_max_deg", d.theta_max_deg, gt=0.0, le=90.0),
-        yaw_rate_max_dps=t.number("yaw_rate_max_dps", d.yaw_rate_max_dps, gt=0.0),
-    )
-    if out.z_min_m >= out.z_max_m:
-        raise InputError(t.name("z_max_m"), out.z_max_m, f"must be > z_min_m ({out.z_min_m:g})")
-    t.done()
-    return out
-
-
-def _mission(t: Fields) -> MissionConfig:
-    d = MissionConfig()
-    out = MissionConfig(
-        time_budget_s=t.number("time_budget_s", d.time_budget_s, gt=0.0),
-        time_reserve=t.number("time_reserve", d.time_reserve, ge=0.0, lt=1.0),
-        current_aware_times=t.boolean("current_aware_times", d.current_aware_times),
-        reroute_tolerance=t.number("reroute_tolerance", d.reroute_tolerance, ge=0.0),
-        state_period_s=t.number("state_period_s", d.state_period_s, gt=0.0),
-        sonar_period_s=t.number("sonar_period_s", d.sonar_period_s, gt=0.0),
-        path_margin_m=t.number("path_margin_m", d.path_margin_m, ge=0.0),
-        obstacle_margin_m=t.number("obstacle_margin_m", d.obstacle_margin_m, ge=0.0),
-        planner_timeout_s=t.number("planner_timeout_s", d.planner_timeout_s, gt=0.0),
-    )
-    t.done()
-    return out
-
-
-def _route_planner(t: Fields) -> RoutePlannerConfig:
-    d = RoutePlannerConfig()
-    out = RoutePlannerConfig(
-        population=t.integer("population", d.population, ge=4),
-        scale_factor=t.interval("scale_factor", d.scale_factor, gt=0.0, le=2.0),
-        crossover_rate=t.number("crossover_rate", d.crossover_rate, ge=0.0, le=1.0),
-        generations=t.integer("generations", d.generations, ge=1),
-        patience=t.integer("patience", d.patience, ge=1),
-        restarts=t.integer("restarts", d.restarts, ge=0),
-        greed=t.number("greed", d.greed, ge=0.0),
-        budget_aware=t.boolean("budget_aware", d.budget_aware),
-        polish=t.boolean("polish", d.polish),
-        polish_top=t.integer("polish_top", d.polish_top, ge=1),
-        objective=t.string("objective", d.objective, choices=ROUTE_OBJECTIVES),
-        phi=_point2(t.vector("phi", 2, d.phi)),
-    )
-    if min(out.phi) < 0.0:
-        raise InputError(t.name("phi"), list(out.phi), "must be two numbers >= 0")
-    t.done()
-    return out
-
-
-def _path_planner(t: Fields) -> PathPlannerConfig:
-    d = PathPlannerConfig()
-    out = PathPlannerConfig(
-        control_points=t.integer("control_points", d.control_points, ge=1, le=50),
-        population=t.integer("population", d.population, ge=2),
-        beta0=t.number("beta0", d.beta0, ge=0.0),
-        gamma=t.number("gamma", d.gamma, ge=0.0),
-        damping=t.interval("damping", d.damping, gt=0.0, le=1.0),
-        alpha0=t.number("alpha0", d.alpha0, ge=0.0),
-        iterations=t.integer("iterations", d.iterations, ge=1),
-        grid_seed_cell_m=t.number("grid_seed_cell_m", d.grid_seed_cell_m, ge=0.0),
-    )
-    t.done()
-    return out
-
-
-def _check_consistency(s: Scenario) -> None:
-    """Rules that join two sections."""
-    _check_depths(s)
-    _check_start_goal(s)
-    _check_listed_tasks(s)
-    _check_in_box(s)
-
-
-def _check_depths(s: Scenario) -> None:
-    for label, (low, high) in (
-        ("graph.depth_m", s.graph.depth_m),
-        ("obstacles.depth_m", s.obstacles.depth_m),
-    ):
-        if low < s.vehicle.z_min_m or high > s.vehicle.z_max_m:
-            raise InputError(
-                label,
-                [low, high],
-                f"must lie within the vehicle's depth limits [{s.vehicle.z_min_m:g}, {s.vehicle.z_max_m:g}]",
-            )
-
-
-def _check_start_goal(s: Scenario) -> None:
-    n_nodes = len(s.graph.nodes)
-    for label, index in (("graph.start", s.graph.start), ("graph.goal", s.graph.goal)):
-        if index is not None and n_nodes and index >= n_nodes:
-            raise InputError(label, index, f"node does not exist ({n_nodes} nodes)")
-        if index is not None and not n_nodes and index >= s.graph.waypoints[0]:
-            raise InputError(label, index, f"must be < graph.waypoints ({s.graph.waypoints[0]})")
-    if s.graph.start is not None and s.graph.start == s.graph.goal:
-        raise InputError("graph.goal", s.graph.goal, "must differ from graph.start")
-
-
-def _check_listed_tasks(s: Scenario) -> None:
-    if s.tasks.tasks and not s.graph.edges:
-        raise InputError("tasks.tasks", "listed tasks", "need a listed graph (graph.nodes and graph.edges)")
-    edge_set = {frozenset(e) for e in s.graph.edges}
-    seen: set[frozenset[int]] = set()
-    for i, task in enumerate(s.tasks.tasks):
-        key = frozenset(task.edge)
-        if key not in edge_set:
-            raise InputError(f"tasks.tasks[{i}].edge", list(task.edge), "is not an edge of graph.edges")
-        if key in seen:
-            raise InputError(f"tasks.tasks[{i}].edge", list(task.edge), "already has a task")
-        seen.add(key)
-    if s.tasks.risk_pct[1] <= 0.0:
-        raise InputError("tasks.risk_pct", list(s.tasks.risk_pct), "must allow a risk above 0")
-
-
-def _check_in_box(s: Scenario) -> None:
-    for i, o in enumerate(s.obstacles.obstacles):
-        if not 0.0 <= o.center_m[0] <= s.map.width_m or not 0.0 <= o.center_m[1] <= s.map.height_m:
-            raise InputError(
-                f"obstacles.obstacles[{i}].center_m", list(o.center_m), "must lie in the map box"
-            )
-    for i, node in enumerate(s.graph.nodes):
-        if not (0.0 <= node[0] <= s.map.width_m and 0.0 <= node[1] <= s.map.height_m):
-            raise InputError(f"graph.nodes[{i}]", list(node), "must lie in the map box")
-        if not s.vehicle.z_min_m <= node[2] <= s.vehicle.z_max_m:
-            raise InputError(
-                f"graph.nodes[{i}]", list(node), "depth must lie within the vehicle's depth limits"
-            )
-
-
-def _list(t: Fields, key: str) -> list[object]:
-    value = t.raw(key, [])
-    if not isinstance(value, list):
-        raise InputError(t.name(key), value, "must be a list")
-    return value
-
-
-def _vec(name: str, index: int, value: object, length: int) -> tuple[float, ...]:
-    return check_vector(f"{name}[{index}]", value, length)
-
-
-def _edge(name: str, index: int | None, value: object) -> tuple[int, int]:
-    label = name if index is None else f"{name}[{index}]"
-    if (
-        not isinstance(value, list | tuple)
-        or len(value) != 2
-        or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in value)
-    ):
-        raise InputError(label, value, "must be a pair of node indices [u, v]")
-    return int(value[0]), int(value[1])
-
-
-def _point2(v: tuple[float, ...]) -> Point2:
-    return v[0], v[1]
-
-
-def _point3(v: tuple[float, ...]) -> Point3:
-    return v[0], v[1], v[2]

@@ -9,6 +9,7 @@ messages) is read through :class:`Fields`, so a bad input always fails with an
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
@@ -195,3 +196,61 @@ def within(prefix: str, strip: str, read: Callable[[Any], T], data: object) -> T
         inner = "" if strip and exc.field == strip.rstrip(".") else exc.field.removeprefix(strip)
         name = prefix if inner in ("", "<root>") else f"{prefix}.{inner}"
         raise InputError(name, exc.value, exc.expected) from exc
+
+
+_PATH_STEP = re.compile(r"\.([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
+_PHRASES = (
+    (
+        re.compile(r"Expected `(?:float|int)` (>=|>|<=|<) (-?[\d.e+]+)$"),
+        lambda m: f"must be {m[1]} {float(m[2]):g}",
+    ),
+    (re.compile(r"Expected `float`, got `\w+`$"), lambda m: "must be a number"),
+    (re.compile(r"Expected `int`, got `\w+`$"), lambda m: "must be an integer"),
+    (re.compile(r"Expected `bool`, got `\w+`$"), lambda m: "must be true or false"),
+    (re.compile(r"Expected `str`, got `\w+`$"), lambda m: "must be a string"),
+    (re.compile(r"Expected `object`, got `\w+`$"), lambda m: "must be a table"),
+    (re.compile(r"Expected `array`, got `\w+`$"), lambda m: "must be a list"),
+    (re.compile(r"Expected `array` of length (\d+), got \d+$"), lambda m: f"must be a list of {m[1]}"),
+    (re.compile(r"Invalid enum value (.*)$"), lambda m: "is not one of the names allowed here"),
+)
+
+
+def msgspec_problem(exc: Exception, document: object) -> tuple[str, object, str]:
+    """``(field, value, problem)`` of a ``msgspec.ValidationError`` on ``document``.
+
+    msgspec says ``"PROBLEM - at `$.a.b[2]`"``: the field is the dotted path below the document
+    (``a.b[2]``; ``""`` for the document itself), the value is looked up in ``document``, and the
+    problem is said as :class:`InputError` says it (``must be > 0``). A ``__post_init__`` check
+    that says ``"name = value: problem"`` names its field below the path.
+    """
+    text = str(exc)
+    problem, at, where = text.rpartition(" - at `")
+    if not at:  # an error of the document as a whole
+        problem, where = text, "$`"
+    path = where.rstrip("`")[1:]
+    value: object = document
+    for name, index in _PATH_STEP.findall(path):
+        try:
+            value = value[name] if name else value[int(index)]  # type: ignore[index]
+        except (KeyError, IndexError, TypeError):
+            value = None
+            break
+    field = path.removeprefix(".")
+    inner = re.match(r"(\w+)((?:\[\d+\])?) = (.*?): (.*)$", problem)  # a __post_init__ check
+    missing = re.match(r"Object missing required field `(\w+)`$", problem)
+    unknown = re.match(r"Object contains unknown field `(\w+)`$", problem)
+    if inner or missing or unknown:
+        match = inner or missing or unknown
+        assert match is not None
+        name, index = match.group(1), inner.group(2) if inner else ""
+        field = f"{field}.{name}{index}" if field else f"{name}{index}"
+        value = value.get(name) if isinstance(value, Mapping) else None
+        if index and isinstance(value, list):
+            value = value[int(index[1:-1])]
+        problem = inner.group(4) if inner else "is required" if missing else "is not a known field"
+    for pattern, phrase in _PHRASES:
+        found = pattern.match(problem)
+        if found:
+            problem = phrase(found)
+            break
+    return field, value, problem

@@ -39,7 +39,7 @@ def register(commands: Any) -> None:
 
 def cmd_route(args: argparse.Namespace) -> int:
     from auv_mission.common.route_problem import route_problem_from_dict
-    from auv_mission.common.scenario import load_scenario
+    from auv_mission.common.scenario_reader import load_scenario
     from auv_mission.services.route_planner.planner import plan_route
 
     problem = route_problem_from_dict(read_json(args.problem, "PROBLEM.json"))
@@ -67,7 +67,7 @@ def cmd_route(args: argparse.Namespace) -> int:
 
 def cmd_path(args: argparse.Namespace) -> int:
     from auv_mission.common.path_problem import path_problem_from_dict
-    from auv_mission.common.scenario import load_scenario
+    from auv_mission.common.scenario_reader import load_scenario
     from auv_mission.services.path_planner.planner import plan_path
 
     problem = path_problem_from_dict(read_json(args.problem, "PROBLEM.json"))

@@ -50,7 +50,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         )
     wall = time.perf_counter() - started if not already else None
     edges = [e for e in read_rows(args.out / "edges.csv") if int(e["seed"]) in {int(r["seed"]) for r in rows}]
-    from auv_mission.common.scenario import load_scenario
+    from auv_mission.common.scenario_reader import load_scenario
 
     words = ["auv-mission", "montecarlo", "--runs", str(args.runs), "--seed", str(args.seed)]
     words += ["--jobs", str(args.jobs)] + (["--scenario", str(args.scenario)] if args.scenario else [])

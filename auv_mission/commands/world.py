@@ -54,7 +54,7 @@ def register(commands: Any) -> None:
 
 
 def _world(args: argparse.Namespace) -> World:
-    from auv_mission.common.scenario import load_scenario
+    from auv_mission.common.scenario_reader import load_scenario
     from auv_mission.services.world.model import build_world
 
     return build_world(load_scenario(args.scenario, args.seed))

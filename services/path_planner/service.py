@@ -14,9 +14,10 @@ import threading
 import numpy as np
 
 from auv_mission.common.bus import QUERIES, Bus, BusOptions, Handlers
+from auv_mission.common.declared import read
 from auv_mission.common.messages import Message, PathReply, PathRequest
 from auv_mission.common.path_problem import path_problem_from_dict
-from auv_mission.common.scenario import PathPlannerConfig, scenario_from_dict
+from auv_mission.common.scenario import PathPlannerConfig
 from auv_mission.common.validation import within
 from auv_mission.services.path_planner.planner import DEFAULT_ALTERNATIVES, plan_path
 
@@ -30,12 +31,7 @@ class PathPlannerService:
         """path.request -> path.reply."""
         body = request.of(PathRequest)
         problem = within("body.problem", "", path_problem_from_dict, body.problem)
-        config: PathPlannerConfig = within(
-            "body.config",
-            "path_planner.",
-            lambda c: scenario_from_dict({"path_planner": c}).path_planner,
-            body.config or {},
-        )
+        config = within("body.config", "", lambda c: read(PathPlannerConfig, c), body.config or {})
         alternatives = DEFAULT_ALTERNATIVES if body.alternatives is None else body.alternatives
         rng = np.random.default_rng(body.seed or 0)
         result = plan_path(problem, rng, config, alternatives, body.planner or "firefly")

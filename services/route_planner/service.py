@@ -14,9 +14,10 @@ import threading
 import numpy as np
 
 from auv_mission.common.bus import QUERIES, Bus, BusOptions, Handlers
+from auv_mission.common.declared import read
 from auv_mission.common.messages import Message, RouteReply, RouteRequest
 from auv_mission.common.route_problem import route_problem_from_dict
-from auv_mission.common.scenario import RoutePlannerConfig, scenario_from_dict
+from auv_mission.common.scenario import RoutePlannerConfig
 from auv_mission.common.validation import within
 from auv_mission.services.route_planner.planner import plan_route
 
@@ -32,12 +33,7 @@ class RoutePlannerService:
         """route.request -> route.reply."""
         body = request.of(RouteRequest)
         problem = within("body.problem", "", route_problem_from_dict, body.problem)
-        config: RoutePlannerConfig = within(
-            "body.config",
-            "route_planner.",
-            lambda c: scenario_from_dict({"route_planner": c}).route_planner,
-            body.config or {},
-        )
+        config = within("body.config", "", lambda c: read(RoutePlannerConfig, c), body.config or {})
         limit_s = DEFAULT_TIME_LIMIT_S if body.time_limit_s is None else body.time_limit_s
         rng = np.random.default_rng(body.seed or 0)
         result = plan_route(problem, body.planner or "de", rng, config, time_limit_s=limit_s)

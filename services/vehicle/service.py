@@ -52,7 +52,8 @@ from auv_mission.common.messages import (
 )
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.route_problem import route_problem_from_dict
-from auv_mission.common.scenario import Scenario, scenario_from_toml
+from auv_mission.common.scenario import Scenario
+from auv_mission.common.scenario_reader import scenario_from_toml
 from auv_mission.common.validation import InputError
 from auv_mission.services.vehicle.flight import Terrain
 from auv_mission.services.vehicle.mission import Mission

@@ -28,7 +28,7 @@ from auv_mission.common.messages import (
     WorldMap,
     WorldTruth,
 )
-from auv_mission.common.scenario import scenario_from_toml
+from auv_mission.common.scenario_reader import scenario_from_toml
 from auv_mission.common.validation import InputError, check_number
 from auv_mission.services.world.model import World, build_world
 from auv_mission.services.world.obstacles import sonar_contacts

@@ -12,7 +12,7 @@ from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
 
 from auv_mission.cli import main
-from auv_mission.common.scenario import load_scenario
+from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.figures import Scene, render_mission
 from auv_mission.inprocess import setup_of
 from auv_mission.recording import read_recording

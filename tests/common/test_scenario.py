@@ -18,9 +18,8 @@ from auv_mission.common.scenario import (
     Scenario,
     TaskSpec,
     VortexSpec,
-    load_scenario,
-    scenario_from_dict,
 )
+from auv_mission.common.scenario_reader import load_scenario, scenario_from_dict
 from auv_mission.common.validation import InputError
 from auv_mission.services.world.graph import Task
 from auv_mission.services.world.model import build_world
@@ -115,9 +114,9 @@ BAD_DICTS: list[tuple[str, object, str, str]] = [
     ("negative cell", {"map": {"cell_m": -5}}, "map.cell_m", "-5"),
     ("zero speed", {"vehicle": {"speed_mps": 0}}, "vehicle.speed_mps", "0"),
     ("negative file seed", {"seed": -1}, "seed", "-1"),
-    ("priority below 1", {"tasks": {"priority": [0, 5]}}, "tasks.priority", "0"),
-    ("priority 0.5", {"tasks": {"priority": [0.5, 5]}}, "tasks.priority", "0.5"),
-    ("priority above 10", {"tasks": {"priority": [1, 12]}}, "tasks.priority", "12"),
+    ("priority below 1", {"tasks": {"priority": [0, 5]}}, "tasks.priority[0]", "0"),
+    ("priority 0.5", {"tasks": {"priority": [0.5, 5]}}, "tasks.priority[0]", "0.5"),
+    ("priority above 10", {"tasks": {"priority": [1, 12]}}, "tasks.priority[1]", "12"),
     ("latitude out of range", {"map": {"center_lat_deg": 91}}, "map.center_lat_deg", "91"),
     ("cell too coarse", {"map": {"cell_m": 5000}}, "map.cell_m", "5000"),
     ("inverted radius interval", {"currents": {"radius_m": [300, 100]}}, "currents.radius_m", "[300, 100]"),
@@ -273,7 +272,7 @@ BAD_FILES: list[tuple[str, str, str, str]] = [
     ("toml -inf in interval", "[tasks]\nduration_s = [0, -inf]\n", "tasks.duration_s[1]", "-inf"),
     ("negative cell", "[map]\ncell_m = -5\n", "map.cell_m", "-5"),
     ("zero speed", "[vehicle]\nspeed_mps = 0\n", "vehicle.speed_mps", "0"),
-    ("priority 0", "[tasks]\npriority = [0, 5]\n", "tasks.priority", "0"),
+    ("priority 0", "[tasks]\npriority = [0, 5]\n", "tasks.priority[0]", "0"),
     ("inverted radius", "[currents]\nradius_m = [300, 100]\n", "currents.radius_m", "[300, 100]"),
     ("bad choice", '[tasks]\nweight_model = "foo"\n', "tasks.weight_model", "'foo'"),
     ("sudden above count", "[obstacles]\ncount = 1\nsudden = 2\n", "obstacles.sudden", "2"),

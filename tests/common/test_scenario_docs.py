@@ -6,7 +6,10 @@ import dataclasses
 import re
 from pathlib import Path
 
-from auv_mission.common.scenario import Scenario, load_scenario
+from auv_mission.common.declared import reference
+from auv_mission.common.scenario import Scenario
+from auv_mission.common.scenario_docs import SECTIONS, with_tables
+from auv_mission.common.scenario_reader import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -43,3 +46,17 @@ def test_the_documented_listed_example_is_the_shipped_one() -> None:
     shipped = (ROOT / "scenarios" / "listed.toml").read_text()
     body = shipped.split("[graph]", 1)[1]
     assert body.strip() == example.split("[graph]", 1)[1].strip()
+
+
+def test_the_field_tables_are_generated_from_the_declarations() -> None:
+    """Each field is declared once (common/scenario.py); `python3 dev.py docs` writes the tables."""
+    doc = (ROOT / "docs" / "scenario.md").read_text()
+    assert with_tables(doc) == doc, "docs/scenario.md is out of date: run python3 dev.py docs"
+
+
+def test_every_section_has_a_table_of_its_own() -> None:
+    doc = (ROOT / "docs" / "scenario.md").read_text()
+    for name, cls in SECTIONS.items():
+        heading = "## Top level" if not name else f"## `[{name}]`"
+        assert heading in doc, name
+        assert reference(cls) in doc, name

@@ -30,7 +30,7 @@ from auv_mission.common.bus import QUERIES, Bus, BusOptions, key
 from auv_mission.common.currents import LambField
 from auv_mission.common.messages import TYPES, Message, decode, encode, unchecked
 from auv_mission.common.path_problem import path_problem_from_dict
-from auv_mission.common.scenario import load_scenario
+from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.inprocess import InProcessPlanners, setup_of
 from auv_mission.services.path_planner.cost import TERMS, WEIGHTS, PathEvaluator
 from auv_mission.services.vehicle.mission import Mission

@@ -28,7 +28,8 @@ from auv_mission.common.expected_times import travel_through_current_s
 from auv_mission.common.messages import PathReply, PathRequest, RouteReply, RouteRequest, SonarContacts
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.route_problem import RouteProblem, route_problem_from_dict
-from auv_mission.common.scenario import Scenario, load_scenario
+from auv_mission.common.scenario import Scenario
+from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.inprocess import InProcessPlanners, fly_in_process, setup_of
 from auv_mission.services.vehicle.flight import Terrain
 from auv_mission.services.vehicle.mission import Mission

@@ -11,7 +11,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from auv_mission.common.scenario import GraphConfig, Scenario, load_scenario
+from auv_mission.common.scenario import GraphConfig, Scenario
+from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.services.world.graph import Task, edge_weight, segments_clear
 from auv_mission.services.world.model import World, build_world
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from auv_mission.common.scenario import ObstaclesConfig, ObstacleSpec, SonarConfig, load_scenario
+from auv_mission.common.scenario import ObstaclesConfig, ObstacleSpec, SonarConfig
+from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.common.validation import InputError
 from auv_mission.services.world.model import World, build_world
 from auv_mission.services.world.obstacles import (
