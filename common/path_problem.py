@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +44,32 @@ class PathProblem:
     """Optional raster ``(rows, cols)`` of blocked cells, row 0 at the south (module docstring)."""
     map_origin_m: tuple[float, float] = (0.0, 0.0)
     map_cell_m: float = 50.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON document of docs/contracts.md that :func:`path_problem_from_dict` reads back
+        to this problem: what a sender puts in a ``path.request``."""
+        (x0, x1), (y0, y1), (z0, z1) = (map(float, axis) for axis in self.bounds_m)
+        out: dict[str, Any] = {
+            "start": [float(v) for v in self.start_m],
+            "goal": [float(v) for v in self.goal_m],
+            "speed_mps": float(self.speed_mps),
+            "bounds": {"x_m": [x0, x1], "y_m": [y0, y1], "z_m": [z0, z1]},
+            "currents": self.currents.to_dict(),
+            "obstacles": [
+                {"center": [float(v) for v in c], "radius_m": float(r)}
+                for c, r in zip(self.obstacle_centers_m, self.obstacle_radii_m, strict=True)
+            ],
+            "land": [np.asarray(ring, dtype=float).tolist() for ring in self.land],
+            "cell_m": float(self.cell_m),
+            "limits": self.limits.to_dict(),
+        }
+        if self.map_blocked is not None:
+            out["map"] = {
+                "origin_m": [float(self.map_origin_m[0]), float(self.map_origin_m[1])],
+                "cell_m": float(self.map_cell_m),
+                "blocked": self.map_blocked.astype(int).tolist(),
+            }
+        return out
 
     @property
     def has_land(self) -> bool:

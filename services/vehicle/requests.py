@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auv_mission.common.messages import PathRequest, RouteRequest
+from auv_mission.common.path_problem import PathProblem, currents_from_dict
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.scenario import Scenario, config_table
 from auv_mission.services.vehicle.flight import Terrain
@@ -56,47 +57,49 @@ def path_request(
     margin = s.mission.path_margin_m
     lo = np.maximum(np.minimum(start[:2], goal[:2]) - margin, 0.0)
     hi = np.minimum(np.maximum(start[:2], goal[:2]) + margin, [width, height])
-    obstacles = []
-    for c, r in zip(obstacle_centers_m, obstacle_radii_m, strict=True):
-        ends = min(float(np.linalg.norm(c - start)), float(np.linalg.norm(c - goal)))
-        if ends <= 1.0:
-            continue
-        obstacles.append({"center": c.tolist(), "radius_m": float(min(r, 0.95 * ends))})
-    land = [
-        ring.tolist()
+    ends = np.minimum(
+        np.linalg.norm(obstacle_centers_m - start, axis=1), np.linalg.norm(obstacle_centers_m - goal, axis=1)
+    )
+    kept = ends > 1.0
+    land = tuple(
+        ring
         for ring in setup.land
         if ring[:, 0].max() >= lo[0]
         and ring[:, 0].min() <= hi[0]
         and ring[:, 1].max() >= lo[1]
         and ring[:, 1].min() <= hi[1]
-    ]
+    )
     v = s.vehicle
-    problem = {
-        "start": start.tolist(),
-        "goal": goal.tolist(),
-        "speed_mps": v.speed_mps,
-        "bounds": {"x_m": [lo[0], hi[0]], "y_m": [lo[1], hi[1]], "z_m": [v.z_min_m, v.z_max_m]},
-        "currents": setup.currents_known,
-        "obstacles": obstacles,
-        "land": land,
-        "limits": v.limits().to_dict(),
-    }
-    if setup.navigable is not None:
-        problem["map"] = map_window(setup.navigable, setup.cell_m, lo, hi)
-    return PathRequest(problem=problem, seed=seed, config=config_table(s.path_planner))
+    blocked, origin = (
+        (None, (0.0, 0.0)) if setup.navigable is None else map_window(setup.navigable, setup.cell_m, lo, hi)
+    )
+    problem = PathProblem(
+        start_m=start,
+        goal_m=goal,
+        speed_mps=v.speed_mps,
+        bounds_m=np.array([[lo[0], hi[0]], [lo[1], hi[1]], [v.z_min_m, v.z_max_m]]),
+        currents=currents_from_dict(setup.currents_known),
+        obstacle_centers_m=obstacle_centers_m[kept].reshape(-1, 3),
+        obstacle_radii_m=np.minimum(obstacle_radii_m[kept], 0.95 * ends[kept]),
+        land=land,
+        limits=v.limits(),
+        map_blocked=blocked,
+        map_origin_m=origin,
+        map_cell_m=setup.cell_m,
+    )
+    return PathRequest(problem=problem.to_dict(), seed=seed, config=config_table(s.path_planner))
 
 
 def map_window(
     navigable: NDArray[np.bool_], cell_m: float, lo: NDArray[np.float64], hi: NDArray[np.float64]
-) -> dict[str, Any]:
-    """The path problem's ``map``: the non-navigable cells over the box ``lo``-``hi``, one cell
-    more each side (row 0 south)."""
+) -> tuple[NDArray[np.bool_], tuple[float, float]]:
+    """The non-navigable cells over the box ``lo``-``hi``, one cell more each side (row 0 south),
+    and the window's origin: the path problem's ``map``."""
     rows, cols = navigable.shape
     c0, r0 = (max(int(np.floor(x / cell_m)) - 1, 0) for x in lo)
     c1, r1 = (int(np.ceil(x / cell_m)) + 1 for x in hi)
     c1, r1 = min(c1, cols), min(r1, rows)
-    window = ~navigable[r0:r1, c0:c1]
-    return {"origin_m": [c0 * cell_m, r0 * cell_m], "cell_m": cell_m, "blocked": window.astype(int).tolist()}
+    return ~navigable[r0:r1, c0:c1], (c0 * cell_m, r0 * cell_m)
 
 
 def route_request(

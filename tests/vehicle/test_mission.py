@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from auv_mission.common.currents import LambField
 from auv_mission.common.expected_times import travel_through_current_s
 from auv_mission.common.messages import PathReply, PathRequest, RouteReply, RouteRequest, SonarContacts
-from auv_mission.common.path_problem import currents_from_dict
+from auv_mission.common.path_problem import currents_from_dict, path_problem_from_dict
 from auv_mission.common.route_problem import RouteProblem, route_problem_from_dict
 from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import load_scenario
@@ -815,3 +815,17 @@ def test_a_stopped_mission_ends_before_its_next_edge_and_says_so() -> None:
     assert len(summary["edges"]) == edges_before_stop
     assert events.kinds[-2:] == ["stopped", "end"]
     assert events.of("stopped")[0]["node"] == summary["edges"][-1]["v"]
+
+
+def test_a_path_request_is_built_through_the_type_the_planner_reads() -> None:
+    """The vehicle builds a PathProblem and sends its document; the planner reads that document
+    back to the same problem (before: a dict built by hand beside the reader)."""
+    world = build_world(small())
+    mission = Mission(setup_of(world), InProcessPlanners(world))
+    nodes = world.nodes_m
+    for u, v in list(world.graph.edges())[:6]:
+        sent = mission.path_request(nodes[u], nodes[v], 0.0).problem
+        read = path_problem_from_dict(sent)
+        assert read.to_dict() == sent
+        assert read.map_blocked is not None
+        assert read.limits == world.scenario.vehicle.limits()
