@@ -38,7 +38,7 @@ services:
     <<: *auv-mission
     command: ["serve", "path_planner", "--connect", "tcp/router:7447"]
     deploy:
-      replicas: 2  # two planner processes share the load (planners serve auv/*/path_planner/plan)
+      replicas: 2  # both serve auv/*/path_planner/plan; today each computes every query (the first reply wins)
   vehicle:
     <<: *auv-mission
     command: ["serve", "vehicle", "--connect", "tcp/router:7447"]
