@@ -21,13 +21,19 @@ from typing import Any
 from tqdm import tqdm
 
 from auv_mission.common.bus import SERVICES, Bus, BusOptions, key
-from auv_mission.common.messages import Message, decode
+from auv_mission.common.messages import Message, MissionStart, decode
 from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.common.validation import InputError
 from auv_mission.supervisor import Child, Supervisor, endpoint_reachable, read_pid_file, serve_command
 
 MISSION_TIMEOUT_S = 1800.0
+VEHICLE_CHECK_S = 1.0
+"""How often ``run`` checks that the vehicle process flying its mission is still there."""
+
+
+class VehicleLostError(RuntimeError):
+    """The vehicle process flying the mission died: no summary will come."""
 
 
 @dataclass
@@ -100,8 +106,12 @@ def run_mission(
             extra.start()
         bus.wait_for({*SERVICES, "recorder"})
         ready_s = time.perf_counter() - started
-        summary = _fly(bus, scenario, text, mission, show_progress)
-        recorded = _wait_for_recording(out / "mission.mcap", mission)
+        try:
+            summary = _fly(bus, scenario, text, mission, show_progress)
+            recorded = _wait_for_recording(out / "mission.mcap", mission)
+        except VehicleLostError as exc:
+            summary = {"success": False, "outcome": "error", "error": str(exc), "mission": mission}
+            recorded = False
     finally:
         if bus is not None:
             bus.close()
@@ -162,9 +172,11 @@ def _follow(
 ) -> dict[str, Any]:
     """Start the mission and show its progress until its summary arrives in ``inbox``."""
     progress = Progress(scenario.mission.time_budget_s)
-    body = {"scenario_toml": text, "seed": scenario.seed, "mission": mission}
-    bus.query(key(bus.options.vehicle, "vehicle", "start"), Message("mission.start", body), timeout_s=30.0)
+    body = MissionStart(scenario_toml=text, seed=scenario.seed, mission=mission)
+    bus.query(key(bus.options.vehicle, "vehicle", "start"), Message(body.TYPE, body), timeout_s=30.0)
+    vehicles = {name for name in bus.instances() if name.startswith("vehicle/")}
     deadline = time.monotonic() + MISSION_TIMEOUT_S
+    next_check = time.monotonic() + VEHICLE_CHECK_S
     with tqdm(
         total=progress.budget_s,
         unit="s",
@@ -177,6 +189,13 @@ def _follow(
     ) as bar:
         progress.bar = bar
         while time.monotonic() < deadline:
+            if time.monotonic() > next_check:
+                next_check = time.monotonic() + VEHICLE_CHECK_S
+                if vehicles and not vehicles & bus.instances():
+                    raise VehicleLostError(
+                        f"the vehicle service flying mission {mission} ({', '.join(sorted(vehicles))}) "
+                        "is gone: the mission is lost (its recording holds it up to there)"
+                    )
             try:
                 _, payload = inbox.get(timeout=1.0)
             except queue.Empty:

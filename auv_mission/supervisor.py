@@ -32,6 +32,9 @@ from auv_mission.common.bus import SERVICES, Bus, BusOptions
 from auv_mission.common.validation import InputError
 
 GRACE_S = 5.0
+SUPERVISOR_ENV = "AUV_MISSION_SUPERVISOR_PID"
+"""Set in each child's environment: the pid of the supervisor that started it."""
+ORPHAN_CHECK_S = 0.5
 RESTART_FIRST_S = 0.5
 RESTART_MAX_S = 30.0
 STABLE_S = 30.0
@@ -121,8 +124,9 @@ class Child:
         self.close_log()  # a restarted child writes on in the same log
         self.log.parent.mkdir(parents=True, exist_ok=True)
         self._log_file = self.log.open("ab")
+        env = {**os.environ, SUPERVISOR_ENV: str(os.getpid())}  # the child exits when this process is gone
         self.process = subprocess.Popen(
-            self.command, stdout=self._log_file, stderr=subprocess.STDOUT, start_new_session=True
+            self.command, stdout=self._log_file, stderr=subprocess.STDOUT, start_new_session=True, env=env
         )
         self.started_at, self.restart_at = time.monotonic(), None
 
@@ -276,7 +280,8 @@ def read_pid_file(endpoint: str) -> dict[str, Any] | None:
 
 
 def until_signalled() -> threading.Event:
-    """An event set on SIGINT or SIGTERM (main thread only)."""
+    """An event set on SIGINT or SIGTERM (main thread only), or, in a child of a supervisor, when
+    that supervisor is gone (it died without stopping its children): no child outlives it."""
     stop = threading.Event()
 
     def handler(signum: int, frame: object) -> None:
@@ -284,4 +289,14 @@ def until_signalled() -> threading.Event:
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
+    supervisor = os.environ.get(SUPERVISOR_ENV)
+    if supervisor is not None and supervisor.isdigit() and int(supervisor) == os.getppid():
+
+        def watch() -> None:  # ends with the service: it stops once ``stop`` is set
+            while not stop.wait(ORPHAN_CHECK_S):
+                if os.getppid() != int(supervisor):
+                    print(f"the supervisor (pid {supervisor}) is gone: stopping", file=sys.stderr)
+                    stop.set()
+
+        threading.Thread(target=watch, name="supervisor-watch").start()
     return stop

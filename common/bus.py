@@ -242,8 +242,12 @@ class Bus:
 
     def alive(self, timeout_s: float = 1.0) -> set[str]:
         """The services (and the recorder) that have a live process: their liveliness tokens."""
+        return {name.partition("/")[0] for name in self.instances(timeout_s)}
+
+    def instances(self, timeout_s: float = 1.0) -> set[str]:
+        """Every live process as ``<service>/<instance>`` (``vehicle/vehicle-4242``)."""
         replies = self.session.liveliness().get(alive_key("*"), timeout=timeout_s)
-        return {str(r.ok.key_expr).split("/")[2] for r in replies if r.ok is not None}
+        return {"/".join(str(r.ok.key_expr).split("/")[2:4]) for r in replies if r.ok is not None}
 
     def wait_for(self, names: set[str], timeout_s: float = 60.0) -> None:
         """Block until each of ``names`` is alive; ``TimeoutError`` names the missing ones."""

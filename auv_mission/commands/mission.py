@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from auv_mission.commands.options import PROG, replace_option, replacements, scenario_options
+from auv_mission.commands.options import PROG, replace_option, replacements, scenario_options, sigterm_unwinds
 from auv_mission.common.bus import DEFAULT_ROUTER, SERVICES, add_bus_arguments
 from auv_mission.common.validation import InputError
 
@@ -56,14 +56,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.seed is not None and args.seed < 0:
         raise InputError("--seed", args.seed, "must be >= 0")
-    summary = run_mission(
-        args.scenario,
-        args.seed,
-        args.out,
-        args.endpoint,
-        show_progress=not args.quiet,
-        commands=replacements(args.replace),
-    )
+    with sigterm_unwinds():
+        summary = run_mission(
+            args.scenario,
+            args.seed,
+            args.out,
+            args.endpoint,
+            show_progress=not args.quiet,
+            commands=replacements(args.replace),
+        )
     calls = summary.get("planner_calls", [])
     print(
         f"mission {summary.get('mission')}: {summary.get('outcome')}"
@@ -161,23 +162,28 @@ def cmd_down(args: argparse.Namespace) -> int:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    """One service (or the recorder) until SIGINT/SIGTERM: its ``main(options, stop)``."""
+    """One service (or the recorder) until SIGINT/SIGTERM (or its supervisor is gone): its
+    ``main(options, stop)``."""
     from auv_mission.common.bus import options_from_args
     from auv_mission.supervisor import until_signalled
 
     options = options_from_args(args)
-    if args.name == "recorder":
-        if args.out is None:
-            raise InputError("--out", None, "the recorder needs the MCAP file to write")
-        from auv_mission import recorder
+    if args.name == "recorder" and args.out is None:
+        raise InputError("--out", None, "the recorder needs the MCAP file to write")
+    stop = until_signalled()
+    try:
+        if args.name == "recorder":
+            from auv_mission import recorder
 
-        return recorder.main(options, until_signalled(), args.out, args.scenario, args.seed, args.mission)
-    if args.name == "world":
-        from auv_mission.services.world.service import main
-    elif args.name == "route_planner":
-        from auv_mission.services.route_planner.service import main
-    elif args.name == "path_planner":
-        from auv_mission.services.path_planner.service import main
-    else:
-        from auv_mission.services.vehicle.service import main
-    return main(options, until_signalled())
+            return recorder.main(options, stop, args.out, args.scenario, args.seed, args.mission)
+        if args.name == "world":
+            from auv_mission.services.world.service import main
+        elif args.name == "route_planner":
+            from auv_mission.services.route_planner.service import main
+        elif args.name == "path_planner":
+            from auv_mission.services.path_planner.service import main
+        else:
+            from auv_mission.services.vehicle.service import main
+        return main(options, stop)
+    finally:
+        stop.set()  # also ends the watch of the supervisor

@@ -3,12 +3,32 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
+from collections.abc import Iterator
 from pathlib import Path
 
 from auv_mission.common.validation import InputError
 
 PROG = "auv-mission"
+
+
+@contextlib.contextmanager
+def sigterm_unwinds() -> Iterator[None]:
+    """SIGTERM (what ``timeout``, systemd and ``docker stop`` send) raises ``SystemExit(143)``, so
+    the ``finally`` blocks under way stop every process the command started; later SIGTERMs are
+    ignored while they do (main thread only)."""
+
+    def terminated(signum: int, frame: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def scenario_options(parser: argparse.ArgumentParser) -> None:

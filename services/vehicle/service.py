@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from auv_mission.common.bus import DRAIN_S, QUERIES, Bus, BusOptions, Handlers, key
+from auv_mission.common.bus import DRAIN_S, QUERIES, Bus, BusOptions, Handlers, RemoteError, key
 from auv_mission.common.messages import (
     B,
     Body,
@@ -65,8 +65,10 @@ SERVICE = "vehicle"
 class BusPlanners:
     """:class:`auv_mission.services.vehicle.mission.Planners` over the bus for one vehicle."""
 
-    def __init__(self, bus: Bus, vehicle: str, timeout_s: float, mission: str) -> None:
+    def __init__(self, bus: Bus, vehicle: str, timeout_s: float, mission: str, world: WorldLoad) -> None:
         self.bus, self.vehicle, self.timeout_s, self.mission = bus, vehicle, timeout_s, mission
+        self.world = world
+        """How the mission's world was loaded: loaded again if the world service lost it."""
         self.pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="planner-query")
 
     def _ask(self, service: str, topic: str, request: Body, reply: type[B], time_s: float) -> B:
@@ -84,7 +86,19 @@ class BusPlanners:
         return self.pool.submit(self._ask, "path_planner", "plan", request, PathReply, time_s)
 
     def sonar(self, position_m: list[float], time_s: float) -> SonarContacts:
-        return self._ask("world", "sonar", SonarPing(position_m=position_m), SonarContacts, time_s)
+        """A ping; a world service restarted since (it holds no world) gets the mission's world
+        loaded again (the same scenario and seed build the same world), then the ping again."""
+        ping = SonarPing(position_m=position_m)
+        try:
+            return self._ask("world", "sonar", ping, SonarContacts, time_s)
+        except RemoteError as exc:
+            if exc.body.get("field") != "vehicle" or "no world loaded" not in str(exc):
+                raise
+            print(
+                f"vehicle {self.vehicle}: the world service lost its world; loading it again", file=sys.stderr
+            )
+            self._ask("world", "load", self.world, WorldLoaded, time_s)
+            return self._ask("world", "sonar", ping, SonarContacts, time_s)
 
     def close(self) -> None:
         """Cancel the queries not started; wait for those under way (each has its deadline)."""
@@ -202,7 +216,8 @@ class VehicleService:
             )
             self.bus.publish(states, message(body, time_s))
 
-        planners = BusPlanners(self.bus, vehicle, scenario.mission.planner_timeout_s, mission)
+        world = WorldLoad(scenario_toml=text, seed=scenario.seed)
+        planners = BusPlanners(self.bus, vehicle, scenario.mission.planner_timeout_s, mission, world)
         started = time.perf_counter()
         flown: Mission | None = None
         try:

@@ -1,0 +1,143 @@
+"""Processes that die: a mission survives a world service killed mid-mission, ``run`` reports a
+vehicle killed mid-mission within seconds, SIGTERM to ``run`` stops every child, and no child
+outlives a supervisor that was killed (real processes on loopback)."""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from auv_mission.common.bus import SERVICES, Bus, BusOptions, key
+from auv_mission.common.messages import decode
+from auv_mission.run import run_mission
+from auv_mission.supervisor import Supervisor, endpoint_reachable, free_endpoint, read_pid_file
+
+pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
+
+AUV_MISSION = [sys.executable, "-m", "auv_mission"]
+
+
+def gone(pid: int, timeout_s: float) -> bool:
+    """Whether process ``pid`` ends (or is a zombie) within ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().split()[2]
+        except OSError:
+            return True
+        if state == "Z":
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def first_state(bus: Bus, vehicle: str = "auv1") -> queue.Queue[bytes]:
+    """A queue that receives the vehicle's states (the caller keeps the subscription alive)."""
+    states: queue.Queue[bytes] = queue.Queue()
+    bus.subscribe(key(vehicle, "vehicle", "state"), lambda k, p: states.put(p))
+    return states
+
+
+def test_a_world_service_killed_mid_mission_is_restarted_and_the_mission_succeeds(tmp_path: Path) -> None:
+    """Before: restarted empty, the next ping failed with "no world loaded" and so did the mission."""
+    own = Supervisor(free_endpoint(), log_dir=tmp_path / "logs")
+    try:
+        own.start()
+        own.wait_ready(60.0)
+        with Bus(BusOptions(connect=(own.endpoint,))) as bus:
+            states = first_state(bus)
+            result: list[dict[str, Any]] = []
+            flying = threading.Thread(
+                target=lambda: result.append(
+                    run_mission(None, 1, tmp_path / "out", own.endpoint, show_progress=False)
+                )
+            )
+            flying.start()
+            decode(states.get(timeout=60.0))
+            world = own.child("world")
+            assert world.process is not None
+            os.kill(world.process.pid, signal.SIGKILL)
+            flying.join(timeout=120.0)
+        assert result, "run_mission did not return"
+        summary = result[0]
+        assert summary["success"] is True, (summary["outcome"], summary.get("error"))
+        assert own.child("world").restarts >= 1
+        log = (tmp_path / "logs" / "vehicle.log").read_text()
+        assert "lost its world; loading it again" in log
+    finally:
+        own.stop()
+
+
+def test_a_vehicle_killed_mid_mission_is_reported_within_seconds(tmp_path: Path) -> None:
+    """Before: ``run`` waited for a summary that never came (until it was killed itself)."""
+    own = Supervisor(free_endpoint(), log_dir=tmp_path / "logs")
+    try:
+        own.start()
+        own.wait_ready(60.0)
+        with Bus(BusOptions(connect=(own.endpoint,))) as bus:
+            states = first_state(bus)
+            result: list[dict[str, Any]] = []
+            flying = threading.Thread(
+                target=lambda: result.append(
+                    run_mission(None, 1, tmp_path / "out", own.endpoint, show_progress=False)
+                )
+            )
+            flying.start()
+            decode(states.get(timeout=60.0))
+            vehicle = own.child("vehicle")
+            assert vehicle.process is not None
+            os.kill(vehicle.process.pid, signal.SIGKILL)
+            killed = time.monotonic()
+            flying.join(timeout=60.0)
+            reported_s = time.monotonic() - killed
+        assert result, "run_mission did not return"
+        summary = result[0]
+        assert summary["outcome"] == "error"
+        assert "is gone: the mission is lost" in summary["error"]
+        assert reported_s < 10.0
+        assert json.loads((tmp_path / "out" / "summary.json").read_text())["outcome"] == "error"
+    finally:
+        own.stop()
+
+
+def test_sigterm_to_run_stops_every_process_it_started(tmp_path: Path) -> None:
+    """Before: the five children ran on and answered the next mission on the same port."""
+    endpoint = free_endpoint()
+    argv = [*AUV_MISSION, "run", "--out", str(tmp_path), "--endpoint", endpoint, "--quiet"]
+    with subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as run:
+        with Bus(BusOptions(connect=(endpoint,))) as bus:
+            bus.wait_for({*SERVICES, "recorder"}, timeout_s=60.0)
+            pids = {int(name.rpartition("-")[2]) for name in bus.instances()}
+        run.send_signal(signal.SIGTERM)
+        assert run.wait(timeout=30.0) == 128 + signal.SIGTERM
+    assert len(pids) == len(SERVICES) + 1
+    assert all(gone(pid, 10.0) for pid in pids), "a child outlived run"
+    assert not endpoint_reachable(endpoint)
+
+
+def test_no_child_outlives_a_supervisor_that_was_killed(tmp_path: Path) -> None:
+    """Before: SIGKILL of ``up`` left its children running, serving whatever router came next."""
+    endpoint = free_endpoint()
+    env = {**os.environ, "XDG_STATE_HOME": str(tmp_path / "state")}
+    with subprocess.Popen(
+        [*AUV_MISSION, "up", "--endpoint", endpoint], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env
+    ) as up:
+        deadline = time.monotonic() + 60.0
+        while (status := read_pid_file(endpoint)) is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert status is not None, "the supervisor did not come up"
+        children = [int(c["pid"]) for c in status["children"].values()]
+        up.send_signal(signal.SIGKILL)
+        up.wait(timeout=10.0)
+    assert len(children) == len(SERVICES)
+    assert all(gone(pid, 10.0) for pid in children), "a child outlived its supervisor"
