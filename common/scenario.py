@@ -378,7 +378,7 @@ class RoutePlannerConfig(Declared):
     population is drawn anew but for its best, up to ``restarts`` times, then the search stops.
     """
 
-    population: Annotated[int, about("routes per generation", ge=4)] = 100
+    population: Annotated[int, about("routes per generation", ge=4, le=100_000)] = 100
     scale_factor: Annotated[
         tuple[Annotated[float, Meta(gt=0.0, le=2.0)], Annotated[float, Meta(gt=0.0, le=2.0)]],
         INTERVAL,
@@ -386,13 +386,14 @@ class RoutePlannerConfig(Declared):
     ] = (0.2, 0.8)
     crossover_rate: Annotated[float, about("CR", ge=0.0, le=1.0)] = 0.2
     generations: Annotated[
-        int, about("at most this many generations in all (the paper gives no limit)", ge=1)
+        int, about("at most this many generations in all (the paper gives no limit)", ge=1, le=100_000)
     ] = 200
     patience: Annotated[
-        int, about("after this many generations without improvement: restart, or stop", ge=1)
+        int, about("after this many generations without improvement: restart, or stop", ge=1, le=100_000)
     ] = 15
     restarts: Annotated[
-        int, about("restarts on stagnation: a new random population but for the best individual", ge=0)
+        int,
+        about("restarts on stagnation: a new random population but for the best individual", ge=0, le=1000),
     ] = 3
     greed: Annotated[
         float,
@@ -406,7 +407,9 @@ class RoutePlannerConfig(Declared):
         bool, about("the decoder offers only steps from which the goal can still be reached in time")
     ] = True
     polish: Annotated[bool, about("local search on the best final routes")] = True
-    polish_top: Annotated[int, about("how many of the best distinct final routes are polished", ge=1)] = 2
+    polish_top: Annotated[
+        int, about("how many of the best distinct final routes are polished", ge=1, le=1000)
+    ] = 2
     objective: Annotated[
         Literal["weight", "paper-cost"],
         about("`weight`: most weight within the budget (eq. 16-17); `paper-cost`: eq. 22-23"),
@@ -422,7 +425,7 @@ class PathPlannerConfig(Declared):
     """`[path_planner]`: Firefly optimisation (sections 3.1, 3.3), the paper's parameters."""
 
     control_points: Annotated[int, about("B-spline control points", ge=1, le=50)] = 5
-    population: Annotated[int, about("fireflies", ge=2)] = 100
+    population: Annotated[int, about("fireflies", ge=2, le=10_000)] = 100
     beta0: Annotated[float, about("attraction at distance 0", ge=0.0)] = 2.0
     gamma: Annotated[float, about("light absorption", ge=0.0)] = 1.0
     damping: Annotated[
@@ -431,7 +434,7 @@ class PathPlannerConfig(Declared):
         about("kappa: randomness decay per iteration, within (0, 1]"),
     ] = (0.95, 0.97)
     alpha0: Annotated[float, about("initial randomness", ge=0.0)] = 0.4
-    iterations: Annotated[int, about("at most this many iterations", ge=1)] = 100
+    iterations: Annotated[int, about("at most this many iterations", ge=1, le=10_000)] = 100
     grid_seed_cell_m: Annotated[
         float,
         about(

@@ -1,0 +1,84 @@
+"""Any payload may arrive: 1,000 fuzzed payloads to every queryable, through the router, and
+garbage on the recorder's topics. Every payload gets a decodable error or a valid reply within a
+second, no service restarts, and a good request is served after (real processes on loopback).
+
+The payloads, from one seeded generator: random bytes; random msgpack (nested values of every
+kind, non-finite floats, deep nesting), bare or in a right envelope; and a good request of the
+queryable with one field mutated (wrong type, NaN, infinity, negative, huge, empty, missing,
+deeply nested). ``benchmarks/fuzz.py`` runs the same at 10,000 per queryable.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auv_mission.common.bus import QUERIES, Bus, BusOptions, key
+from auv_mission.common.messages import Message, encode
+from auv_mission.fuzz import GOOD, ask, fuzz
+from auv_mission.recording import UNDECODABLE, read_recording
+from auv_mission.supervisor import Supervisor, free_endpoint
+
+pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
+
+ROOT = Path(__file__).resolve().parents[2]
+VEHICLE = "fuzz"
+PER_QUERYABLE = 1000
+SLOWEST_S = 1.0
+
+
+@pytest.fixture(scope="module")
+def services(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Supervisor]:
+    out = tmp_path_factory.mktemp("fuzz")
+    recorder = ["--out", str(out / "bus.mcap"), "--mission", "fuzz", "--vehicle", VEHICLE]
+    own = Supervisor(free_endpoint(), log_dir=out / "logs", recorder_args=recorder)
+    try:
+        own.start()
+        own.wait_ready(60.0)
+        yield own
+    finally:
+        own.stop()
+
+
+@pytest.mark.parametrize(("service", "topic"), list(QUERIES), ids=lambda s: str(s))
+def test_every_fuzzed_payload_gets_an_error_or_a_valid_reply_in_time(
+    services: Supervisor, service: str, topic: str
+) -> None:
+    with Bus(BusOptions(connect=(services.endpoint,), vehicle=VEHICLE)) as bus:
+        tally = fuzz(bus, VEHICLE, service, topic, PER_QUERYABLE)
+        load = Message("world.load", GOOD[("world", "load")])
+        request = Message(QUERIES[(service, topic)][0], GOOD[(service, topic)], 100.0)
+        deadline = time.monotonic() + 120.0  # a fuzzed start may have set a mission flying
+        ask(bus, key(VEHICLE, "world", "load"), encode(load))
+        after, _ = ask(bus, key(VEHICLE, service, topic), encode(request))
+        while service == "vehicle" and after.type == "error" and time.monotonic() < deadline:
+            time.sleep(0.5)
+            after, _ = ask(bus, key(VEHICLE, service, topic), encode(request))
+    assert after.type == QUERIES[(service, topic)][1], after
+    assert tally.payloads == tally.errors + tally.valid == PER_QUERYABLE, tally
+    assert tally.errors >= PER_QUERYABLE // 2, tally
+    assert tally.slowest_s < SLOWEST_S, tally
+    assert all(child.restarts == 0 for child in services.children), [
+        (c.name, c.restarts) for c in services.children
+    ]
+
+
+def test_garbage_on_the_recorders_topics_is_recorded_not_fatal(services: Supervisor) -> None:
+    rng = np.random.default_rng(5)
+    with Bus(BusOptions(connect=(services.endpoint,), vehicle=VEHICLE)) as bus:
+        for i in range(PER_QUERYABLE):
+            topic = ("vehicle/state", "vehicle/events", "world/contacts", "x/y")[i % 4]
+            bus.publish_bytes(f"auv/{VEHICLE}/{topic}", rng.bytes(int(rng.integers(0, 64))))
+        bus.publish(
+            f"auv/{VEHICLE}/vehicle/summary", Message("mission.summary", {"mission": "m", "summary": {}})
+        )
+        time.sleep(2.5)  # the recorder flushes every second
+    assert services.child("recorder").restarts == 0
+    recording = read_recording(Path(services.recorder_args[1]) if services.recorder_args else Path())
+    types = {m.type for m in recording.messages}
+    assert UNDECODABLE in types
+    assert "mission.summary" in types
