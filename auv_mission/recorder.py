@@ -11,6 +11,7 @@ libraries and the git commit; the scenario file itself is an attachment.
 from __future__ import annotations
 
 import importlib.metadata
+import os
 import platform
 import subprocess
 import threading
@@ -18,9 +19,12 @@ import time
 from pathlib import Path
 
 from auv_mission.common.bus import PREFIX, Bus, BusOptions
-from auv_mission.recording import McapRecorder
+from auv_mission.recording import McapRecorder, piece_path
+from auv_mission.supervisor import RESTARTS_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
+FLUSH_S = 0.25
+"""The recorder ends its chunk this often: a SIGKILL loses at most this much of what it had."""
 
 
 def commit() -> str:
@@ -57,7 +61,15 @@ def main(
     mission: str = "",
 ) -> int:
     """Record ``auv/**`` into ``out`` until ``stop`` is set: the file is opened first and finished
-    last, after the session is closed, so no message arrives once it is finished."""
+    last, after the session is closed, so no message arrives once it is finished.
+
+    A recorder its supervisor started again (``AUV_MISSION_RESTARTS`` > 0) writes the next piece,
+    ``out`` with ``.N`` before its suffix, and leaves what its predecessor recorded as it is:
+    :func:`auv_mission.recording.read_recording` joins the pieces.
+    """
+    restarts = os.environ.get(RESTARTS_ENV, "0")
+    piece = int(restarts) if restarts.isdigit() else 0
+    out = piece_path(out, piece)
     out.parent.mkdir(parents=True, exist_ok=True)
     scenario_text = scenario_file.read_bytes() if scenario_file is not None else b""
     metadata = {
@@ -67,11 +79,12 @@ def main(
             "seed": "" if seed is None else str(seed),
             "vehicle": options.vehicle,
             "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "piece": str(piece),
         },
         "versions": {**versions(), "commit": commit()},
     }
     attachments = [("scenario.toml", "application/toml", scenario_text)]
-    with McapRecorder(out, metadata, attachments) as recorder, Bus(options) as bus:
+    with McapRecorder(out, metadata, attachments, flush_interval_s=FLUSH_S) as recorder, Bus(options) as bus:
         record = bus.subscribe(
             f"{PREFIX}/**", lambda key, payload: recorder.write(key, payload, time.time_ns())
         )

@@ -305,8 +305,39 @@ class _Accumulator:
             self.footer = True
 
 
+def piece_path(path: Path, piece: int) -> Path:
+    """The file of piece ``piece`` of the recording ``path``: ``mission.mcap``, ``mission.1.mcap``, ..."""
+    return path if piece == 0 else path.with_name(f"{path.stem}.{piece}{path.suffix}")
+
+
+def pieces_of(path: Path) -> list[Path]:
+    """The files of the recording ``path``: it, then each piece a restarted recorder wrote after it."""
+    found = [path]
+    while piece_path(path, len(found)).is_file():
+        found.append(piece_path(path, len(found)))
+    return found
+
+
 def read_recording(path: Path) -> Recording:
-    """The recording in the MCAP file ``path``, complete or cut short by a crash.
+    """The recording ``path``, joined with the pieces a restarted recorder wrote after it
+    (:func:`pieces_of`): the messages of every piece in order, the metadata and attachments of the
+    first. ``complete`` when the last piece is; ``warning`` names each piece cut short."""
+    parts = [read_piece(p) for p in pieces_of(Path(path))]
+    if len(parts) == 1:
+        return parts[0]
+    warnings = [p.warning for p in parts if p.warning]
+    joined = f"{path}: joined {len(parts)} pieces written by a restarted recorder"
+    return Recording(
+        [m for p in parts for m in p.messages],
+        parts[0].metadata,
+        parts[0].attachments,
+        parts[-1].complete,
+        "; ".join([joined, *warnings]) if not parts[-1].complete or warnings else "",
+    )
+
+
+def read_piece(path: Path) -> Recording:
+    """The recording in the one MCAP file ``path``, complete or cut short by a crash.
 
     The file is read front to back without its summary (``mcap.stream_reader.StreamReader``, the
     record iterator under ``NonSeekingReader``, used directly because a ``NonSeekingReader``

@@ -25,6 +25,7 @@ from auv_mission.common.messages import Message, MissionStart, decode
 from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.common.validation import InputError
+from auv_mission.recording import pieces_of
 from auv_mission.supervisor import Child, Supervisor, endpoint_reachable, read_pid_file, serve_command
 
 MISSION_TIMEOUT_S = 1800.0
@@ -83,7 +84,7 @@ def run_mission(
     """
     scenario = load_scenario(scenario_file, seed)  # bad input stops here, before anything starts
     text = scenario_file.read_text() if scenario_file is not None else ""
-    out.mkdir(parents=True, exist_ok=True)
+    _fresh(out)
     mission = f"{scenario.name}-{scenario.seed}-{time.strftime('%Y%m%dT%H%M%S')}"
     recorder_args = ["--out", str(out / "mission.mcap"), "--mission", mission, "--seed", str(scenario.seed)]
     if scenario_file is not None:
@@ -131,6 +132,14 @@ def run_mission(
     if figure:
         _figure(out / "mission.mcap", out / "mission.png")
     return summary
+
+
+def _fresh(out: Path) -> None:
+    """The output folder, without the pieces of an earlier run's recording (this run's recording
+    is ``mission.mcap`` joined with the pieces its recorder writes if it is restarted)."""
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in pieces_of(out / "mission.mcap")[1:]:
+        stale.unlink()
 
 
 def _wait_for_recording(path: Path, mission: str, timeout_s: float = 10.0) -> bool:

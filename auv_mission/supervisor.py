@@ -35,6 +35,8 @@ GRACE_S = 5.0
 SUPERVISOR_ENV = "AUV_MISSION_SUPERVISOR_PID"
 """Set in each child's environment: the pid of the supervisor that started it."""
 ORPHAN_CHECK_S = 0.5
+RESTARTS_ENV = "AUV_MISSION_RESTARTS"
+"""Set in each child's environment: how many times the supervisor has started it again."""
 RESTART_FIRST_S = 0.5
 RESTART_MAX_S = 30.0
 STABLE_S = 30.0
@@ -124,7 +126,9 @@ class Child:
         self.close_log()  # a restarted child writes on in the same log
         self.log.parent.mkdir(parents=True, exist_ok=True)
         self._log_file = self.log.open("ab")
-        env = {**os.environ, SUPERVISOR_ENV: str(os.getpid())}  # the child exits when this process is gone
+        # The child exits when this process is gone; a restarted one knows it is (the recorder
+        # then writes a new piece of its recording).
+        env = {**os.environ, SUPERVISOR_ENV: str(os.getpid()), RESTARTS_ENV: str(self.restarts)}
         self.process = subprocess.Popen(
             self.command, stdout=self._log_file, stderr=subprocess.STDOUT, start_new_session=True, env=env
         )

@@ -12,15 +12,25 @@ import subprocess
 import sys
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from auv_mission import replay
 from auv_mission.common.bus import SERVICES, Bus, BusOptions, key
-from auv_mission.common.messages import decode
+from auv_mission.common.messages import Message, decode
+from auv_mission.recording import pieces_of, read_recording
 from auv_mission.run import run_mission
-from auv_mission.supervisor import Supervisor, endpoint_reachable, free_endpoint, read_pid_file
+from auv_mission.supervisor import (
+    Child,
+    Supervisor,
+    endpoint_reachable,
+    free_endpoint,
+    read_pid_file,
+    serve_command,
+)
 
 pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
 
@@ -141,3 +151,54 @@ def test_no_child_outlives_a_supervisor_that_was_killed(tmp_path: Path) -> None:
         up.wait(timeout=10.0)
     assert len(children) == len(SERVICES)
     assert all(gone(pid, 10.0) for pid in children), "a child outlived its supervisor"
+
+
+def test_a_recorder_killed_mid_mission_writes_a_new_piece_and_replay_joins_them(tmp_path: Path) -> None:
+    """Before: the restarted recorder wrote mission.mcap anew; the first part of the mission was gone.
+
+    A second recorder that nobody kills records the same bus: what the joined pieces lack of it is
+    what the kill lost (its span is printed: ``pytest -s``)."""
+    out = tmp_path / "mission.mcap"
+    own = Supervisor(
+        free_endpoint(), log_dir=tmp_path / "logs", recorder_args=["--out", str(out), "--mission", "m"]
+    )
+    reference = Child(
+        "recorder",
+        serve_command("recorder", own.endpoint, ["--out", str(tmp_path / "ref.mcap")]),
+        tmp_path / "ref.log",
+    )
+    try:
+        own.start()
+        reference.start()
+        own.wait_ready(60.0)
+        with Bus(BusOptions(connect=(own.endpoint,))) as bus:
+            deadline = time.monotonic() + 30.0
+            while sum(n.startswith("recorder/") for n in bus.instances()) < 2 and time.monotonic() < deadline:
+                time.sleep(0.1)
+            states = first_state(bus)
+            summaries: queue.Queue[bytes] = queue.Queue()
+            bus.subscribe(key("auv1", "vehicle", "summary"), lambda k, p: summaries.put(p))
+            time.sleep(0.3)
+            bus.query(
+                key("auv1", "vehicle", "start"), Message("mission.start", {"scenario_toml": "", "seed": 1})
+            )
+            decode(states.get(timeout=60.0))
+            recorder = own.child("recorder")
+            assert recorder.process is not None
+            os.kill(recorder.process.pid, signal.SIGKILL)
+            assert decode(summaries.get(timeout=120.0)).type == "mission.summary"
+            time.sleep(2.5)  # both recorders flush every second
+    finally:
+        own.stop()
+        reference.stop()
+    assert [p.name for p in pieces_of(out)] == ["mission.mcap", "mission.1.mcap"]
+    joined, whole = read_recording(out), read_recording(tmp_path / "ref.mcap")
+    assert joined.complete
+    types = {m.type for m in joined.messages}
+    assert {"world.map", "world.truth", "route.reply", "mission.summary"} <= types  # before and after
+    assert replay.mission_summary(joined)["outcome"] == "goal"
+    kept = Counter((m.key, m.payload) for m in joined.messages)
+    lost = [m for m in whole.messages if kept[(m.key, m.payload)] == 0 or kept.subtract([(m.key, m.payload)])]
+    span_s = (max(m.log_time_ns for m in lost) - min(m.log_time_ns for m in lost)) / 1e9 if lost else 0.0
+    print(f"recorder killed: {len(lost)} of {len(whole.messages)} messages lost, over {span_s:.2f} s")
+    assert span_s < 3.0  # measured here: 0.84-0.95 s (a flush every 0.25 s, the restart 0.5 s after)
