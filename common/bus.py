@@ -179,9 +179,18 @@ class Bus:
             self.session.close()
 
     @contextlib.contextmanager
-    def declared(self, service: str, handlers: Handlers, drain_s: float = DRAIN_S) -> Iterator[None]:
+    def declared(
+        self, service: str, handlers: Handlers, drain_s: float = DRAIN_S, exclusive: bool = False
+    ) -> Iterator[None]:
         """A service's active phase (module docstring): ``auv/*/<service>/<topic>`` served by each
-        handler and the service announced; undeclared and drained on exit."""
+        handler and the service announced; undeclared and drained on exit.
+
+        ``exclusive``: a service that holds state (the world, the vehicle) refuses to start, with a
+        :class:`BusError` naming the other, while another process of it is announced on the bus:
+        two would answer the same queries from different states.
+        """
+        if exclusive and (others := sorted(n for n in self.instances() if n.partition("/")[0] == service)):
+            raise BusError(f"{service}: another process serves this bus already ({', '.join(others)})")
         with contextlib.ExitStack() as active:
             for topic, (handler, expect) in handlers.items():
                 active.enter_context(self.serve(key("*", service, topic), handler, expect))

@@ -245,7 +245,7 @@ def main(options: BusOptions, stop: threading.Event) -> int:
     (every mission in flight stops and publishes its summary), undeclare, close."""
     with Bus(options) as bus:
         service = VehicleService(bus)  # configure
-        with bus.declared(SERVICE, service.handlers()):  # declare ``start``, then announce
+        with bus.declared(SERVICE, service.handlers(), exclusive=True):  # declare ``start``, then announce
             stop.wait()  # active
         service.stop_missions(DRAIN_S)  # drain: the missions end while their session is still open
     return 0

@@ -188,6 +188,6 @@ def main(options: BusOptions, stop: threading.Event) -> int:
     undeclare, close."""
     with Bus(options) as bus:
         service = WorldService(publish=bus.publish)  # configure: no world until a vehicle loads one
-        with bus.declared(SERVICE, handlers(service)):  # declare every topic, then announce
+        with bus.declared(SERVICE, handlers(service), exclusive=True):  # declare every topic, then announce
             stop.wait()  # active
     return 0  # token and queryables undeclared, answers under way drained, session closed

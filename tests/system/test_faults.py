@@ -202,3 +202,33 @@ def test_a_recorder_killed_mid_mission_writes_a_new_piece_and_replay_joins_them(
     span_s = (max(m.log_time_ns for m in lost) - min(m.log_time_ns for m in lost)) / 1e9 if lost else 0.0
     print(f"recorder killed: {len(lost)} of {len(whole.messages)} messages lost, over {span_s:.2f} s")
     assert span_s < 3.0  # measured here: 0.84-0.95 s (a flush every 0.25 s, the restart 0.5 s after)
+
+
+@pytest.mark.parametrize("name", ["world", "vehicle"])
+def test_a_second_stateful_service_on_the_bus_is_refused_not_raced(name: str, tmp_path: Path) -> None:
+    """Before: two worlds (or vehicles) answered the same queries from different states; planners
+    may run side by side (they hold none)."""
+    own = Supervisor(free_endpoint(), log_dir=tmp_path / "logs")
+    try:
+        own.start()
+        own.wait_ready(60.0)
+        second = subprocess.run(
+            [*AUV_MISSION, "serve", name, "--connect", own.endpoint],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        planner = subprocess.Popen([*AUV_MISSION, "serve", "path_planner", "--connect", own.endpoint])
+        try:
+            with Bus(BusOptions(connect=(own.endpoint,))) as bus:
+                deadline = time.monotonic() + 30.0
+                while sum(n.startswith("path_planner/") for n in bus.instances()) < 2:
+                    assert time.monotonic() < deadline, "a second path planner was not allowed"
+                    time.sleep(0.1)
+        finally:
+            planner.send_signal(signal.SIGTERM)
+            planner.wait(timeout=20.0)
+    finally:
+        own.stop()
+    assert second.returncode == 1
+    assert f"{name}: another process serves this bus already ({name}/{name}-" in second.stderr
