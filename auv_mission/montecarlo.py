@@ -210,8 +210,11 @@ def run_study(
     scenario_file: Path | None = None,
     on_mission: Callable[[dict[str, Any]], None] = lambda row: None,
     commands: dict[str, list[str]] | None = None,
+    stop: threading.Event | None = None,
 ) -> list[dict[str, Any]]:
-    """Fly the study (module docstring); returns every row of ``runs.csv`` (old and new)."""
+    """Fly the study (module docstring); returns every row of ``runs.csv`` (old and new).
+
+    ``stop`` set: each job ends after the mission it flies (a resumed study flies the rest)."""
     base = load_scenario(scenario_file)  # bad input stops here
     out.mkdir(parents=True, exist_ok=True)
     runs_csv, edges_csv = out / "runs.csv", out / "edges.csv"
@@ -228,7 +231,7 @@ def run_study(
         supervisor.start()
         try:
             supervisor.wait_ready()
-            while True:
+            while stop is None or not stop.is_set():
                 with queue_lock:
                     if not queue:
                         return

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 from typing import Any
 
-from auv_mission.commands.options import replace_option, replacements
+from auv_mission.commands.options import PROG, replace_option, replacements
 from auv_mission.common.validation import InputError
 
 
@@ -33,11 +34,13 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     from auv_mission.montecarlo import done_seeds, read_rows, run_study
     from auv_mission.study_report import summary_line, write_all
+    from auv_mission.supervisor import until_signalled
 
     for name, value, low in (("--runs", args.runs, 1), ("--jobs", args.jobs, 1), ("--seed", args.seed, 0)):
         if value < low:
             raise InputError(name, value, f"must be >= {low}")
     already = done_seeds(args.out / "runs.csv") & set(range(args.seed, args.seed + args.runs))
+    stop = until_signalled()  # SIGINT/SIGTERM: each job ends after its mission, every process stopped
     started = time.perf_counter()
     with tqdm(total=args.runs, initial=len(already), desc="missions", unit="mission", file=sys.stderr) as bar:
 
@@ -45,9 +48,11 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             bar.update(1)
             bar.set_postfix_str(f"seed {row['seed']}: {row['outcome']}, {row['remaining_s']:.0f} s left")
 
-        rows = run_study(
-            args.runs, args.seed, args.jobs, args.out, args.scenario, progress, replacements(args.replace)
-        )
+        commands = replacements(args.replace)
+        rows = run_study(args.runs, args.seed, args.jobs, args.out, args.scenario, progress, commands, stop)
+    if stop.is_set():
+        print(f"{PROG}: stopped after {len(rows)} missions; the same command flies the rest", file=sys.stderr)
+        return 128 + signal.SIGTERM
     wall = time.perf_counter() - started if not already else None
     edges = [e for e in read_rows(args.out / "edges.csv") if int(e["seed"]) in {int(r["seed"]) for r in rows}]
     from auv_mission.common.scenario_reader import load_scenario

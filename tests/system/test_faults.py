@@ -232,3 +232,51 @@ def test_a_second_stateful_service_on_the_bus_is_refused_not_raced(name: str, tm
         own.stop()
     assert second.returncode == 1
     assert f"{name}: another process serves this bus already ({name}/{name}-" in second.stderr
+
+
+def processes_connected_to(port: str) -> list[int]:
+    """Pids of the processes whose command line connects to ``tcp/127.0.0.1:<port>``."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                argv = (proc / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if f"tcp/127.0.0.1:{port}".encode() in argv and not gone(int(proc.name), 0.0):
+                found.append(int(proc.name))
+    return found
+
+
+def test_sigterm_to_a_study_ends_each_job_after_its_mission_and_stops_every_process(tmp_path: Path) -> None:
+    """Before: SIGTERM killed the study's process and left every job's services running."""
+    out = tmp_path / "study"
+    small = Path(__file__).resolve().parents[2] / "scenarios" / "small.toml"
+    argv = [
+        *AUV_MISSION,
+        "montecarlo",
+        "--runs",
+        "20",
+        "--jobs",
+        "2",
+        "--scenario",
+        str(small),
+        "--out",
+        str(out),
+    ]
+    with subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as study:
+        deadline = time.monotonic() + 120.0
+        while not (out / "runs.csv").is_file() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert (out / "runs.csv").is_file(), "no mission ended"
+        study.send_signal(signal.SIGTERM)
+        assert study.wait(timeout=120.0) == 128 + signal.SIGTERM
+        assert study.stderr is not None
+        assert "the same command flies the rest" in study.stderr.read().decode()
+    ports = [p.name for p in (out / "logs").iterdir()]
+    assert len(ports) == 2
+    for port in ports:
+        assert not endpoint_reachable(f"tcp/127.0.0.1:{port}")
+        assert processes_connected_to(port) == []
+    with (out / "runs.csv").open() as rows:
+        assert 1 <= len(rows.readlines()) - 1 < 20  # the header, then the missions flown
