@@ -21,7 +21,7 @@ from typing import Any
 from tqdm import tqdm
 
 from auv_mission.common.bus import SERVICES, Bus, BusOptions, key
-from auv_mission.common.messages import Message, MissionStart, decode
+from auv_mission.common.messages import Message, MessageError, MissionStart, decode
 from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.common.validation import InputError
@@ -84,18 +84,14 @@ def run_mission(
     """
     scenario = load_scenario(scenario_file, seed)  # bad input stops here, before anything starts
     text = scenario_file.read_text() if scenario_file is not None else ""
-    _fresh(out)
     mission = f"{scenario.name}-{scenario.seed}-{time.strftime('%Y%m%dT%H%M%S')}"
     recorder_args = ["--out", str(out / "mission.mcap"), "--mission", mission, "--seed", str(scenario.seed)]
     if scenario_file is not None:
         recorder_args += ["--scenario", str(scenario_file)]
+    own = _own_supervisor(endpoint, out, recorder_args, commands or {})  # refusals before any change
+    _fresh(out)
     started = time.perf_counter()
-    own: Supervisor | None = None
     extra: Child | None = None
-    if read_pid_file(endpoint) is None and not endpoint_reachable(endpoint):
-        own = Supervisor(endpoint, log_dir=out / "logs", recorder_args=recorder_args, commands=commands or {})
-    elif commands:
-        raise InputError("--replace", sorted(commands)[0], f"a supervisor already serves {endpoint}")
     bus: Bus | None = None
     try:
         if own is not None:
@@ -105,6 +101,8 @@ def run_mission(
             command = serve_command("recorder", endpoint, recorder_args)
             extra = Child("recorder", command, out / "logs" / "recorder.log")
             extra.start()
+        if own is not None:
+            own.wait_ready()  # its state file says so from then on
         bus.wait_for({*SERVICES, "recorder"})
         ready_s = time.perf_counter() - started
         try:
@@ -132,6 +130,26 @@ def run_mission(
     if figure:
         _figure(out / "mission.mcap", out / "mission.png")
     return summary
+
+
+def _own_supervisor(
+    endpoint: str, out: Path, recorder_args: list[str], commands: dict[str, list[str]]
+) -> Supervisor | None:
+    """The supervisor this run starts (with the recorder), or ``None`` to use the services that
+    ``up`` (or a deployment's router) serves at ``endpoint``; refused while another ``run``'s
+    mission flies there, and ``--replace`` only with a supervisor of its own."""
+    state = read_pid_file(endpoint)
+    if state is not None and state.get("kind") == "run":
+        problem = (
+            f"another auv-mission run (pid {state['pid']}) flies a mission there: give another --endpoint"
+        )
+        raise InputError("--endpoint", endpoint, problem)
+    if state is None and not endpoint_reachable(endpoint):
+        logs = out / "logs"
+        return Supervisor(endpoint, log_dir=logs, recorder_args=recorder_args, commands=commands, kind="run")
+    if commands:
+        raise InputError("--replace", sorted(commands)[0], f"a supervisor already serves {endpoint}")
+    return None
 
 
 def _fresh(out: Path) -> None:
@@ -209,7 +227,10 @@ def _follow(
                 _, payload = inbox.get(timeout=1.0)
             except queue.Empty:
                 continue
-            message = decode(payload)
+            try:
+                message = decode(payload)
+            except MessageError:  # garbage on the vehicle's topics is not the mission's
+                continue
             if message.body.get("mission") != mission:
                 continue
             if message.type == "vehicle.state":

@@ -182,7 +182,12 @@ class Supervisor:
     itself under its name); ``{endpoint}`` in an argument is replaced by the router's endpoint."""
     on_restart: Callable[[str, int, float], None] = lambda name, code, delay_s: None
     """Called with the child's name, its exit code and the delay before it starts again."""
+    kind: str = ""
+    """Who runs it (``up``, ``run``): given, the supervisor keeps the endpoint's state file
+    (:func:`pid_file`) while it runs, rewritten when a child starts again, removed on stop."""
     children: list[Child] = field(default_factory=list)
+    ready: bool = False
+    """Every child announced itself (:meth:`wait_ready`)."""
     bus: Bus | None = None
     _stopping: threading.Event = field(default_factory=threading.Event)
     _watcher: threading.Thread | None = None
@@ -206,6 +211,7 @@ class Supervisor:
             child = Child(name, command, log_dir / f"{name}.log")
             child.start()
             self.children.append(child)
+        self._write_state()
         self._watcher = threading.Thread(target=self._watch, name="supervisor-watch")
         self._watcher.start()
 
@@ -224,6 +230,7 @@ class Supervisor:
                 elif now >= child.restart_at:
                     child.restarts += 1
                     child.start()
+                    self._write_state()
 
     def alive(self) -> list[str]:
         """The services whose liveliness token is up."""
@@ -234,6 +241,8 @@ class Supervisor:
         if self.bus is None:
             raise RuntimeError("the supervisor is not started")
         self.bus.wait_for({c.name for c in self.children}, timeout_s)
+        self.ready = True
+        self._write_state()
 
     def child(self, name: str) -> Child:
         return next(c for c in self.children if c.name == name)
@@ -251,10 +260,18 @@ class Supervisor:
         if self.bus is not None:
             self.bus.close()
             self.bus = None
+        if self.kind:
+            pid_file(self.endpoint).unlink(missing_ok=True)
+
+    def _write_state(self) -> None:
+        if self.kind:
+            pid_file(self.endpoint).write_text(json.dumps(self.status()))
 
     def status(self) -> dict[str, Any]:
         return {
             "endpoint": self.endpoint,
+            "kind": self.kind,
+            "ready": self.ready,
             "pid": os.getpid(),
             "children": {
                 c.name: {"pid": c.process.pid if c.process else None, "restarts": c.restarts}
@@ -263,24 +280,44 @@ class Supervisor:
         }
 
 
-def write_pid_file(supervisor: Supervisor) -> Path:
-    path = pid_file(supervisor.endpoint)
-    path.write_text(json.dumps(supervisor.status()))
-    return path
+def read_state(endpoint: str) -> tuple[dict[str, Any] | None, bool]:
+    """The endpoint's state file (``None``: there is none) and whether its supervisor still runs."""
+    try:
+        data = json.loads(pid_file(endpoint).read_text())
+    except (OSError, ValueError):
+        return None, False
+    if not isinstance(data, dict):
+        return None, False
+    try:
+        os.kill(int(data["pid"]), 0)
+    except (OSError, KeyError, ValueError, TypeError):
+        return data, False
+    return data, True
 
 
 def read_pid_file(endpoint: str) -> dict[str, Any] | None:
-    path = pid_file(endpoint)
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    try:
-        os.kill(int(data["pid"]), 0)
-    except (OSError, KeyError, ValueError):
-        path.unlink(missing_ok=True)  # a stale file of a supervisor that is gone
-        return None
-    return dict(data)
+    """The state of the supervisor that runs on ``endpoint``, or ``None`` (a stale file of one that
+    is gone is removed)."""
+    state, live = read_state(endpoint)
+    if state is not None and not live:
+        pid_file(endpoint).unlink(missing_ok=True)
+    return state if live else None
+
+
+def left_behind(endpoint: str, state: dict[str, Any]) -> list[int]:
+    """The children a dead supervisor's state names that still run connected to ``endpoint``."""
+    found = []
+    for child in state.get("children", {}).values():
+        pid = child.get("pid") if isinstance(child, dict) else None
+        if not isinstance(pid, int):
+            continue
+        try:
+            argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if endpoint.encode() in argv:  # the pid was not reused by something else
+            found.append(pid)
+    return found
 
 
 def until_signalled() -> threading.Event:
@@ -293,8 +330,11 @@ def until_signalled() -> threading.Event:
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
-    supervisor = os.environ.get(SUPERVISOR_ENV)
-    if supervisor is not None and supervisor.isdigit() and int(supervisor) == os.getppid():
+    supervisor = os.environ.get(SUPERVISOR_ENV, "")
+    if supervisor.isdigit() and not _running(int(supervisor)):
+        print(f"the supervisor (pid {supervisor}) is gone already: stopping", file=sys.stderr)
+        stop.set()
+    elif supervisor.isdigit() and int(supervisor) == os.getppid():
 
         def watch() -> None:  # ends with the service: it stops once ``stop`` is set
             while not stop.wait(ORPHAN_CHECK_S):
@@ -304,3 +344,13 @@ def until_signalled() -> threading.Event:
 
         threading.Thread(target=watch, name="supervisor-watch").start()
     return stop
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it runs, as another user
+        return True
+    return True

@@ -95,7 +95,6 @@ def cmd_up(args: argparse.Namespace) -> int:
         pid_file,
         read_pid_file,
         until_signalled,
-        write_pid_file,
     )
 
     commands = replacements(args.replace)
@@ -114,7 +113,7 @@ def cmd_up(args: argparse.Namespace) -> int:
             command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
         )
         deadline = time.monotonic() + 60.0
-        while read_pid_file(args.endpoint) is None:
+        while not (read_pid_file(args.endpoint) or {}).get("ready"):
             if time.monotonic() > deadline:
                 print(f"{PROG}: error: the supervisor did not come up within 60 s", file=sys.stderr)
                 return 1
@@ -126,36 +125,48 @@ def cmd_up(args: argparse.Namespace) -> int:
     def restarting(name: str, code: int, delay_s: float) -> None:
         print(f"{PROG}: {name} exited ({code}), restarting in {delay_s:g} s", file=sys.stderr)
 
-    supervisor = Supervisor(args.endpoint, log_dir=log_dir, commands=commands, on_restart=restarting)
+    supervisor = Supervisor(
+        args.endpoint, log_dir=log_dir, commands=commands, on_restart=restarting, kind="up"
+    )
     try:
         supervisor.start()
         supervisor.wait_ready()
-        write_pid_file(supervisor)
         alive = ", ".join(supervisor.alive())
         print(f"supervisor up on {args.endpoint}: {alive}; logs in {log_dir}", file=sys.stderr)
         stop.wait()
     finally:
         supervisor.stop()
-        pid_file(args.endpoint).unlink(missing_ok=True)
     return 0
 
 
 def cmd_down(args: argparse.Namespace) -> int:
+    """Stop the supervisor of the endpoint (``up``'s, or a ``run``'s); after a crash, stop what
+    its state file says it left running."""
     import signal
     import time
 
-    from auv_mission.supervisor import read_pid_file
+    from auv_mission.supervisor import left_behind, pid_file, read_pid_file, read_state
 
-    status = read_pid_file(args.endpoint)
-    if status is None:
+    state, live = read_state(args.endpoint)
+    if state is not None and not live:
+        left = left_behind(args.endpoint, state)
+        for pid in left:
+            os.kill(pid, signal.SIGTERM)
+        pid_file(args.endpoint).unlink(missing_ok=True)
+        print(
+            f"the supervisor on {args.endpoint} had died: stopped {len(left)} processes it left",
+            file=sys.stderr,
+        )
+        return 0
+    if state is None:
         print(f"no supervisor runs on {args.endpoint}", file=sys.stderr)
         return 0
-    os.kill(int(status["pid"]), signal.SIGTERM)
+    os.kill(int(state["pid"]), signal.SIGTERM)
     deadline = time.monotonic() + 20.0
     while read_pid_file(args.endpoint) is not None and time.monotonic() < deadline:
         time.sleep(0.1)
     if read_pid_file(args.endpoint) is not None:
-        print(f"{PROG}: error: the supervisor (pid {status['pid']}) did not stop", file=sys.stderr)
+        print(f"{PROG}: error: the supervisor (pid {state['pid']}) did not stop", file=sys.stderr)
         return 1
     print(f"supervisor on {args.endpoint} stopped", file=sys.stderr)
     return 0

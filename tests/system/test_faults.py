@@ -28,6 +28,7 @@ from auv_mission.supervisor import (
     Supervisor,
     endpoint_reachable,
     free_endpoint,
+    pid_file,
     read_pid_file,
     serve_command,
 )
@@ -143,7 +144,7 @@ def test_no_child_outlives_a_supervisor_that_was_killed(tmp_path: Path) -> None:
         [*AUV_MISSION, "up", "--endpoint", endpoint], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env
     ) as up:
         deadline = time.monotonic() + 60.0
-        while (status := read_pid_file(endpoint)) is None and time.monotonic() < deadline:
+        while not ((status := read_pid_file(endpoint)) or {}).get("ready") and time.monotonic() < deadline:
             time.sleep(0.1)
         assert status is not None, "the supervisor did not come up"
         children = [int(c["pid"]) for c in status["children"].values()]
@@ -280,3 +281,60 @@ def test_sigterm_to_a_study_ends_each_job_after_its_mission_and_stops_every_proc
         assert processes_connected_to(port) == []
     with (out / "runs.csv").open() as rows:
         assert 1 <= len(rows.readlines()) - 1 < 20  # the header, then the missions flown
+
+
+def test_run_and_down_share_the_endpoints_state_file(tmp_path: Path) -> None:
+    """A second run on a running run's endpoint refuses with the reason; down stops that run."""
+    endpoint = free_endpoint()
+    first_argv = [*AUV_MISSION, "run", "--out", str(tmp_path / "first"), "--endpoint", endpoint, "--quiet"]
+    with subprocess.Popen(first_argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as first:
+        deadline = time.monotonic() + 60.0
+        while not ((state := read_pid_file(endpoint)) or {}).get("ready") and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert state is not None
+        assert state["kind"] == "run"
+        assert state["pid"] == first.pid
+        second = subprocess.run(
+            [*AUV_MISSION, "run", "--out", str(tmp_path / "second"), "--endpoint", endpoint],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert second.returncode == 2
+        assert f"another auv-mission run (pid {first.pid}) flies a mission there" in second.stderr
+        assert not (tmp_path / "second").exists()
+        down = subprocess.run(
+            [*AUV_MISSION, "down", "--endpoint", endpoint], capture_output=True, text=True, timeout=60
+        )
+        assert down.returncode == 0, down.stderr
+        assert first.wait(timeout=30.0) == 128 + signal.SIGTERM
+    assert read_pid_file(endpoint) is None
+    assert not endpoint_reachable(endpoint)
+
+
+def test_down_after_a_crash_stops_what_the_dead_supervisor_left(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    endpoint = free_endpoint()
+    left = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)", "--connect", endpoint])
+    try:
+        dead = subprocess.run(
+            [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+        )
+        state = {
+            "endpoint": endpoint,
+            "kind": "up",
+            "pid": int(dead.stdout),
+            "children": {"world": {"pid": left.pid}},
+        }
+        pid_file(endpoint).write_text(json.dumps(state))
+        down = subprocess.run(
+            [*AUV_MISSION, "down", "--endpoint", endpoint], capture_output=True, text=True, timeout=60
+        )
+        assert down.returncode == 0, down.stderr
+        assert "had died: stopped 1 processes it left" in down.stderr
+        assert left.wait(timeout=10.0) == -signal.SIGTERM
+        assert not pid_file(endpoint).exists()
+    finally:
+        if left.poll() is None:
+            left.kill()

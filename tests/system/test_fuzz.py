@@ -10,6 +10,7 @@ deeply nested). ``benchmarks/fuzz.py`` runs the same at 10,000 per queryable.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,6 +22,7 @@ from auv_mission.common.bus import QUERIES, Bus, BusOptions, key
 from auv_mission.common.messages import Message, encode
 from auv_mission.fuzz import GOOD, ask, fuzz
 from auv_mission.recording import UNDECODABLE, read_recording
+from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, free_endpoint
 
 pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
@@ -82,3 +84,27 @@ def test_garbage_on_the_recorders_topics_is_recorded_not_fatal(services: Supervi
     types = {m.type for m in recording.messages}
     assert UNDECODABLE in types
     assert "mission.summary" in types
+
+
+def test_garbage_on_the_vehicles_topics_does_not_stop_a_run_following_its_mission(
+    services: Supervisor, tmp_path: Path
+) -> None:
+    """``run`` subscribes to the vehicle's state, events and summary: garbage there is skipped."""
+    small = ROOT / "scenarios" / "small.toml"
+    done = threading.Event()
+
+    def garbage() -> None:
+        rng = np.random.default_rng(11)
+        with Bus(BusOptions(connect=(services.endpoint,))) as bus:
+            while not done.wait(0.01):
+                topic = ("state", "events", "summary")[int(rng.integers(3))]
+                bus.publish_bytes(f"auv/auv1/vehicle/{topic}", rng.bytes(int(rng.integers(0, 64))))
+
+    sender = threading.Thread(target=garbage)
+    sender.start()
+    try:
+        summary = run_mission(small, 7, tmp_path, services.endpoint, show_progress=False, figure=False)
+    finally:
+        done.set()
+        sender.join()
+    assert summary["success"] is True, summary.get("error")
