@@ -59,15 +59,17 @@ def first_state(bus: Bus, vehicle: str = "auv1") -> queue.Queue[bytes]:
     return states
 
 
-def test_a_world_service_killed_mid_mission_is_restarted_and_the_mission_succeeds(tmp_path: Path) -> None:
-    """Before: restarted empty, the next ping failed with "no world loaded" and so did the mission."""
+def kill_mid_mission(name: str, tmp_path: Path) -> tuple[dict[str, Any], Supervisor, float]:
+    """Fly the paper's mission through a supervisor of its own and SIGKILL service ``name`` at
+    the vehicle's first state; the summary, the (stopped) supervisor, and the seconds from the
+    kill to the end of ``run_mission``."""
     own = Supervisor(free_endpoint(), log_dir=tmp_path / "logs")
+    result: list[dict[str, Any]] = []
     try:
         own.start()
         own.wait_ready(60.0)
         with Bus(BusOptions(connect=(own.endpoint,))) as bus:
             states = first_state(bus)
-            result: list[dict[str, Any]] = []
             flying = threading.Thread(
                 target=lambda: result.append(
                     run_mission(None, 1, tmp_path / "out", own.endpoint, show_progress=False)
@@ -75,50 +77,33 @@ def test_a_world_service_killed_mid_mission_is_restarted_and_the_mission_succeed
             )
             flying.start()
             decode(states.get(timeout=60.0))
-            world = own.child("world")
-            assert world.process is not None
-            os.kill(world.process.pid, signal.SIGKILL)
+            victim = own.child(name).process
+            assert victim is not None
+            os.kill(victim.pid, signal.SIGKILL)
+            killed = time.monotonic()
             flying.join(timeout=120.0)
-        assert result, "run_mission did not return"
-        summary = result[0]
-        assert summary["success"] is True, (summary["outcome"], summary.get("error"))
-        assert own.child("world").restarts >= 1
-        log = (tmp_path / "logs" / "vehicle.log").read_text()
-        assert "lost its world; loading it again" in log
+            ended_s = time.monotonic() - killed
     finally:
         own.stop()
+    assert result, "run_mission did not return"
+    return result[0], own, ended_s
+
+
+def test_a_world_service_killed_mid_mission_is_restarted_and_the_mission_succeeds(tmp_path: Path) -> None:
+    """Before: restarted empty, the next ping failed with "no world loaded" and so did the mission."""
+    summary, own, _ = kill_mid_mission("world", tmp_path)
+    assert summary["success"] is True, (summary["outcome"], summary.get("error"))
+    assert own.child("world").restarts >= 1
+    assert "lost its world; loading it again" in (tmp_path / "logs" / "vehicle.log").read_text()
 
 
 def test_a_vehicle_killed_mid_mission_is_reported_within_seconds(tmp_path: Path) -> None:
     """Before: ``run`` waited for a summary that never came (until it was killed itself)."""
-    own = Supervisor(free_endpoint(), log_dir=tmp_path / "logs")
-    try:
-        own.start()
-        own.wait_ready(60.0)
-        with Bus(BusOptions(connect=(own.endpoint,))) as bus:
-            states = first_state(bus)
-            result: list[dict[str, Any]] = []
-            flying = threading.Thread(
-                target=lambda: result.append(
-                    run_mission(None, 1, tmp_path / "out", own.endpoint, show_progress=False)
-                )
-            )
-            flying.start()
-            decode(states.get(timeout=60.0))
-            vehicle = own.child("vehicle")
-            assert vehicle.process is not None
-            os.kill(vehicle.process.pid, signal.SIGKILL)
-            killed = time.monotonic()
-            flying.join(timeout=60.0)
-            reported_s = time.monotonic() - killed
-        assert result, "run_mission did not return"
-        summary = result[0]
-        assert summary["outcome"] == "error"
-        assert "is gone: the mission is lost" in summary["error"]
-        assert reported_s < 10.0
-        assert json.loads((tmp_path / "out" / "summary.json").read_text())["outcome"] == "error"
-    finally:
-        own.stop()
+    summary, _, reported_s = kill_mid_mission("vehicle", tmp_path)
+    assert summary["outcome"] == "error"
+    assert "is gone: the mission is lost" in summary["error"]
+    assert reported_s < 10.0
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["outcome"] == "error"
 
 
 def test_sigterm_to_run_stops_every_process_it_started(tmp_path: Path) -> None:
