@@ -35,6 +35,8 @@ GRACE_S = 5.0
 SUPERVISOR_ENV = "AUV_MISSION_SUPERVISOR_PID"
 """Set in each child's environment: the pid of the supervisor that started it."""
 ORPHAN_CHECK_S = 0.5
+ORPHAN_GRACE_S = 10.0
+"""A child whose supervisor is gone has this long to stop on its own before it is ended."""
 RESTARTS_ENV = "AUV_MISSION_RESTARTS"
 """Set in each child's environment: how many times the supervisor has started it again."""
 RESTART_FIRST_S = 0.5
@@ -341,9 +343,20 @@ def until_signalled() -> threading.Event:
                 if os.getppid() != int(supervisor):
                     print(f"the supervisor (pid {supervisor}) is gone: stopping", file=sys.stderr)
                     stop.set()
+                    # The router went with it: a session still connecting to it blocks in native
+                    # code, where no stop is seen. Whatever has not ended by then is ended.
+                    threading.Thread(target=_exit_after, args=(ORPHAN_GRACE_S,), daemon=True).start()
 
         threading.Thread(target=watch, name="supervisor-watch").start()
     return stop
+
+
+def _exit_after(seconds: float) -> None:
+    """The last resort of a child whose supervisor is gone (a daemon thread: a process that ends
+    on its own in time is not held up by it)."""
+    time.sleep(seconds)
+    print(f"still running {seconds:g} s after the supervisor was gone: exiting", file=sys.stderr)
+    os._exit(1)
 
 
 def _running(pid: int) -> bool:

@@ -182,6 +182,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if args.name == "recorder" and args.out is None:
         raise InputError("--out", None, "the recorder needs the MCAP file to write")
     stop = until_signalled()
+    if stop.is_set():  # started after its supervisor died: nothing to serve, no router to reach
+        return 0
     try:
         if args.name == "recorder":
             from auv_mission import recorder

@@ -24,6 +24,7 @@ from auv_mission.common.messages import Message, decode
 from auv_mission.recording import pieces_of, read_recording
 from auv_mission.run import run_mission
 from auv_mission.supervisor import (
+    ORPHAN_GRACE_S,
     Child,
     Supervisor,
     endpoint_reachable,
@@ -121,22 +122,29 @@ def test_sigterm_to_run_stops_every_process_it_started(tmp_path: Path) -> None:
     assert not endpoint_reachable(endpoint)
 
 
-def test_no_child_outlives_a_supervisor_that_was_killed(tmp_path: Path) -> None:
-    """Before: SIGKILL of ``up`` left its children running, serving whatever router came next."""
+@pytest.mark.parametrize("when", ["ready", "starting"])
+def test_no_child_outlives_a_supervisor_that_was_killed(when: str, tmp_path: Path) -> None:
+    """Before: SIGKILL of ``up`` left its children running, serving whatever router came next.
+
+    Killed ``starting``: its children may still be connecting to the router that went with it,
+    blocked where no stop is seen; they end at the latest ``ORPHAN_GRACE_S`` after."""
     endpoint = free_endpoint()
     env = {**os.environ, "XDG_STATE_HOME": str(tmp_path / "state")}
     with subprocess.Popen(
         [*AUV_MISSION, "up", "--endpoint", endpoint], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env
     ) as up:
         deadline = time.monotonic() + 60.0
-        while not ((status := read_pid_file(endpoint)) or {}).get("ready") and time.monotonic() < deadline:
-            time.sleep(0.1)
+        while time.monotonic() < deadline:
+            status = read_pid_file(endpoint)
+            if status is not None and (when == "starting" or status.get("ready")):
+                break
+            time.sleep(0.02)
         assert status is not None, "the supervisor did not come up"
         children = [int(c["pid"]) for c in status["children"].values()]
         up.send_signal(signal.SIGKILL)
         up.wait(timeout=10.0)
     assert len(children) == len(SERVICES)
-    assert all(gone(pid, 10.0) for pid in children), "a child outlived its supervisor"
+    assert all(gone(pid, ORPHAN_GRACE_S + 5.0) for pid in children), "a child outlived its supervisor"
 
 
 def test_a_recorder_killed_mid_mission_writes_a_new_piece_and_replay_joins_them(tmp_path: Path) -> None:
