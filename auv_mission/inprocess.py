@@ -14,13 +14,13 @@ from auv_mission.common.messages import (
     B,
     Body,
     Error,
-    Message,
     PathReply,
     PathRequest,
     RouteReply,
     RouteRequest,
     SonarContacts,
     SonarPing,
+    message,
 )
 from auv_mission.common.scenario import Scenario
 from auv_mission.services.path_planner.service import PathPlannerService
@@ -64,7 +64,7 @@ class InProcessPlanners:
 
 def _call(handler: Handler, request: Body, reply: type[B], time_s: float, topic: str) -> B:
     """The handler's answer to ``request`` as ``reply``; an error reply raises, as over the bus."""
-    answer = handler(Message(request.TYPE, request, time_s), f"auv/{VEHICLE}/{topic}")
+    answer = handler(message(request, time_s), f"auv/{VEHICLE}/{topic}")
     if isinstance(answer.body, Error):
         raise RuntimeError(answer.body.error)
     return answer.of(reply)

@@ -21,7 +21,7 @@ from typing import Any
 from tqdm import tqdm
 
 from auv_mission.common.bus import SERVICES, Bus, BusOptions, key
-from auv_mission.common.messages import Message, MessageError, MissionStart, decode
+from auv_mission.common.messages import Message, MessageError, MissionStart, MissionStarted, decode
 from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.common.validation import InputError
@@ -97,12 +97,12 @@ def run_mission(
         if own is not None:
             own.start()
         bus = Bus(BusOptions(connect=(endpoint,), vehicle=vehicle))
-        if own is None:  # a running supervisor: add a recorder for this mission
+        if own is not None:
+            own.wait_ready()  # its state file says so from then on
+        else:  # a running supervisor: add a recorder for this mission
             command = serve_command("recorder", endpoint, recorder_args)
             extra = Child("recorder", command, out / "logs" / "recorder.log")
             extra.start()
-        if own is not None:
-            own.wait_ready()  # its state file says so from then on
         bus.wait_for({*SERVICES, "recorder"})
         ready_s = time.perf_counter() - started
         try:
@@ -199,8 +199,8 @@ def _follow(
 ) -> dict[str, Any]:
     """Start the mission and show its progress until its summary arrives in ``inbox``."""
     progress = Progress(scenario.mission.time_budget_s)
-    body = MissionStart(scenario_toml=text, seed=scenario.seed, mission=mission)
-    bus.query(key(bus.options.vehicle, "vehicle", "start"), Message(body.TYPE, body), timeout_s=30.0)
+    start = MissionStart(scenario_toml=text, seed=scenario.seed, mission=mission)
+    bus.ask(key(bus.options.vehicle, "vehicle", "start"), start, MissionStarted, timeout_s=30.0)
     vehicles = {name for name in bus.instances() if name.startswith("vehicle/")}
     deadline = time.monotonic() + MISSION_TIMEOUT_S
     next_check = time.monotonic() + VEHICLE_CHECK_S

@@ -37,7 +37,16 @@ from typing import Any
 
 import zenoh
 
-from auv_mission.common.messages import Body, Message, MessageError, decode, encode, error_reply
+from auv_mission.common.messages import (
+    B,
+    Body,
+    Message,
+    MessageError,
+    decode,
+    encode,
+    error_reply,
+    message,
+)
 from auv_mission.common.validation import InputError
 
 PREFIX = "auv"
@@ -346,3 +355,16 @@ class Bus:
             time.sleep(max(min(pause, deadline - time.monotonic()), 0.0))
             pause = min(2.0 * pause, MAX_RETRY_PAUSE_S)
         raise BusError(f"{key_expr}: {last} within {timeout_s:g} s ({attempts} attempts)")
+
+    def ask(
+        self,
+        key_expr: str,
+        request: Body,
+        reply: type[B],
+        time_s: float | None = None,
+        timeout_s: float = 30.0,
+    ) -> B:
+        """:meth:`query` with typed bodies: ``request`` sent at mission time ``time_s``, the reply
+        returned as ``reply`` (another type of reply is a :class:`BusError`)."""
+        answer = self.query(key_expr, message(request, time_s), timeout_s, (reply.TYPE,))
+        return answer.of(reply)

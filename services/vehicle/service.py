@@ -72,12 +72,7 @@ class BusPlanners:
         self.pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="planner-query")
 
     def _ask(self, service: str, topic: str, request: Body, reply: type[B], time_s: float) -> B:
-        answer = self.bus.query(
-            key(self.vehicle, service, topic),
-            Message(request.TYPE, request, time_s),
-            timeout_s=self.timeout_s,
-        )
-        return answer.of(reply)
+        return self.bus.ask(key(self.vehicle, service, topic), request, reply, time_s, self.timeout_s)
 
     def route(self, request: RouteRequest, time_s: float) -> Future[RouteReply]:
         return self.pool.submit(self._ask, "route_planner", "plan", request, RouteReply, time_s)
@@ -109,11 +104,7 @@ def mission_setup(bus: Bus, vehicle: str, scenario_toml: str, scenario: Scenario
     """Ask the world for the scenario's world and what the vehicle may know of it (and the truth)."""
 
     def ask(topic: str, request: Body, reply: type[B]) -> B:
-        message = Message(request.TYPE, request, 0.0)
-        answer = bus.query(
-            key(vehicle, "world", topic), message, timeout_s=scenario.mission.planner_timeout_s
-        )
-        return answer.of(reply)
+        return bus.ask(key(vehicle, "world", topic), request, reply, 0.0, scenario.mission.planner_timeout_s)
 
     ask("load", WorldLoad(scenario_toml=scenario_toml, seed=scenario.seed), WorldLoaded)
     world_map = ask("map", Empty(), WorldMap)
