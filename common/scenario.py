@@ -204,6 +204,15 @@ class GraphConfig(Declared):
     segment stays on navigable water; then the shortest such segments between components until the
     graph is connected (docs/world.md). ``start``/``goal`` default to a random pair at least
     ``min_start_goal_m`` apart (the farthest pair if none is).
+
+    ``layout = "gaussian"`` draws the waypoints' horizontal positions from a Gaussian instead, kept
+    where they fall on navigable water (rejection: a truncated Gaussian). The paper, section 5:
+    "the network topology also transforms randomly with a Gaussian distribution on the problem
+    search space"; it gives neither the mean nor the spread (and eq. 4 of section 2 is uniform).
+    Ours: centred on ``gaussian_center_m`` (default: the centroid of the navigable water, the
+    search space; the box centre off Port Adelaide is on land), ``gaussian_sigma_m`` per axis
+    (default: the navigable water's own standard deviation per axis, so the cloud is as wide as
+    the water and denser in its middle).
     """
 
     waypoints: Annotated[
@@ -231,6 +240,24 @@ class GraphConfig(Declared):
         tuple[tuple[Annotated[int, Meta(ge=0)], Annotated[int, Meta(ge=0)]], ...],
         about("listed edges [[u, v], ...]; the graph must be connected"),
     ] = ()
+    layout: Annotated[
+        Literal["uniform", "gaussian"],
+        about(
+            "generated waypoints: `uniform` over navigable water (eq. 4), or `gaussian` (section 5:"
+            ' "a Gaussian distribution on the problem search space"), truncated to navigable water'
+        ),
+    ] = "uniform"
+    gaussian_center_m: Annotated[
+        Point2 | None,
+        about("[x, y] mean of the `gaussian` layout (default: the centroid of the navigable water)"),
+    ] = None
+    gaussian_sigma_m: Annotated[
+        tuple[Positive, Positive] | None,
+        about(
+            "[x, y] standard deviation of the `gaussian` layout (default: the navigable water's own,"
+            " per axis)"
+        ),
+    ] = None
 
 
 WeightModel = Literal["intent", "paper"]
@@ -243,6 +270,14 @@ class TasksConfig(Declared):
 
     ``weight_model``: ``"paper"`` is eq. 3 as printed (``priority / risk``); ``"intent"`` (the
     default) is ``plain_edge_weight + priority * (1 - risk / 100)`` (docs/world.md explains why).
+
+    ``seed`` set: one fixed set of tasks for every mission. The paper, section 5: "A fixed set of
+    15 tasks, which characterized with risk percentage, priority value, and completion time, is
+    specified and randomly assigned to some of the edges of the graph." The tasks' priority, risk
+    and duration are drawn from a stream of ``seed`` alone (:meth:`fixed_rng`), so every scenario
+    seed gets the same tasks; which edges they go on is drawn from the scenario seed's ``"tasks"``
+    stream, so on each mission's own graph (the paper changes the graph every run too). Unset (the
+    default): each scenario seed draws its own tasks.
     """
 
     count: Annotated[int, about("tasks on distinct random edges (ignored when `tasks` lists some)", ge=0)] = (
@@ -271,6 +306,25 @@ class TasksConfig(Declared):
     ] = "intent"
     plain_edge_weight: Annotated[float, about("weight of an edge without a task", ge=0.0)] = 1.0
     tasks: Annotated[tuple[TaskSpec, ...], about("listed tasks, in place of the random ones")] = ()
+    seed: Annotated[
+        Annotated[int, Meta(ge=0)] | None,
+        about(
+            "one fixed set of tasks for every mission (section 5): priority, risk and duration drawn"
+            " from this seed alone, the edges they go on from the scenario seed (default: unset, the"
+            " tasks drawn per scenario seed; ignored when `tasks` lists some)"
+        ),
+    ] = None
+
+    def fixed_rng(self) -> np.random.Generator | None:
+        """The stream of the fixed tasks' attributes (``None`` when :attr:`seed` is unset).
+
+        Seeded from :attr:`seed` alone, not the scenario seed, so it gives the same tasks to every
+        mission; its own stream name (``"fixed-tasks"``) keeps it apart from the scenario seed's
+        ``"tasks"`` stream even when the two seeds are equal."""
+        if self.seed is None:
+            return None
+        key = (zlib.crc32(b"fixed-tasks"),)
+        return np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=key))
 
 
 @dataclass(frozen=True)

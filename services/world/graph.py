@@ -1,18 +1,23 @@
 """The waypoint graph with prioritised tasks (eq. 1-4) and its route problem (docs/contracts.md).
 
-- **Waypoints (eq. 4):** uniform over the navigable water of the map, depth uniform in a range.
+- **Waypoints (eq. 4):** uniform over the navigable water of the map, depth uniform in a range;
+  or (``graph.layout = "gaussian"``, section 5's "Gaussian distribution on the problem search
+  space") Gaussian about the navigable water's centroid, truncated to navigable water.
 - **Edges (the connection rule):** the Delaunay triangulation of the waypoints' horizontal
   positions gives candidate edges; one is kept when it is at most ``max_edge_m`` long and its
   straight segment stays on navigable water. If that leaves the graph in pieces, the shortest
   water-clear segments between pieces (of any length) are added, Kruskal-style, until it is
   connected. Waypoints that no clear segment can reach are drawn again.
 - **Tasks (eq. 1):** on distinct random edges, priority ``U(1, 10)``, risk ``U(0, 100]`` percent,
-  duration ``U(20, 200)`` s.
+  duration ``U(20, 200)`` s; with ``tasks.seed`` the attributes come from a stream of their own,
+  the same for every mission (section 5's "fixed set of 15 tasks"), and only the edges are random.
 - **Weight and time (eq. 3):** ``t_ij = d_ij / |v| + delta_ij``. The weight model is a choice,
   see :func:`edge_weight`.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import networkx as nx
 import numpy as np
@@ -62,6 +67,52 @@ def sample_waypoints(
         xy = xy[seamap.is_navigable(xy[:, 0], xy[:, 1])]
         found.append(xy)
         total += len(xy)
+    xy = np.concatenate(found)[:count]
+    return np.column_stack([xy, rng.uniform(*depth_m, count)])
+
+
+def water_spread(seamap: SeaMap) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(centroid, std)``, each ``[x, y]`` in metres, of the navigable cells' centres."""
+    rows, cols = np.nonzero(seamap.navigable)
+    if len(rows) == 0:
+        raise InputError("map.center_lat_deg/center_lon_deg", "the box", "holds no navigable water")
+    xy = (np.column_stack([cols, rows]) + 0.5) * seamap.cell_m
+    return xy.mean(axis=0), xy.std(axis=0)
+
+
+def sample_gaussian_waypoints(
+    seamap: SeaMap,
+    count: int,
+    depth_m: tuple[float, float],
+    center_m: NDArray[np.float64],
+    sigma_m: NDArray[np.float64],
+    rng: np.random.Generator,
+    max_draws: int = 1_000_000,
+) -> NDArray[np.float64]:
+    """``(count, 3)`` points: ``x, y ~ N(center_m, diag(sigma_m^2))`` kept where they fall on
+    navigable water (a Gaussian truncated to the water, by rejection), depth uniform in ``depth_m``.
+
+    Raises :class:`InputError` naming ``graph.gaussian_center_m`` when fewer than one draw in
+    ``max_draws / count`` lands on navigable water (a cloud on land or outside the box).
+    """
+    found: list[NDArray[np.float64]] = []
+    total = drawn = 0
+    share = 1.0
+    while total < count:
+        if drawn >= max_draws:
+            raise InputError(
+                "graph.gaussian_center_m",
+                [float(c) for c in center_m],
+                f"with sigma {[float(s) for s in sigma_m]} m only {total} of {drawn} draws fell on"
+                " navigable water: move the centre onto the water or widen graph.gaussian_sigma_m",
+            )
+        batch = min(int(np.ceil((count - total) / share * 1.5)) + 8, max_draws)
+        xy = rng.normal(center_m, sigma_m, (batch, 2))
+        xy = xy[seamap.is_navigable(xy[:, 0], xy[:, 1])]
+        found.append(xy)
+        total += len(xy)
+        drawn += batch
+        share = max(total / drawn, count / max_draws)
     xy = np.concatenate(found)[:count]
     return np.column_stack([xy, rng.uniform(*depth_m, count)])
 
@@ -150,12 +201,13 @@ def generate_nodes_and_edges(
             )
         return nodes, np.sort(edges, axis=1)
     count = int(rng.integers(cfg.waypoints[0], cfg.waypoints[1] + 1))
-    nodes = sample_waypoints(seamap, count, cfg.depth_m, rng)
+    sample = waypoint_sampler(cfg, seamap)
+    nodes = sample(count, rng)
     for _ in range(max_rounds):
         edges, stranded = connect(nodes, seamap, cfg.max_edge_m)
         if len(stranded) == 0:
             return nodes, edges
-        nodes[stranded] = sample_waypoints(seamap, len(stranded), cfg.depth_m, rng)
+        nodes[stranded] = sample(len(stranded), rng)
     raise InputError(
         "graph.waypoints",
         count,
@@ -163,20 +215,40 @@ def generate_nodes_and_edges(
     )
 
 
+def waypoint_sampler(
+    cfg: GraphConfig, seamap: SeaMap
+) -> Callable[[int, np.random.Generator], NDArray[np.float64]]:
+    """``sample(count, rng)``: ``(count, 3)`` waypoints by ``cfg.layout`` (module docstring)."""
+    if cfg.layout == "uniform":
+        return lambda count, rng: sample_waypoints(seamap, count, cfg.depth_m, rng)
+    centroid, spread = water_spread(seamap)
+    center = np.array(cfg.gaussian_center_m if cfg.gaussian_center_m is not None else centroid, dtype=float)
+    sigma = np.array(cfg.gaussian_sigma_m if cfg.gaussian_sigma_m is not None else spread, dtype=float)
+    return lambda count, rng: sample_gaussian_waypoints(seamap, count, cfg.depth_m, center, sigma, rng)
+
+
 def assign_tasks(
-    edges: NDArray[np.int64], cfg: TasksConfig, rng: np.random.Generator
+    edges: NDArray[np.int64],
+    cfg: TasksConfig,
+    rng: np.random.Generator,
+    fixed_rng: np.random.Generator | None = None,
 ) -> dict[tuple[int, int], Task]:
-    """Tasks on distinct random edges (eq. 1), or the listed ones. Keys are ``(u, v)``, ``u < v``."""
+    """Tasks on distinct random edges (eq. 1), or the listed ones. Keys are ``(u, v)``, ``u < v``.
+
+    The edges are drawn from ``rng``; the tasks' priority, risk and duration from ``fixed_rng``
+    when given (one fixed set of tasks for every mission, ``tasks.seed``), else from ``rng`` too.
+    """
     if cfg.tasks:
         return {(min(t.edge), max(t.edge)): Task(t.priority, t.risk_pct, t.duration_s) for t in cfg.tasks}
     if cfg.count > len(edges):
         raise InputError("tasks.count", cfg.count, f"exceeds the graph's {len(edges)} edges")
     chosen = rng.choice(len(edges), size=cfg.count, replace=False)
-    priority = rng.uniform(*cfg.priority, cfg.count)
+    draw = rng if fixed_rng is None else fixed_rng
+    priority = draw.uniform(*cfg.priority, cfg.count)
     # U(0, 100]: 100 - U[0, 100) never gives a zero risk (eq. 3 divides by it).
     low, high = cfg.risk_pct
-    risk = high - rng.uniform(0.0, high - low, cfg.count)
-    duration = rng.uniform(*cfg.duration_s, cfg.count)
+    risk = high - draw.uniform(0.0, high - low, cfg.count)
+    duration = draw.uniform(*cfg.duration_s, cfg.count)
     return {
         (int(edges[e, 0]), int(edges[e, 1])): Task(float(p), float(r), float(d))
         for e, p, r, d in zip(chosen, priority, risk, duration, strict=True)

@@ -137,7 +137,7 @@ def build_world(scenario: Scenario) -> World:
     currents = true_field(scenario.currents, m.width_m, m.height_m, scenario.rng("currents"))
     currents_known = estimated_field(currents, scenario.currents, scenario.rng("currents-estimate"))
     nodes, edges = generate_nodes_and_edges(scenario.graph, seamap, scenario.rng("graph"))
-    tasks = assign_tasks(edges, scenario.tasks, scenario.rng("tasks"))
+    tasks = assign_tasks(edges, scenario.tasks, scenario.rng("tasks"), scenario.tasks.fixed_rng())
     graph = task_graph(
         nodes,
         edges,
