@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import csv
 import statistics
+import sys
 import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -265,3 +266,322 @@ def run_study(
 def read_rows(path: Path) -> list[dict[str, Any]]:
     with path.open(newline="") as f:
         return list(csv.DictReader(f))
+
+
+# -- The paper's protocol as printed, beside ours (docs/montecarlo/paper-as-printed.md) -----------
+
+PRINTED_SCENARIO = Path("scenarios/paper-as-printed.toml")
+"""The paper's protocol as printed (run from the repository's root)."""
+
+DEPARTURES: tuple[tuple[str, str, str, tuple[str, ...]], ...] = (
+    # (name, departure, section of scenarios/paper-as-printed.toml, its keys; () = all of them)
+    ("topology", "D3: waypoints uniform over the water, not Gaussian", "graph", ("layout",)),
+    ("fixed-tasks", "D4: the tasks drawn per mission, not one fixed set", "tasks", ("seed",)),
+    ("weights", "D2: the intent weights, not eq. 3's priority / risk", "tasks", ("weight_model",)),
+    ("still-water", "D17: expected times through the known current", "mission", ("current_aware_times",)),
+    ("reserve", "D17: a 5% time reserve", "mission", ("time_reserve",)),
+    ("reroute-ahead", "re-routing when ahead of time", "mission", ("reroute_when_ahead",)),
+    ("route-planner", "D5: DE's additions (budget-aware, greedy, polish, restarts)", "route_planner", ()),
+    ("path-planner", "D8: Firefly's additions (grid seed, ...)", "path_planner", ()),
+)
+"""Our departures from the paper that a scenario switch can turn back, one at a time."""
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+def departure_variants(printed: Path = PRINTED_SCENARIO) -> dict[str, tuple[str, str]]:
+    """``{name: (departure, TOML text)}``: the default scenario with one departure turned back to
+    the paper, taking the settings of ``printed`` (a group none of whose keys it sets is left out)."""
+    import tomllib
+
+    table = tomllib.loads(printed.read_text(encoding="utf-8"))
+    variants = {}
+    for name, departure, section, keys in DEPARTURES:
+        values = {k: v for k, v in table.get(section, {}).items() if not keys or k in keys}
+        if values:
+            body = "\n".join(f"{k} = {_toml_value(v)}" for k, v in values.items())
+            text = f'name = "paper-but-{name}"\nseed = 1\n\n[{section}]\n{body}\n'
+            variants[name] = (departure, text)
+    return variants
+
+
+def study_figures(rows: list[dict[str, Any]], edges: list[dict[str, Any]]) -> dict[str, Any]:
+    """The figures the comparison puts side by side, from one study's ``runs.csv``/``edges.csv`` rows."""
+
+    def values(name: str, among: list[dict[str, Any]] | None = None) -> list[float]:
+        return [float(r[name]) for r in (rows if among is None else among) if r.get(name) not in ("", None)]
+
+    def median(xs: list[float]) -> float | None:
+        return statistics.median(xs) if xs else None
+
+    proved = [r for r in rows if r.get("optimum_proved") in ("True", True)]
+    ratio = [
+        float(e["t_path_s"]) / float(e["t_exp_s"])
+        for e in edges
+        if e.get("t_path_s") not in ("", None) and float(e.get("t_exp_s") or 0.0) > 0.0
+    ]
+    left = values("remaining_s")
+    return {
+        "missions": len(rows),
+        "on_time": sum(r["success"] in ("True", True) for r in rows),
+        "collisions": int(sum(values("collisions"))),
+        "edges_flown": len(edges) if edges else None,
+        "unsafe_paths": int(sum(values("unsafe_paths"))),
+        "edges_over_limits": int(sum(values("edges_over_limits"))),
+        "share": median(values("weight_share", proved)),
+        "share_min": min(values("weight_share", proved), default=None),
+        "proved": len(proved),
+        "tasks_done": median(values("tasks_done")),
+        "remaining": median(left),
+        "remaining_min": min(left, default=None),
+        "reroutes": median(values("reroutes")),
+        "cpu": median(values("planner_cpu_s")),
+        "cpu_max": max(values("planner_cpu_s"), default=None),
+        "ratio": median(ratio),
+        "ratio_p90": float(np.percentile(ratio, 90)) if ratio else None,
+    }
+
+
+def _num(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def _figure_rows(f: dict[str, Any]) -> list[str]:
+    """One study's column of the comparison table."""
+    n = f["missions"]
+    return [
+        f"{f['on_time']} of {n}",
+        f"median {_num(f['remaining'], 0)} s, min {_num(f['remaining_min'], 0)} s",
+        f"{f['collisions']}",
+        f"{f['unsafe_paths']}" + (f" of {f['edges_flown']}" if f["edges_flown"] else ""),
+        f"{f['edges_over_limits']}" + (f" of {f['edges_flown']}" if f["edges_flown"] else ""),
+        f"median {_num(f['share'], 3)}, min {_num(f['share_min'], 3)} ({f['proved']} proved)",
+        f"{_num(f['tasks_done'], 1)}",
+        f"{_num(f['reroutes'], 1)}",
+        f"median {_num(f['cpu'])} s, max {_num(f['cpu_max'])} s",
+        f"median {_num(f['ratio'], 3)}, 90th percentile {_num(f['ratio_p90'], 3)}",
+    ]
+
+
+FIGURE_NAMES = (
+    "at the goal on time",
+    "time left at the goal",
+    "collisions",
+    "unsafe paths flown (land, obstacle, depth, current)",
+    "edges flown over a kinodynamic limit",
+    "weight / offline optimum (the proved ones)",
+    "tasks done per mission, median",
+    "re-routes per mission, median",
+    "planner CPU per mission",
+    "T_path / T_exp per edge",
+)
+PAPER_CLAIMS = (
+    "50 of 50",
+    "small and positive in all",
+    "none",
+    "violation near zero (1e-4)",
+    "violation near zero (1e-4)",
+    "-",
+    "-",
+    "-",
+    "about 100 s",
+    "close to 1",
+)
+
+
+def _delta(name: str, ours: dict[str, Any], back: dict[str, Any]) -> str:
+    """What turning one departure back did, figure by figure (ours -> the paper's)."""
+    n, m = ours["missions"], back["missions"]
+    parts = [f"on time {ours['on_time']}/{n} -> {back['on_time']}/{m}"]
+    for key, label, digits, unit in (
+        ("share", "share of the optimum", 3, ""),
+        ("tasks_done", "tasks", 1, ""),
+        ("remaining", "time left", 0, " s"),
+        ("cpu", "planner CPU", 2, " s"),
+        ("ratio", "T_path/T_exp", 3, ""),
+    ):
+        parts.append(f"{label} {_num(ours[key], digits)} -> {_num(back[key], digits)}{unit}")
+    for key, label in (
+        ("collisions", "collisions"),
+        ("unsafe_paths", "unsafe paths"),
+        ("edges_over_limits", "edges over limits"),
+    ):
+        if ours[key] or back[key]:
+            parts.append(f"{label} {ours[key]} -> {back[key]}")
+    return ", ".join(parts)
+
+
+def paper_as_printed_markdown(
+    ours: dict[str, Any],
+    printed: dict[str, Any],
+    variants: dict[str, tuple[str, dict[str, Any], dict[str, Any]]],
+    command: str,
+) -> str:
+    """docs/montecarlo/paper-as-printed.md: ``printed`` beside ``ours``, then one line per departure
+    (``variants``: ``{name: (departure, ours on the variant's seeds, the variant)}``)."""
+    lines = [
+        "# The paper's protocol as printed, beside ours",
+        "",
+        "Generated by the command below from the studies' tables (`runs.csv`, `edges.csv`); do not edit.",
+        "",
+        "```",
+        command,
+        "```",
+        "",
+        "*Ours* is the default scenario (`scenarios/paper.toml`, every departure of",
+        "[docs/equations.md](../equations.md) in place); *as printed* is",
+        "`scenarios/paper-as-printed.toml`: section 5 as the paper prints it where a switch exists",
+        "(Gaussian waypoint topology, one fixed set of 15 tasks, eq. 3's weights `priority / risk`,",
+        "still-water expected times `d / V + delta`, no time reserve, re-routing only when late, the",
+        "paper's DE and Firefly). The same seeds, currents, obstacles and map; the offline optimum of",
+        "each mission is taken under that mission's own weights, so the shares compare. Both flown",
+        "through the four services over the Zenoh bus. The tables and the as-printed study's Fig. 9-11",
+        "and report are in [paper-as-printed/](paper-as-printed/).",
+        "",
+        f"| per mission | the paper (section 5) | ours ({ours['missions']} missions) |"
+        f" as printed ({printed['missions']} missions) |",
+        "| --- | --- | --- | --- |",
+    ]
+    for label, claim, a, b in zip(
+        FIGURE_NAMES, PAPER_CLAIMS, _figure_rows(ours), _figure_rows(printed), strict=True
+    ):
+        lines.append(f"| {label} | {claim} | {a} | {b} |")
+    lines += [
+        "",
+        "Weights are not compared across the two columns: eq. 3's weights are another scale (a",
+        "plain edge weighs 1, most task edges less); the share of each mission's own optimum is.",
+        "",
+        "## What each departure buys",
+        "",
+        "Each line: the default scenario with that one departure turned back to the paper (the",
+        "setting of `paper-as-printed.toml`), flown on the first seeds of the study, against ours on",
+        "the same seeds (ours -> with the paper's setting). A departure buys what turning it back loses.",
+        "",
+    ]
+    for name, (departure, base, back) in variants.items():
+        lines.append(f"- **{departure}** (`{name}`, {back['missions']} seeds): {_delta(name, base, back)}.")
+    if not variants:
+        lines.append("- (no variants flown)")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def paper_as_printed(
+    runs: int = 50,
+    variant_runs: int = 10,
+    jobs: int = 2,
+    ours_dir: Path = Path("out/montecarlo"),
+    printed_dir: Path = Path("out/paper-as-printed"),
+    docs_dir: Path = Path("docs/montecarlo"),
+    tables_only: bool = False,
+    stop: threading.Event | None = None,
+) -> Path:
+    """Fly (or resume) the three kinds of study and write docs/montecarlo/paper-as-printed.md.
+
+    Ours: the default scenario, seeds 1..``runs``, in ``ours_dir``; as printed:
+    ``scenarios/paper-as-printed.toml`` in ``printed_dir``; one study of ``variant_runs`` seeds per
+    departure in ``printed_dir/variants/NAME`` (its scenario written there as ``NAME.toml``).
+    Seeds a study already holds are not flown again; ``tables_only`` flies nothing and writes the
+    document from the tables there are. The as-printed study's tables, Fig. 9-11 and report, and
+    the variants' ``runs.csv``, go to ``docs_dir/paper-as-printed/``."""
+    import shutil
+
+    from auv_mission.study_report import write_all
+
+    def fly(out: Path, n: int, scenario: Path | None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+        if not tables_only:
+            run_study(n, 1, jobs, out, scenario, stop=stop)
+        rows = [r for r in read_rows(out / "runs.csv") if int(r["seed"]) <= n]
+        seeds = {r["seed"] for r in rows}
+        edges_csv = out / "edges.csv"
+        edges = [e for e in read_rows(edges_csv) if e["seed"] in seeds] if edges_csv.is_file() else []
+        return rows, edges
+
+    ours_rows, ours_edges = fly(ours_dir, runs, None)
+    printed_rows, printed_edges = fly(printed_dir, runs, PRINTED_SCENARIO)
+    variants = {}
+    for name, (departure, text) in departure_variants().items():
+        folder = printed_dir / "variants" / name
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / f"{name}.toml").write_text(text)
+        if not tables_only or (folder / "runs.csv").is_file():
+            rows, edges = fly(folder, variant_runs, folder / f"{name}.toml")
+            seeds = {r["seed"] for r in rows}
+            base = study_figures(
+                [r for r in ours_rows if r["seed"] in seeds], [e for e in ours_edges if e["seed"] in seeds]
+            )
+            variants[name] = (departure, base, study_figures(rows, edges))
+    command = (
+        f".venv/bin/python -m auv_mission.montecarlo --runs {runs} --variant-runs {variant_runs}"
+        f" --jobs {jobs} --ours {ours_dir} --printed {printed_dir}"
+    )
+    text = paper_as_printed_markdown(
+        study_figures(ours_rows, ours_edges), study_figures(printed_rows, printed_edges), variants, command
+    )
+    tables = docs_dir / "paper-as-printed"
+    (tables / "variants").mkdir(parents=True, exist_ok=True)
+    for name in ("runs.csv", "edges.csv"):
+        if (printed_dir / name).is_file():
+            shutil.copyfile(printed_dir / name, tables / name)
+    for name in variants:
+        shutil.copyfile(printed_dir / "variants" / name / "runs.csv", tables / "variants" / f"{name}.csv")
+    printed_command = (
+        f"auv-mission montecarlo --runs {runs} --seed 1 --jobs {jobs}"
+        f" --scenario scenarios/paper-as-printed.toml --out {printed_dir}"
+    )
+    write_all(printed_rows, printed_edges, tables, None, printed_command, "paper-as-printed")
+    out = docs_dir / "paper-as-printed.md"
+    out.write_text(text)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m auv_mission.montecarlo``: :func:`paper_as_printed` from the command line."""
+    import argparse
+
+    from auv_mission.supervisor import until_signalled
+
+    parser = argparse.ArgumentParser(
+        prog="python -m auv_mission.montecarlo",
+        description="the paper's protocol as printed beside ours: docs/montecarlo/paper-as-printed.md",
+    )
+    parser.add_argument("--runs", type=int, default=50, help="missions of each full study (default 50)")
+    parser.add_argument("--variant-runs", type=int, default=10, help="missions per departure (default 10)")
+    parser.add_argument("--jobs", type=int, default=2, help="missions flown at a time (default 2)")
+    parser.add_argument(
+        "--ours", type=Path, default=Path("out/montecarlo"), help="the default study's folder"
+    )
+    parser.add_argument(
+        "--printed", type=Path, default=Path("out/paper-as-printed"), help="the as-printed study's"
+    )
+    parser.add_argument("--docs", type=Path, default=Path("docs/montecarlo"), help="where the document goes")
+    parser.add_argument(
+        "--tables-only", action="store_true", help="fly nothing: write from the tables there are"
+    )
+    args = parser.parse_args(argv)
+    for name, value in (("--runs", args.runs), ("--variant-runs", args.variant_runs), ("--jobs", args.jobs)):
+        if value < 1:
+            parser.error(f"{name} = {value}: must be >= 1")
+    if args.variant_runs > args.runs:
+        parser.error(f"--variant-runs = {args.variant_runs}: must be <= --runs ({args.runs})")
+    stop = until_signalled()
+    out = paper_as_printed(
+        args.runs, args.variant_runs, args.jobs, args.ours, args.printed, args.docs, args.tables_only, stop
+    )
+    if stop.is_set():
+        print("stopped: the same command flies the rest", file=sys.stderr)
+        return 143
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
