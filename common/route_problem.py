@@ -6,7 +6,9 @@ without the edges already used, with the time that is left) when it re-routes (s
 A problem may also carry ``"excluded_edges": [[u, v], ...]``: edges a route must
 not use (those already flown). Edge weights are the problem's own: an edge's explicit
 ``"weight"``, else eq. 3 (``priority / risk`` for a task edge, ``plain_edge_weight`` otherwise).
-Edge times are eq. 3 too: ``length / speed + duration``.
+Edge times are eq. 3 too: ``length / speed + duration``, or ``travel_s + duration`` from ``u`` to
+``v`` and ``travel_back_s + duration`` from ``v`` to ``u`` where the problem gives them (a current
+makes an edge's two directions take different times).
 """
 
 from __future__ import annotations
@@ -54,12 +56,17 @@ class RouteProblem:
     excluded: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     travel_s: NDArray[np.float64] | None = None
     """Optional travel time of each edge (without the task); default: length over speed (eq. 3)."""
+    travel_back_s: NDArray[np.float64] | None = None
+    """Optional travel time of each edge from ``v`` to ``u`` (with ``travel_s``: from ``u`` to ``v``);
+    default: the same as ``travel_s`` (an undirected time)."""
 
     def __post_init__(self) -> None:
         if self.excluded.size == 0:  # the default: nothing excluded
             object.__setattr__(self, "excluded", np.zeros(len(self.edges), dtype=bool))
         elif self.excluded.shape != (len(self.edges),):
             raise ValueError(f"excluded has shape {self.excluded.shape}, the problem {len(self.edges)} edges")
+        if self.travel_back_s is not None and self.travel_s is None:
+            raise ValueError("travel_back_s is given without travel_s")
 
     @property
     def node_count(self) -> int:
@@ -79,6 +86,23 @@ class RouteProblem:
         """Eq. 3: ``t_ij = d_ij / |v| + delta_ij`` (``travel_s`` in place of ``d_ij / |v|`` if given)."""
         travel = self.lengths_m / self.speed_mps if self.travel_s is None else self.travel_s
         return np.asarray(travel + self.duration_s, dtype=np.float64)
+
+    @property
+    def times_back_s(self) -> NDArray[np.float64]:
+        """Eq. 3's ``t_ji``: each edge from ``v`` to ``u`` (``travel_back_s``, else :attr:`times_s`)."""
+        if self.travel_back_s is None:
+            return self.times_s
+        return np.asarray(self.travel_back_s + self.duration_s, dtype=np.float64)
+
+    @property
+    def directed(self) -> bool:
+        """Whether an edge's two directions may take different times (``travel_back_s`` given)."""
+        return self.travel_back_s is not None
+
+    def time_of_s(self, u: int, v: int) -> float:
+        """The time of the edge joining ``u`` and ``v``, flown from ``u`` to ``v``."""
+        e = int(np.flatnonzero(self.edge_mask([(u, v)]))[0])
+        return float((self.times_s if int(self.edges[e, 0]) == u else self.times_back_s)[e])
 
     def rerouted(self, start: int, used_edges: list[tuple[int, int]], time_left_s: float) -> RouteProblem:
         """The problem from ``start`` with ``used_edges`` excluded and ``time_left_s`` to go (4.3)."""
@@ -104,6 +128,8 @@ class RouteProblem:
             edges.append({"u": int(u), "v": int(v), "task": task, "weight": float(self.weights[e])})
             if self.travel_s is not None:
                 edges[-1]["travel_s"] = float(self.travel_s[e])
+            if self.travel_back_s is not None:
+                edges[-1]["travel_back_s"] = float(self.travel_back_s[e])
         out: dict[str, Any] = {
             "nodes": [[round(float(c), 3) for c in p] for p in self.nodes_m],
             "edges": edges,
@@ -131,8 +157,9 @@ def route_problem_from_dict(data: object) -> RouteProblem:
     edges = np.zeros((len(raw_edges), 2), dtype=np.int64)
     weights = np.zeros(len(raw_edges))
     has_task = np.zeros(len(raw_edges), dtype=bool)
-    priority, risk, duration, travel = (np.zeros(len(raw_edges)) for _ in range(4))
+    priority, risk, duration, travel, back = (np.zeros(len(raw_edges)) for _ in range(5))
     explicit_travel = np.zeros(len(raw_edges), dtype=bool)
+    explicit_back = np.zeros(len(raw_edges), dtype=bool)
     seen: dict[tuple[int, int], int] = {}
     for e, item in enumerate(raw_edges):
         u = _node_index(item, "u", n)
@@ -160,10 +187,18 @@ def route_problem_from_dict(data: object) -> RouteProblem:
         if item.raw("travel_s", None) is not None:
             travel[e] = item.number("travel_s", gt=0.0)
             explicit_travel[e] = True
+        if item.raw("travel_back_s", None) is not None:
+            if not explicit_travel[e]:
+                raise InputError(
+                    item.name("travel_back_s"), item.raw("travel_back_s"), "needs travel_s beside it"
+                )
+            back[e] = item.number("travel_back_s", gt=0.0)
+            explicit_back[e] = True
         item.done()
-    if explicit_travel.any() and not explicit_travel.all():
-        missing = int(np.flatnonzero(~explicit_travel)[0])
-        raise InputError(f"edges[{missing}].travel_s", None, "give travel_s on every edge or on none")
+    for name, given in (("travel_s", explicit_travel), ("travel_back_s", explicit_back)):
+        if given.any() and not given.all():
+            missing = int(np.flatnonzero(~given)[0])
+            raise InputError(f"edges[{missing}].{name}", None, f"give {name} on every edge or on none")
     start = _node_index(root, "start", n)
     goal = _node_index(root, "goal", n)
     excluded = _excluded(root, seen, len(edges))
@@ -182,6 +217,7 @@ def route_problem_from_dict(data: object) -> RouteProblem:
         plain_edge_weight=plain,
         excluded=excluded,
         travel_s=travel if explicit_travel.any() else None,
+        travel_back_s=back if explicit_back.any() else None,
     )
     root.done()
     return problem

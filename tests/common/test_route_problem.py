@@ -416,3 +416,51 @@ def test_a_mis_shaped_exclusion_mask_is_an_error_not_ignored() -> None:
     problem = route_problem_from_dict(valid_doc())
     with pytest.raises(ValueError, match="excluded has shape"):
         replace(problem, excluded=np.zeros(problem.edge_count + 1, dtype=bool))
+
+
+# -- directed times -----------------------------------------------------------------------------
+def directed_doc() -> Doc:
+    doc = valid_doc()
+    for e, edge in enumerate(doc["edges"]):
+        edge["travel_s"] = 100.0 + e
+        edge["travel_back_s"] = 200.0 + e
+    return doc
+
+
+def test_travel_back_s_gives_each_direction_its_own_time() -> None:
+    p = route_problem_from_dict(directed_doc())
+    assert p.directed
+    durations = np.array([0.0, 60.0, 0.0, 30.0, 0.0, 0.0])
+    np.testing.assert_allclose(p.times_s, 100.0 + np.arange(6) + durations)
+    np.testing.assert_allclose(p.times_back_s, 200.0 + np.arange(6) + durations)
+    assert p.time_of_s(1, 2) == 161.0
+    assert p.time_of_s(2, 1) == 261.0
+    assert_same_problem(route_problem_from_dict(p.to_dict()), p)
+    np.testing.assert_array_equal(route_problem_from_dict(p.to_dict()).times_back_s, p.times_back_s)
+    # Re-routing keeps both directions.
+    np.testing.assert_array_equal(p.rerouted(1, [(0, 1)], 300.0).times_back_s, p.times_back_s)
+
+
+def test_without_travel_back_s_both_directions_take_the_same_time() -> None:
+    p = route_problem_from_dict(valid_doc())
+    assert not p.directed
+    np.testing.assert_array_equal(p.times_back_s, p.times_s)
+    assert p.time_of_s(2, 1) == p.time_of_s(1, 2)
+
+
+def test_travel_back_s_without_travel_s_or_on_some_edges_only_is_an_error() -> None:
+    doc = valid_doc()
+    doc["edges"][2]["travel_back_s"] = 10.0
+    with pytest.raises(InputError) as err:
+        route_problem_from_dict(doc)
+    assert err.value.field == "edges[2].travel_back_s"
+    doc = directed_doc()
+    del doc["edges"][4]["travel_back_s"]
+    with pytest.raises(InputError) as err:
+        route_problem_from_dict(doc)
+    assert err.value.field == "edges[4].travel_back_s"
+    doc = directed_doc()
+    doc["edges"][0]["travel_back_s"] = -1.0
+    with pytest.raises(InputError) as err:
+        route_problem_from_dict(doc)
+    assert err.value.field == "edges[0].travel_back_s"
