@@ -496,6 +496,34 @@ class PathPlannerConfig(Declared):
             ge=0.0,
         ),
     ] = 50.0
+    additions: Annotated[
+        bool,
+        about(
+            "our additions below and grid_seed_cell_m; false: the paper's Firefly as written "
+            "(the penalty cost of eq. 14 alone, its best path returned)"
+        ),
+    ] = True
+    feasible_first: Annotated[
+        bool, about("our addition: a firefly within every limit is brighter than any that breaks one")
+    ] = True
+    polish_iterations: Annotated[
+        int,
+        about(
+            "our addition: L-BFGS-B iterations per penalty weight of the constrained polish (0: off)",
+            ge=0,
+            le=1000,
+        ),
+    ] = 30
+    polish_control_points: Annotated[
+        int, about("our addition: inner control points of the polished B-spline", ge=1, le=50)
+    ] = 9
+    polish_samples: Annotated[
+        int, about("our addition: samples per path the polish judges", ge=8, le=2000)
+    ] = 100
+    grid_fallback: Annotated[
+        bool,
+        about("our addition: if no Firefly path keeps every limit, a polished fit of the 25 m grid path"),
+    ] = True
 
 
 @dataclass(frozen=True)

@@ -67,3 +67,58 @@ def fit_inner(polyline_m: ArrayLike, inner: int, samples: int = 200, degree: int
     rhs = target - np.outer(basis[:, 0], line[0]) - np.outer(basis[:, -1], line[-1])
     solution, *_ = np.linalg.lstsq(basis[:, 1:-1], rhs, rcond=None)
     return np.asarray(solution, dtype=np.float64)
+
+
+def points_at(
+    inner_m: ArrayLike, start_m: ArrayLike, goal_m: ArrayLike, u: ArrayLike, degree: int = 3
+) -> NDArray[np.float64]:
+    """The curve of inner control points ``(n, 3)`` (eq. 8) at the parameters ``u`` in [0, 1]."""
+    inner = np.asarray(inner_m, dtype=float).reshape(-1, 3)
+    control = np.concatenate([np.asarray(start_m, float)[None], inner, np.asarray(goal_m, float)[None]])
+    k = min(degree, len(control) - 1)
+    params = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+    basis = BSpline.design_matrix(params, clamped_knots(len(control), k), k).toarray()
+    return np.asarray(basis @ control, dtype=np.float64)
+
+
+def by_arc_length(
+    inner_m: ArrayLike, start_m: ArrayLike, goal_m: ArrayLike, spacing_m: float, degree: int = 3
+) -> NDArray[np.float64]:
+    """The curve of ``inner_m`` sampled evenly by arc length, consecutive points at most
+    ``spacing_m`` apart (the parameter is not proportional to arc length: uniform parameter
+    samples bunch where the control points are close and spread where they are far apart).
+
+    The arc length comes from a dense polyline of the curve (at least 8 points per final
+    step); the points returned lie on the curve itself, so the chord between two of them is
+    at most the arc between them.
+    """
+    inner = np.asarray(inner_m, dtype=float).reshape(-1, 3)
+    dense = max(8 * (inner.shape[0] + 2), 64)
+    for _ in range(8):
+        u = np.linspace(0.0, 1.0, dense)
+        line = points_at(inner, start_m, goal_m, u, degree)
+        along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
+        steps = max(int(np.ceil(along[-1] / (0.98 * spacing_m))), 1)
+        if dense >= 8 * steps:
+            break
+        dense = 8 * steps + 1
+    target = np.linspace(0.0, along[-1], steps + 1)
+    points = points_at(inner, start_m, goal_m, np.interp(target, along, u), degree)
+    points[0], points[-1] = np.asarray(start_m, float), np.asarray(goal_m, float)
+    return points
+
+
+def refine_inner(
+    inner_m: ArrayLike, start_m: ArrayLike, goal_m: ArrayLike, count: int, samples: int = 400, degree: int = 3
+) -> NDArray[np.float64]:
+    """``count`` inner control points whose curve is the curve of ``inner_m`` (least squares on
+    the same parameters; exact where the new knots contain the old ones: 5 inner points -> 9 -> 17)."""
+    inner = np.asarray(inner_m, dtype=float).reshape(-1, 3)
+    if count == inner.shape[0]:
+        return inner.copy()
+    ends = np.stack([np.asarray(start_m, float), np.asarray(goal_m, float)])
+    old = basis_matrix(inner.shape[0] + 2, samples, degree)
+    new = basis_matrix(count + 2, samples, degree)
+    target = old[:, 1:-1] @ inner + (old[:, [0, -1]] - new[:, [0, -1]]) @ ends
+    solution, *_ = np.linalg.lstsq(new[:, 1:-1], target, rcond=None)
+    return np.asarray(solution, dtype=np.float64)

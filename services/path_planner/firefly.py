@@ -31,6 +31,8 @@ from auv_mission.common.scenario import PathPlannerConfig
 from auv_mission.services.path_planner.bspline import curves
 from auv_mission.services.path_planner.cost import PathCosts, PathEvaluator
 
+INFEASIBLE = 1e9
+"""With ``feasible_first``: added to the cost of a firefly that breaks a limit."""
 SEARCH_SAMPLES = 48
 """Samples per path while optimising (the result is resampled finer)."""
 
@@ -86,11 +88,15 @@ def optimise(
     config: PathPlannerConfig,
     rng: np.random.Generator,
     seeds_m: list[NDArray[np.float64]] | None = None,
+    feasible_first: bool = False,
 ) -> FireflyResult:
     """Run the Firefly algorithm (module docstring) on ``evaluator``'s problem.
 
     ``seeds_m``: inner control points ``(n, 3)`` of paths to put into the start swarm (each with
-    a few jittered copies), e.g. a fit of a coarse grid path.
+    a few jittered copies), e.g. a fit of a coarse grid path. ``feasible_first`` (our addition):
+    brightness compares fireflies that keep every limit by travel time, and puts each of them
+    above every firefly that breaks one (these compare by the cost of eq. 14); without it the
+    brightness is the cost of eq. 14 alone, where a small violation can buy a shorter time.
     """
     p = evaluator.problem
     low, span = p.bounds_m[:, 0], np.maximum(p.bounds_m[:, 1] - p.bounds_m[:, 0], 1e-9)
@@ -109,11 +115,16 @@ def optimise(
             curves(_to_metres(swarm, low, span, n), p.start_m, p.goal_m, SEARCH_SAMPLES)
         )
 
+    def key(c: PathCosts) -> NDArray[np.float64]:
+        """Lower is brighter."""
+        return c.cost + (INFEASIBLE * (c.violation > 0.0) if feasible_first else 0.0)
+
     costs = cost_of(x)
     kappa = rng.uniform(*config.damping)
     history = [float(costs.cost.min())]
     for t in range(config.iterations):
-        brighter = costs.cost[np.newaxis, :] < costs.cost[:, np.newaxis]  # [i, j]: j brighter than i
+        bright = key(costs)
+        brighter = bright[np.newaxis, :] < bright[:, np.newaxis]  # [i, j]: j brighter than i
         sq = np.einsum("id,id->i", x, x)
         distance_sq = np.maximum(sq[:, None] + sq[None, :] - 2.0 * (x @ x.T), 0.0)  # L_ij^2
         beta = config.beta0 * np.exp(-config.gamma * distance_sq) * brighter
@@ -123,14 +134,14 @@ def optimise(
         )
         alpha = config.alpha0 * kappa**t
         moved = np.clip(x + pull + alpha * rng.normal(0.0, 1.0, x.shape) / np.sqrt(x.shape[1]), 0.0, 1.0)
-        best = int(np.argmin(costs.cost))
+        best = int(np.argmin(bright))
         moved_costs = cost_of(moved)
-        if moved_costs.cost[best] > costs.cost[best]:  # elitism: the brightest never gets worse
+        if key(moved_costs)[best] > bright[best]:  # elitism: the brightest never gets worse
             moved[best] = x[best]
             moved_costs = _replace_row(moved_costs, best, costs)
         x, costs = moved, moved_costs
         history.append(float(costs.cost.min()))
-    order = np.argsort(costs.cost, kind="stable")
+    order = np.argsort(key(costs), kind="stable")
     return FireflyResult(_to_metres(x[order], low, span, n), _take(costs, order), history, config.iterations)
 
 

@@ -1,6 +1,8 @@
 """The path planner behind one call: ``plan_path(problem, rng)`` (what ``auv-mission path`` and
-the path planner service call). Returns the best path sampled at most 10 m apart, its time
-through the current, its violation terms (eq. 14) and the next-best alternatives (Fig. 4).
+the path planner service call). Returns the best path sampled at most 10 m apart (by arc
+length), its time through the current, its violation terms (eq. 14), whether it keeps every
+limit of section 3.3 on those very samples and which limits bind where, and the next-best
+alternatives (Fig. 4).
 """
 
 from __future__ import annotations
@@ -15,17 +17,30 @@ from numpy.typing import NDArray
 
 from auv_mission.common.path_problem import PathProblem
 from auv_mission.common.scenario import PathPlannerConfig
-from auv_mission.services.path_planner.bspline import curves, fit_inner
-from auv_mission.services.path_planner.cost import TERMS, PathEvaluator
+from auv_mission.services.path_planner.bspline import by_arc_length, curves, fit_inner, refine_inner
+from auv_mission.services.path_planner.cost import PathEvaluator
 from auv_mission.services.path_planner.firefly import optimise
 from auv_mission.services.path_planner.grid import grid_path
+from auv_mission.services.path_planner.limits import check
+from auv_mission.services.path_planner.polish import Polisher
 
 MAX_SPACING_M = 10.0
 """docs/contracts.md: the returned path is sampled at most this far apart."""
+GRID_FALLBACK_CELL_M = 25.0
+"""The grid planner's cell when it stands in for Firefly (``grid_fallback``)."""
+GRID_FIT_PER_M = 1.0 / 150.0
+"""Inner control points per metre of the B-spline that smooths a fallback grid path."""
 
 
 @dataclass(frozen=True)
 class PathResult:
+    """A planned path and how it fares (docs/contracts.md).
+
+    ``feasible``: every limit of section 3.3 holds on ``points`` (all terms of eq. 14 are zero on
+    these very samples); ``binding``: the limits that are broken or bind, each
+    ``{"limit", "at_m", "value", "bound", "broken"}`` (:mod:`limits`).
+    """
+
     points: NDArray[np.float64]
     time_s: float
     length_m: float
@@ -37,6 +52,8 @@ class PathResult:
     reason: str = ""
     control_points: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
     alternatives: list[NDArray[np.float64]] = field(default_factory=list)
+    feasible: bool = False
+    binding: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON document of docs/contracts.md (``auv-mission path --json``)."""
@@ -46,20 +63,14 @@ class PathResult:
             "length_m": self.length_m,
             "violation": self.violation,
             "cpu_s": self.cpu_s,
+            "feasible": self.feasible,
+            "binding": self.binding,
         }
 
 
-def fine_sample_count(control: NDArray[np.float64], problem: PathProblem) -> int:
-    """How many uniform parameter samples keep the path of ``control`` within :data:`MAX_SPACING_M`."""
-    coarse = curves(control, problem.start_m, problem.goal_m, 64)[0]
-    length = float(np.linalg.norm(np.diff(coarse, axis=0), axis=1).sum())
-    return max(int(np.ceil(length / (0.5 * MAX_SPACING_M))) + 1, 2)
-
-
 def fine_samples(control: NDArray[np.float64], problem: PathProblem) -> NDArray[np.float64]:
-    """The path of ``control`` sampled at most :data:`MAX_SPACING_M` apart."""
-    samples = fine_sample_count(control, problem)
-    return np.asarray(curves(control, problem.start_m, problem.goal_m, samples)[0], dtype=np.float64)
+    """The path of ``control`` sampled evenly by arc length, at most :data:`MAX_SPACING_M` apart."""
+    return by_arc_length(control, problem.start_m, problem.goal_m, MAX_SPACING_M)
 
 
 PLANNERS = ("firefly", "grid")
@@ -76,7 +87,16 @@ def plan_path(
     alternatives: int = DEFAULT_ALTERNATIVES,
     planner: str = "firefly",
 ) -> PathResult:
-    """Plan one path with the Firefly planner (module docstring) or the grid planner."""
+    """Plan one path with the Firefly planner or the grid planner.
+
+    Firefly (eq. 12 on the cost of eq. 13-14) and, with ``config.additions``: the start swarm
+    holds a fit of a coarse grid path, fireflies within every limit outshine the others, the best
+    path and the grid seed are polished under the limits as constraints (:mod:`polish`), and if
+    no path keeps every limit, a smoothed and polished 25 m grid path is tried. Every candidate is
+    judged on the samples it would be returned with (by arc length, at most 10 m apart); the
+    fastest feasible one is returned, or if there is none the one that breaks least, with
+    ``feasible`` false and the broken limits in ``binding``.
+    """
     if planner == "grid":
         return _grid(problem)
     if planner != "firefly":
@@ -84,27 +104,89 @@ def plan_path(
     started = time.process_time()
     evaluator = PathEvaluator(problem)
     config = config or PathPlannerConfig()
+    extra = config.additions
+    rng = rng or np.random.default_rng(0)
     seeds = []
-    if config.grid_seed_cell_m > 0.0:
+    if extra and config.grid_seed_cell_m > 0.0:
         coarse = grid_path(problem, config.grid_seed_cell_m)
         if coarse is not None:
             seeds.append(fit_inner(coarse, config.control_points))
-    result = optimise(evaluator, config, rng or np.random.default_rng(0), seeds)
+    result = optimise(evaluator, config, rng, seeds, feasible_first=extra and config.feasible_first)
     # The swarm was judged on SEARCH_SAMPLES points per path; judge its best few again on the
-    # fine samples the vehicle flies (a corner of land can hide between coarse samples).
-    top = result.control_m[:RECHECK]
-    samples = max(fine_sample_count(c, problem) for c in top)  # one batch, as many samples for all
-    fine = curves(top, problem.start_m, problem.goal_m, samples)
-    order = np.argsort(evaluator.evaluate(fine).cost, kind="stable")
-    best = int(order[0])
+    # samples the vehicle flies (a corner of land can hide between coarse samples).
+    top = list(result.control_m[:RECHECK])
+    fine = [fine_samples(c, problem) for c in top]
+    costs = [_rank(evaluator, f) for f in fine]
+    order = sorted(range(len(top)), key=lambda i: costs[i])
+    candidates = [(top[i], fine[i], costs[i]) for i in order[:1]]
+    if extra and config.polish_iterations > 0:
+        starts = [top[order[0]], *seeds[:1]]
+        for start in starts:
+            polished = _polish(problem, start, config)
+            points = fine_samples(polished, problem)
+            candidates.append((polished, points, _rank(evaluator, points)))
+    if extra and config.grid_fallback and not any(c[2][0] == 0 for c in candidates):
+        candidates.extend(_grid_candidates(problem, evaluator, config))
+    best = min(candidates, key=lambda c: c[2])
     return _result(
-        fine[best],
+        best[1],
         evaluator,
         started,
         "firefly",
-        control_points=top[best],
-        alternatives=[fine[int(i)] for i in order[1 : 1 + alternatives]],
+        control_points=best[0],
+        alternatives=[fine[i] for i in order[1 : 1 + alternatives]],
     )
+
+
+def _rank(evaluator: PathEvaluator, points: NDArray[np.float64]) -> tuple[int, float]:
+    """Feasible before infeasible, then by the cost of eq. 14."""
+    costs = evaluator.evaluate(points[np.newaxis])
+    return (int(costs.violation[0] > 0.0), float(costs.cost[0]))
+
+
+def _polish(
+    problem: PathProblem, inner: NDArray[np.float64], config: PathPlannerConfig
+) -> NDArray[np.float64]:
+    """``inner`` refined to ``polish_control_points`` and polished under the limits (:mod:`polish`)."""
+    n = config.polish_control_points
+    start = (
+        refine_inner(inner, problem.start_m, problem.goal_m, n)
+        if n >= len(inner)
+        else fit_inner(
+            np.concatenate(
+                [
+                    problem.start_m[None],
+                    curves(inner, problem.start_m, problem.goal_m, 200)[0],
+                    problem.goal_m[None],
+                ]
+            ),
+            n,
+        )
+    )
+    polisher = Polisher(problem, n, config.polish_samples, MAX_SPACING_M)
+    return polisher.run(start, config.polish_iterations)
+
+
+def _grid_candidates(
+    problem: PathProblem, evaluator: PathEvaluator, config: PathPlannerConfig
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64], tuple[int, float]]]:
+    """The 25 m grid path as a B-spline (its corners would break the yaw-rate limit), fitted and
+    polished, and the grid path itself densified; each judged on its returned samples."""
+    points = grid_path(problem, GRID_FALLBACK_CELL_M)
+    if points is None:
+        return []
+    length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    n = int(np.clip(round(length * GRID_FIT_PER_M), config.polish_control_points, 50))
+    inner = fit_inner(points, n)
+    out = []
+    if config.polish_iterations > 0:
+        polisher = Polisher(problem, n, max(config.polish_samples, 4 * n), MAX_SPACING_M)
+        inner = polisher.run(inner, config.polish_iterations)
+    smooth = fine_samples(inner, problem)
+    out.append((inner, smooth, _rank(evaluator, smooth)))
+    dense = _densify(points)
+    out.append((np.zeros((0, 3)), dense, _rank(evaluator, dense)))
+    return out
 
 
 def _grid(problem: PathProblem) -> PathResult:
@@ -135,17 +217,19 @@ def _result(
     points: NDArray[np.float64], evaluator: PathEvaluator, started: float, planner: str, **extra: Any
 ) -> PathResult:
     costs = evaluator.evaluate(points[np.newaxis])
-    terms = {name: float(v) for name, v in zip(TERMS, costs.violations[0], strict=True)}
-    broken = [name for name, v in terms.items() if v > 0.0]
+    judged = check(points, evaluator)
+    broken = [name for name, v in judged.violations.items() if v > 0.0]
     return PathResult(
         points=points,
         time_s=float(costs.time_s[0]),
         length_m=float(costs.length_m[0]),
         violation=float(costs.violation[0]),
-        violations=terms,
+        violations=judged.violations,
         safe=bool(costs.safe[0]),
         cpu_s=time.process_time() - started,
         planner=planner,
         reason="" if not broken else "violates " + ", ".join(broken),
+        feasible=judged.feasible,
+        binding=judged.binding,
         **extra,
     )
