@@ -1,27 +1,47 @@
-"""Path planner benchmark: Firefly against the grid planner on generated problems (section 3.3).
+"""Path planner benchmark: Firefly against a fine reference on generated problems (section 3.3).
 
-    .venv/bin/python benchmarks/path.py [--problems 100] [--figure docs/path_planner.png]
+    .venv/bin/python benchmarks/path.py [--problems 30] [--limits wide|binding] [--variants paper,default]
+        [--cache /tmp/path_ref.json] [--figure docs/path_planner.png]
 
 Each problem: a 3.5 km x 3.5 km box, 12 random Lamb vortices (radius U(150, 500) m, each peaking at
 U(0.1, 0.5) m/s, the field capped at 1 m/s), start and goal 2-3.5 km apart at depths U(0, 100) m,
-and 0-8 obstacles (radius U(50, 250) m) spread along the start-goal line. Prints the Firefly
-planner's travel time over the grid planner's (median, 90th percentile, worst), the share of safe
-paths, and CPU seconds per plan for both (process time).
+and 0-8 obstacles (radius U(50, 250) m) spread along the start-goal line. Limits: the paper's
+(``wide``: on these problems only sway binds, here and there) or ``binding`` (surge 2.3 m/s, sway
+0.3 m/s, yaw rate 2 deg/s). Prints, per planner setting (:data:`VARIANTS`): the share of safe
+and of feasible paths (within every limit on the returned points), CPU seconds per plan
+(process time) and the travel time over the reference's (median, 90th percentile, worst, over
+the feasible paths where the reference has one). The reference (:func:`reference`) is run at
+two efforts; their ratio shows whether it has converged.
 """
 
 from __future__ import annotations
 
+import os
+
+# One BLAS thread: OpenBLAS's idle threads spin, and their spinning is counted as this
+# process's CPU time (it tripled the L-BFGS-B polish's process time on a busy machine).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
+import json
+import math
 import statistics
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
+from auv_mission.common.kinematics import VehicleLimits
 from auv_mission.common.path_problem import PathProblem
-from auv_mission.common.scenario import CurrentsConfig
-from auv_mission.services.path_planner.planner import PathResult, plan_path
+from auv_mission.common.scenario import CurrentsConfig, PathPlannerConfig
+from auv_mission.services.path_planner.bspline import curves, fit_inner
+from auv_mission.services.path_planner.cost import PathEvaluator
+from auv_mission.services.path_planner.grid import grid_path
+from auv_mission.services.path_planner.limits import check
+from auv_mission.services.path_planner.planner import MAX_SPACING_M, PathResult, fine_samples, plan_path
+from auv_mission.services.path_planner.polish import Polisher
 from auv_mission.services.world.ocean import true_field
 
 BOX_M = 3500.0
@@ -59,8 +79,53 @@ def problem_for(seed: int) -> PathProblem:
     )
 
 
+BINDING = VehicleLimits(u_max_mps=2.3, v_min_mps=-0.3, v_max_mps=0.3, yaw_rate_max_rps=math.radians(2.0))
+"""Limits that bind on these problems: surge, sway and yaw rate tightened."""
+VARIANTS: dict[str, dict[str, Any]] = {
+    "paper": {"additions": False},
+    "+grid seed": {"feasible_first": False, "polish_iterations": 0, "grid_fallback": False},
+    "+feasible first": {"polish_iterations": 0, "grid_fallback": False},
+    "+polish": {"grid_fallback": False},
+    "default": {},
+    "fast": {"population": 30, "iterations": 30, "polish_iterations": 15},
+}
+"""Planner settings measured: the paper's Firefly, then one addition after another (each row has
+the ones above it), and the default with a smaller swarm."""
+EFFORTS = {"A": (9, 150, 60, 1), "B": (17, 300, 100, 2)}
+"""Reference efforts: (inner control points, samples, L-BFGS-B iterations per weight, Firefly
+seeds polished)."""
+
+
+def reference(problem: PathProblem, seed: int, effort: str) -> float:
+    """The reference time: the fastest path within every limit found by the constrained polish
+    with many control points and samples (:data:`EFFORTS`) from many starts: fits of the 25 m
+    and 50 m grid paths and of the straight line, and the best paths of several Firefly runs
+    (default settings, other seeds). ``inf`` if none keeps every limit."""
+    n, samples, iterations, runs = EFFORTS[effort]
+    evaluator = PathEvaluator(problem)
+    starts = []
+    for cell in (25.0, 50.0):
+        grid = grid_path(problem, cell)
+        if grid is not None:
+            starts.append(fit_inner(grid, n))
+    starts.append(fit_inner(np.stack([problem.start_m, problem.goal_m]), n))
+    for run in range(runs):
+        found = plan_path(problem, np.random.default_rng(10_000 + 97 * seed + run), alternatives=0)
+        if len(found.control_points):
+            starts.append(fit_inner(curves(found.control_points, problem.start_m, problem.goal_m, 400)[0], n))
+    best = math.inf
+    for start in starts:
+        polished = Polisher(problem, n, samples, MAX_SPACING_M).run(start, iterations)
+        judged = check(fine_samples(polished, problem), evaluator)
+        if judged.feasible:
+            best = min(best, float(evaluator.evaluate(fine_samples(polished, problem)[None]).time_s[0]))
+    return best
+
+
 def describe(values: list[float]) -> str:
     v = np.array(values)
+    if len(v) == 0:
+        return "none"
     return f"median {np.median(v):.4f}  p90 {np.percentile(v, 90):.4f}  worst {v.max():.4f}"
 
 
@@ -68,40 +133,77 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--problems", type=int, default=100)
+    parser.add_argument("--problems", type=int, default=30)
+    parser.add_argument("--limits", choices=("wide", "binding"), default="wide")
+    parser.add_argument(
+        "--variants", default=",".join(VARIANTS), help="comma-separated, of: " + ", ".join(VARIANTS)
+    )
+    parser.add_argument("--cache", type=Path, help="a JSON file keeping the reference times between runs")
     parser.add_argument("--figure", type=Path, help="also draw the first problem with an obstacle")
     args = parser.parse_args()
-    firefly: list[PathResult] = []
-    grid: list[PathResult] = []
     problems = [problem_for(seed) for seed in range(args.problems)]
-    for seed, problem in enumerate(tqdm(problems, desc="plans", leave=False)):
-        firefly.append(plan_path(problem, np.random.default_rng(seed)))
-        grid.append(plan_path(problem, planner="grid"))
-    both = [(f, g) for f, g in zip(firefly, grid, strict=True) if g.safe]
-    ratios = [f.time_s / g.time_s for f, g in both]
+    if args.limits == "binding":
+        problems = [replace(p, limits=BINDING) for p in problems]
+    cache: dict[str, float] = json.loads(args.cache.read_text()) if args.cache and args.cache.exists() else {}
+    refs: dict[str, list[float]] = {}
+    for effort in EFFORTS:
+        refs[effort] = []
+        for seed, problem in enumerate(tqdm(problems, desc=f"reference {effort}", leave=False)):
+            key = f"{args.limits}/{effort}/{seed}"
+            if key not in cache:
+                cache[key] = reference(problem, seed, effort)
+                if args.cache:
+                    args.cache.write_text(json.dumps(cache, indent=0))
+            refs[effort].append(cache[key])
+    both = [
+        (a, b) for a, b in zip(refs["A"], refs["B"], strict=True) if math.isfinite(a) and math.isfinite(b)
+    ]
+    ref = [min(a, b) for a, b in zip(refs["A"], refs["B"], strict=True)]
     print(f"path problems: {args.problems} (3.5 km box, 12 vortices, 0-8 obstacles, 2-3.5 km legs)")
-    print(f"  Firefly / grid travel time ({len(both)} problems with a grid path): {describe(ratios)}")
-    # The grid planner keeps surge and sway but does not see pitch or yaw rate.
-    clean = [f.time_s / g.time_s for f, g in both if g.violation == 0.0]
-    print(f"  ... where the grid path is within all limits too ({len(clean)}): {describe(clean)}")
-    for name, results in (("Firefly", firefly), ("grid", grid)):
+    print(f"  limits: {args.limits}")
+    print(
+        f"  reference: {sum(map(math.isfinite, ref))} of {len(ref)} with a path within every limit; "
+        f"effort A / effort B: {describe([a / b for a, b in both])}"
+    )
+    grid = [plan_path(p, planner="grid") for p in problems]
+    grid_ratios = [g.time_s / r for g, r in zip(grid, ref, strict=True) if g.feasible and math.isfinite(r)]
+    print(
+        f"  {'grid':16s} feasible {np.mean([g.feasible for g in grid]):6.1%}  "
+        f"time / reference ({len(grid_ratios)} feasible): {describe(grid_ratios)}"
+    )
+    first: list[PathResult] = []
+    for name in args.variants.split(","):
+        config = replace(PathPlannerConfig(), **VARIANTS[name])
+        results = [
+            plan_path(p, np.random.default_rng(seed), config)
+            for seed, p in enumerate(tqdm(problems, desc=name, leave=False))
+        ]
+        first = first or results
+        ratios = [r.time_s / t for r, t in zip(results, ref, strict=True) if r.feasible and math.isfinite(t)]
+        broken: dict[str, int] = {}
+        for r in results:
+            for term, value in r.violations.items():
+                broken[term] = broken.get(term, 0) + (value > 0.0)
         cpu = [r.cpu_s for r in results]
-        within = sum(r.violation == 0.0 for r in results)
         print(
-            f"  {name:8s} safe {sum(r.safe for r in results) / len(results):6.1%}  "
-            f"within all limits {within / len(results):6.1%}  "
-            f"CPU s median {statistics.median(cpu):.3f}  max {max(cpu):.3f}"
+            f"  {name:16s} safe {np.mean([r.safe for r in results]):6.1%}  "
+            f"feasible {np.mean([r.feasible for r in results]):6.1%}  "
+            f"CPU s median {statistics.median(cpu):.3f} max {max(cpu):.3f}  "
+            f"time / reference ({len(ratios)} feasible): {describe(ratios)}"
         )
-    broken: dict[str, int] = {}
-    for r in firefly:
-        for term, value in r.violations.items():
-            broken[term] = broken.get(term, 0) + (value > 0.0)
-    print("  Firefly paths breaking each limit: " + ", ".join(f"{k} {v}" for k, v in broken.items()))
-    if args.figure:
+        print("  " + " " * 16 + " breaking: " + ", ".join(f"{k} {v}" for k, v in broken.items() if v))
+        missed = [
+            i
+            for i, (r, t) in enumerate(zip(results, ref, strict=True))
+            if math.isfinite(t) and (not r.feasible or r.time_s > 1.02 * t)
+        ]
+        if missed:
+            print("  " + " " * 16 + f" over 1.02 or infeasible where the reference is not: problems {missed}")
+    if args.figure and first:
         from auv_mission.figures import render_path
 
         index = next((i for i, p in enumerate(problems) if len(p.obstacle_radii_m) >= 3), 0)
-        render_path(problems[index], firefly[index], grid[index], args.figure)
+        render_path(problems[index], first[index], grid[index], args.figure)
         print(f"  figure: problem {index} -> {args.figure}")
 
 

@@ -63,8 +63,6 @@ class PathResult:
             "length_m": self.length_m,
             "violation": self.violation,
             "cpu_s": self.cpu_s,
-            "feasible": self.feasible,
-            "binding": self.binding,
         }
 
 
