@@ -241,17 +241,44 @@ class PathRequest(PlanRequest):
     alternatives: Annotated[int, msgspec.Meta(ge=0)] | None = None
 
 
+class LimitBinding(msgspec.Struct, forbid_unknown_fields=True):
+    """Where a limit of section 3.3 binds on a path: the limit (a ``violations`` term), the place
+    (m) that comes closest to it or breaks it most, the value there, the bound, and whether it is
+    broken (``False``: the path runs at the limit). Units per limit in docs/contracts.md."""
+
+    limit: str
+    at_m: Position
+    value: float
+    bound: float
+    broken: bool
+
+    def __post_init__(self) -> None:
+        for where, number in [
+            ("value", self.value),
+            ("bound", self.bound),
+            *((f"at_m[{i}]", x) for i, x in enumerate(self.at_m)),
+        ]:
+            if not math.isfinite(number):
+                raise ValueError(f"{where} = {number!r}: must be finite")
+
+
 class PathReply(Body):
-    """A path: samples at most 10 m apart, its time through the current and its violations."""
+    """A path: samples at most 10 m apart, its time through the current and its violations.
+
+    ``feasible``: within every limit (every ``violations`` term zero); when it is not, the path
+    is the least bad the planner found. ``binding`` says which limits bind or break where
+    (version 2: ``feasible`` and ``binding`` are new)."""
 
     TYPE = "path.reply"
-    VERSION = 1
+    VERSION = 2
     points: np.ndarray
     time_s: float
     length_m: float
     violation: float
     violations: dict[str, float]
     safe: bool
+    feasible: bool
+    binding: list[LimitBinding]
     cpu_s: float
     reason: str
     alternatives: list[np.ndarray]

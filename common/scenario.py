@@ -387,6 +387,14 @@ class MissionConfig(Declared):
             " slower direction (the paper, `false`: still-water `d / V`, eq. 3)"
         ),
     ] = True
+    directed_times: Annotated[
+        bool,
+        about(
+            "with `current_aware_times`: an edge's expected time is its straight leg in the direction"
+            " flown, so the route planner sees that a leg with the current is quicker than against it"
+            " (`false`: the slower direction both ways, a conservative undirected time)"
+        ),
+    ] = False
     reroute_tolerance: Annotated[
         float,
         about(
@@ -396,6 +404,15 @@ class MissionConfig(Declared):
             ge=0.0,
         ),
     ] = 0.0
+    reroute_when_ahead: Annotated[
+        bool,
+        about(
+            "our addition: after an edge, when the unused time is at least the expected time of the"
+            " quickest task edge not done (and has grown by a tenth of it since the last route), ask"
+            " for a route from here with the time gained; taken only if it collects more weight"
+            " (the paper, `false`: re-route only when late)"
+        ),
+    ] = True
     state_period_s: Annotated[float, about("mission time between two published vehicle states", gt=0.0)] = (
         10.0
     )

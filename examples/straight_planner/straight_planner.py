@@ -23,12 +23,13 @@ describes: ``common/bus.py``, ``common/messages.py``, ``common/path_problem.py``
   obstacles). It is at version 2, whose ``limits`` carry angles in radians (``theta_max_rad``,
   ``yaw_rate_max_rps``); any other version is refused. ``planner``, ``seed``, ``config`` and
   ``alternatives`` are checked for their kind and otherwise ignored: whatever planner is named,
-  the answer is the straight leg. The ``path.reply`` (version 1) carries the request's ``id``
+  the answer is the straight leg. The ``path.reply`` (version 2) carries the request's ``id``
   and ``time_s`` and ``points`` ((N, 3) ``f8``, at most 10 m apart, start and goal exact),
   ``time_s`` through the current, ``length_m``, ``violation`` (eq. 14: the weighted sum of
-  ``violations``), the eight ``violations`` terms, ``safe``, ``cpu_s``, ``reason`` and
-  ``alternatives`` (always empty). A request that cannot be used gets an ``error`` reply
-  ``{"error", "field", "value"}`` naming the field (``body.problem.start``, ...).
+  ``violations``), the eight ``violations`` terms, ``safe``, ``feasible`` (every term zero),
+  ``binding`` (per broken term: the limit, the worst place, the value there, the bound, broken),
+  ``cpu_s``, ``reason`` and ``alternatives`` (always empty). A request that cannot be used
+  gets an ``error`` reply ``{"error", "field", "value"}`` naming the field (``body.problem.start``, ...).
 - Physics: the current of eq. 5 (Lamb vortices, plus an optional uniform stream) at each piece's
   midpoint; the ground speed along a straight piece ``s = c.T + sqrt((c.T)^2 - |c|^2 + V^2)``; a
   piece with no positive ``s`` is infeasible and priced at a tenth of the water speed, as the
@@ -68,7 +69,7 @@ DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 REQUEST_TYPE = "path.request"
 REPLY_TYPE = "path.reply"
 ERROR_TYPE = "error"
-VERSIONS = {REQUEST_TYPE: 2, REPLY_TYPE: 1, ERROR_TYPE: 1}
+VERSIONS = {REQUEST_TYPE: 2, REPLY_TYPE: 2, ERROR_TYPE: 1}
 """The message versions (``common/messages.py`` TYPES; ``path.request`` 2 carries the ``limits``
 angles in radians, version 1 carried degrees and is refused, as the project refuses it)."""
 MAX_SPACING_M = 10.0
@@ -775,6 +776,11 @@ def _land_term(problem: Problem, points: Sequence[Vec3], details: list[str]) -> 
     rule); the project's planner fills them on a ``cell_m`` grid instead, and counts a grid cell
     that touches a blocked map cell as land: its share can come out a little larger.
     """
+    return _mean([1.0 if hit else 0.0 for hit in land_samples(problem, points, details)])
+
+
+def land_samples(problem: Problem, points: Sequence[Vec3], details: list[str]) -> list[bool]:
+    """Per inner sample (:func:`_land_term`): on land, in a blocked map cell or out of bounds."""
     inner = points[1:-1]
     indexes = [PolygonIndex(ring) for ring in problem.land]
     on_land = [False] * len(inner)
@@ -794,7 +800,7 @@ def _land_term(problem: Problem, points: Sequence[Vec3], details: list[str]) -> 
         details.append("crosses the map's blocked cells")
     if out:
         details.append("leaves the bounds")
-    return _mean([1.0 if hit else 0.0 for hit in on_land])
+    return on_land
 
 
 def judge(problem: Problem, points: Sequence[Vec3], pieces: Sequence[Piece]) -> Verdict:
@@ -830,6 +836,69 @@ def judge(problem: Problem, points: Sequence[Vec3], pieces: Sequence[Piece]) -> 
     return Verdict(v, details)
 
 
+def binding(
+    problem: Problem, points: Sequence[Vec3], pieces: Sequence[Piece], verdict: Verdict
+) -> list[dict[str, Any]]:
+    """Per broken term of ``verdict``: ``{"limit", "at_m", "value", "bound", "broken"}`` at its
+    worst place (``broken`` always true: the example names no limit that only binds).
+
+    Values and bounds as docs/contracts.md's ``binding``: piece terms (surge, sway, pitch, and
+    the current's speed against the vehicle's) at the piece's midpoint, the yaw rate at the sample
+    between its two pieces, depth at the sample, ``land`` (the count of inner samples on land,
+    bound 0) at the first one, ``obstacle`` (the distance to the centre against the radius plus
+    half the longest step) at the sample deepest inside.
+    """
+    lim = problem.limits
+    mid = [tuple(0.5 * (a[i] + b[i]) for i in range(3)) for a, b in itertools.pairwise(points)]
+    out: list[dict[str, Any]] = []
+
+    def add(limit: str, at: Sequence[float], value: float, bound: float) -> None:
+        at_m = [float(x) for x in at]
+        out.append(
+            {"limit": limit, "at_m": at_m, "value": float(value), "bound": float(bound), "broken": True}
+        )
+
+    broken = {t for t in TERMS if verdict.violations[t] > 0.0}
+    ok = [i for i, p in enumerate(pieces) if p.feasible]
+    if "depth" in broken:
+        i = max(range(len(points)), key=lambda k: max(lim.z_min_m - points[k][2], points[k][2] - lim.z_max_m))
+        z = points[i][2]
+        add("depth", points[i], z, lim.z_min_m if z < lim.z_min_m else lim.z_max_m)
+    if "surge" in broken and ok:
+        i = max(ok, key=lambda k: pieces[k].surge_mps)
+        add("surge", mid[i], pieces[i].surge_mps, lim.u_max_mps)
+    if "sway" in broken and ok:
+        i = max(ok, key=lambda k: max(lim.v_min_mps - pieces[k].sway_mps, pieces[k].sway_mps - lim.v_max_mps))
+        v = pieces[i].sway_mps
+        add("sway", mid[i], v, lim.v_min_mps if v < lim.v_min_mps else lim.v_max_mps)
+    if "pitch" in broken and ok:
+        i = max(ok, key=lambda k: abs(pieces[k].pitch_rad))
+        add("pitch", mid[i], abs(pieces[i].pitch_rad), lim.theta_max_rad)
+    rates = yaw_rates_rps(pieces)
+    if "yaw_rate" in broken and rates:
+        i = max(range(len(rates)), key=lambda k: abs(rates[k]))
+        add("yaw_rate", points[i + 1], abs(rates[i]), lim.yaw_rate_max_rps)
+    if "current" in broken:
+        i = next(k for k, p in enumerate(pieces) if not p.feasible)
+        add(
+            "current",
+            mid[i],
+            math.hypot(*current_at(problem.currents, mid[i][0], mid[i][1])),
+            problem.speed_mps,
+        )
+    if "land" in broken:
+        on_land = land_samples(problem, points, [])
+        add("land", points[1 + on_land.index(True)], sum(on_land), 0.0)
+    if "obstacle" in broken:
+        h = 0.5 * max((_norm(_sub(b, a)) for a, b in itertools.pairwise(points)), default=0.0)
+        i, o = max(
+            ((i, o) for i in range(len(points)) for o in problem.obstacles),
+            key=lambda io: (io[1].radius_m + h - _norm(_sub(points[io[0]], io[1].center_m))) / io[1].radius_m,
+        )
+        add("obstacle", points[i], _norm(_sub(points[i], o.center_m)), o.radius_m + h)
+    return out
+
+
 # -- the answer --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Plan:
@@ -839,6 +908,7 @@ class Plan:
     time_s: float
     length_m: float
     verdict: Verdict
+    binding: list[dict[str, Any]]
 
 
 def plan(problem: Problem) -> Plan:
@@ -846,7 +916,8 @@ def plan(problem: Problem) -> Plan:
     points = straight_leg(problem.start_m, problem.goal_m)
     pieces = fly_pieces(points, problem.currents, problem.speed_mps)
     length = math.fsum(p.length_m for p in pieces)
-    return Plan(points, travel_time_s(pieces), length, judge(problem, points, pieces))
+    verdict = judge(problem, points, pieces)
+    return Plan(points, travel_time_s(pieces), length, verdict, binding(problem, points, pieces, verdict))
 
 
 def encode_points(points_m: Sequence[Vec3]) -> dict[str, list[Any]]:
@@ -869,6 +940,8 @@ def encode_reply(request: Request, result: Plan, cpu_s: float) -> bytes:
         "violation": float(result.verdict.violation),
         "violations": {t: float(x) for t, x in result.verdict.violations.items()},
         "safe": bool(result.verdict.safe),
+        "feasible": not any(x > 0.0 for x in result.verdict.violations.values()),
+        "binding": result.binding,
         "cpu_s": float(cpu_s),
         "reason": result.verdict.reason,
         "alternatives": [],

@@ -15,7 +15,7 @@ import numpy as np
 
 from auv_mission.common.bus import QUERIES, Bus, BusOptions, Handlers
 from auv_mission.common.declared import read
-from auv_mission.common.messages import Message, PathReply, PathRequest
+from auv_mission.common.messages import LimitBinding, Message, PathReply, PathRequest
 from auv_mission.common.path_problem import path_problem_from_dict
 from auv_mission.common.scenario import PathPlannerConfig
 from auv_mission.common.validation import within
@@ -43,6 +43,8 @@ class PathPlannerService:
                 violation=float(result.violation),
                 violations={name: float(v) for name, v in result.violations.items()},
                 safe=bool(result.safe),
+                feasible=bool(result.feasible),
+                binding=[LimitBinding(**entry) for entry in result.binding],
                 cpu_s=float(result.cpu_s),
                 reason=result.reason,
                 alternatives=[np.asarray(a, dtype=np.float64) for a in result.alternatives],

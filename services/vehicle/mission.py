@@ -4,7 +4,11 @@ The vehicle owns the mission clock. It asks the route planner for a route from t
 goal within the time budget, then, edge by edge:
 
 1. it takes the edge's path (planned while it flew the previous edge, with what it knew then; if
-   an obstacle it has seen since blocks that path, or the route changed, it is planned again);
+   an obstacle it has seen since blocks that path, or the route changed, it is planned again).
+   A path that breaks a limit of section 3.3 (``feasible`` false from Firefly and then from the
+   grid planner) makes the edge unflyable: like a blocked edge it is left out of every later
+   route problem and the vehicle re-routes from where it is (our addition; the paper has no such
+   case);
 2. it compares the path's time ``T_path`` (plus the task's duration) with the route's expected
    time ``T_exp`` of the edge (eq. 3's ``t_ij``, with the leg's time through the known current in
    place of ``d / V`` when ``mission.current_aware_times``). Late
@@ -15,7 +19,11 @@ goal within the time budget, then, edge by edge:
    (:func:`auv_mission.services.vehicle.flight.fly`), pinging the sonar as it goes: a ping that shows an
    obstacle across the rest of the path stops it there and the rest is planned again from where
    it is;
-4. after the edge (and its task) it re-routes if the rest of the route no longer fits the time.
+4. after the edge (and its task) it re-routes if the rest of the route no longer fits the time;
+   and (our addition, ``mission.reroute_when_ahead``) when it is ahead of its plan by at least
+   the time of the quickest task edge it has not done, it asks for a better route from where it
+   is with the time gained, and takes it only if it collects more weight than the rest of the
+   route it has (the same re-routing as when late, the other way round).
 
 The mission ends at the goal (success if within the budget), on land or in a true obstacle
 (failure), when no route to the goal is left, or (outcome ``"stopped"``) before the next edge
@@ -44,7 +52,7 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from auv_mission.common.expected_times import travel_through_current_s
+from auv_mission.common.expected_times import straight_leg_times_s, travel_through_current_s
 from auv_mission.common.messages import PathReply, PathRequest, RouteReply, RouteRequest, SonarContacts
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.tracks import Contacts, ObstacleTracks
@@ -105,18 +113,30 @@ class Mission:
     track: list[list[float]] = field(default_factory=list)
     weight: float = 0.0
     tasks_done: int = 0
+    unflyable: list[tuple[int, int]] = field(default_factory=list)
+    """Edges with no path within the limits: left out of every route problem from then on."""
     _requests: int = 0
     _next_ping_s: float = 0.0
     _next_state_s: float = 0.0
     _edge_of: dict[tuple[int, int], int] = field(default_factory=dict)
+    _times_s: tuple[NDArray[np.float64], NDArray[np.float64]] = (np.zeros(0), np.zeros(0))
+    """Each edge's expected time from ``u`` to ``v`` and from ``v`` to ``u`` (the same if undirected)."""
+    _slack_seen_s: float = 0.0
+    """The unused time of the route when it was planned (or a better one last asked for)."""
 
     def __post_init__(self) -> None:
         s = self.setup
         self._edge_of = {(min(a, b), max(a, b)): e for e, (a, b) in enumerate(s.problem.edges.tolist())}
         if s.scenario.mission.current_aware_times and s.problem.travel_s is None:
             known = currents_from_dict(s.currents_known)
-            travel = travel_through_current_s(s.problem, known)
-            self.setup = dataclasses.replace(s, problem=dataclasses.replace(s.problem, travel_s=travel))
+            if s.scenario.mission.directed_times:
+                there, back = straight_leg_times_s(s.problem, known)
+                problem = dataclasses.replace(s.problem, travel_s=there, travel_back_s=back)
+            else:
+                problem = dataclasses.replace(s.problem, travel_s=travel_through_current_s(s.problem, known))
+            self.setup = dataclasses.replace(s, problem=problem)
+        p = self.setup.problem
+        self._times_s = (p.times_s, p.times_back_s)
 
     # -- helpers ----------------------------------------------------------------------------
     @property
@@ -184,7 +204,7 @@ class Mission:
         return path_request(self.setup, start, goal, centers, radii, self._seed())
 
     def _route_request(self, node: int) -> RouteRequest:
-        return route_request(self.setup, node, self.used, self.plannable_s, self._seed())
+        return route_request(self.setup, node, [*self.used, *self.unflyable], self.plannable_s, self._seed())
 
     def _ask_route(self, request: RouteRequest) -> Future[RouteReply]:
         return _sent(lambda: self.planners.route(request, self.clock_s))
@@ -202,8 +222,9 @@ class Mission:
         return reply
 
     # -- route ------------------------------------------------------------------------------
-    def plan_route(self, node: int, reason: str) -> list[int]:
-        """A route from ``node`` (empty if there is none within the time left)."""
+    def plan_route(self, node: int, reason: str, better_than: float | None = None) -> list[int]:
+        """A route from ``node`` (empty if there is none within the time left, or, with
+        ``better_than``, if it does not collect more weight than that)."""
         if self.plannable_s <= 0.0:
             self.emit("out-of-time", self.clock_s, {"node": node, "remaining_s": self.remaining_s})
             return []
@@ -214,7 +235,10 @@ class Mission:
             return []
         self.clock_s += result.cpu_s  # the vehicle waits for its route
         nodes = [int(n) for n in result.nodes] if result.feasible else []
+        if better_than is not None and result.weight <= better_than + 1e-9:
+            nodes = []  # no gain: the vehicle keeps the route it flies
         if nodes:  # a failed plan keeps the route the vehicle flies
+            self._slack_seen_s = self._slack_s(nodes)
             for r in self.routes:
                 r["discarded"] = True
         self.routes.append(
@@ -234,33 +258,41 @@ class Mission:
         return nodes
 
     def fastest_way_home(self, node: int) -> list[int]:
-        """The quickest route to the goal over unused edges (no tasks): when no route fits."""
+        """The quickest route to the goal over unused, flyable edges (no tasks): when no route fits."""
         p = self.setup.problem
-        graph = nx.Graph()
+        graph = nx.DiGraph()
+        left_out = {(min(a, b), max(a, b)) for a, b in [*self.used, *self.unflyable]}
         for e, (a, b) in enumerate(p.edges):
-            if (int(a), int(b)) in self.used or (int(b), int(a)) in self.used:
+            if (min(int(a), int(b)), max(int(a), int(b))) in left_out:
                 continue
-            graph.add_edge(int(a), int(b), time=float(p.times_s[e]))  # tasks on the way are done too
+            # Tasks on the way are done too.
+            graph.add_edge(int(a), int(b), time=float(self._times_s[0][e]))
+            graph.add_edge(int(b), int(a), time=float(self._times_s[1][e]))
         try:
             return [int(n) for n in nx.shortest_path(graph, node, p.goal, weight="time")]
         except (nx.NetworkXNoPath, nx.NodeNotFound):
             return []
 
     def expected_s(self, u: int, v: int) -> float:
-        """``T_exp`` of an edge (eq. 3's ``t_ij``): its travel time plus the task's duration."""
-        return float(self.setup.problem.times_s[self._edge_index(u, v)])
+        """``T_exp`` of an edge flown from ``u`` to ``v`` (eq. 3's ``t_ij``): its travel time plus
+        the task's duration."""
+        e = self._edge_index(u, v)
+        return float(self._times_s[0 if int(self.setup.problem.edges[e, 0]) == u else 1][e])
 
     # -- paths ------------------------------------------------------------------------------
     def _plan_path(self, start: NDArray[np.float64], goal: NDArray[np.float64]) -> PathReply:
-        """Plan now (the vehicle waits): Firefly, then the grid planner if Firefly found no safe path."""
+        """Plan now (the vehicle waits): Firefly, then the grid planner if Firefly found no path
+        within the limits; the better of the two if neither did (the caller decides)."""
         request = self.path_request(start, goal, self.clock_s)
         reply = self._call("path_planner", self._ask_path(request), self.clock_s)
         self.clock_s += reply.cpu_s
-        if not reply.safe:
+        if not within_limits(reply):
             self.emit("path-unsafe", self.clock_s, {"reason": reply.reason, "planner": "firefly"})
             grid = msgspec.structs.replace(request, planner="grid")
-            reply = self._call("path_planner", self._ask_path(grid), self.clock_s)
-            self.clock_s += reply.cpu_s
+            second = self._call("path_planner", self._ask_path(grid), self.clock_s)
+            self.clock_s += second.cpu_s
+            if within_limits(second) or (second.safe and not reply.safe):
+                return second
         return reply
 
     def _straight(self, start: NDArray[np.float64], goal: NDArray[np.float64]) -> PathReply:
@@ -273,8 +305,10 @@ class Mission:
             violation=0.0,
             violations={},
             safe=True,
+            feasible=True,
+            binding=[],
             cpu_s=0.0,
-            reason="no path planner answered: straight leg",
+            reason="no path planner answered: straight leg (not checked against the limits)",
             alternatives=[],
         )
 
@@ -325,7 +359,14 @@ class Mission:
             except PlannerError:
                 path = self._straight(here, self._node(v))
             points = np.asarray(path.points, dtype=np.float64)
-            self.edges[-1]["replans"] += 1
+            record = self.edges[-1]
+            record["replans"] += 1
+            # Mid-edge there is no other way to go on: a path over a limit is flown and recorded.
+            record["path_feasible"] = record["path_feasible"] and within_limits(path)
+            record["path_safe"] = record["path_safe"] and path.safe
+            for term, value in path.violations.items():
+                if value > 0.0:
+                    record["path_broken"][term] = max(record["path_broken"].get(term, 0.0), float(value))
 
     # -- the mission ------------------------------------------------------------------------
     def _edge_path(self, u: int, v: int, ahead: _Ahead | None) -> PathReply:
@@ -335,7 +376,7 @@ class Mission:
                 path = self._call("path_planner", ahead.future, ahead.asked_s)
                 # The vehicle waits only for what the plan took beyond the flight before it.
                 self.clock_s += max(0.0, path.cpu_s - (self.clock_s - ahead.asked_s))
-                if path.safe and not self._blocked(np.asarray(path.points), self.clock_s):
+                if within_limits(path) and not self._blocked(np.asarray(path.points), self.clock_s):
                     return path
             except PlannerError:
                 pass
@@ -365,6 +406,7 @@ class Mission:
                 "path_cpu_s": path.cpu_s,
                 "path_violation": path.violation,
                 "path_safe": path.safe,
+                "path_feasible": within_limits(path),
                 "path_broken": {k: float(x) for k, x in path.violations.items() if x > 0.0},
                 "path_cost": path.time_s + path.violation,
                 "start_s": self.clock_s,
@@ -391,6 +433,11 @@ class Mission:
                 break
             u, v = route[0], route[1]
             path = self._edge_path(u, v, ahead)
+            if not within_limits(path) and (u, v) not in self.unflyable:
+                new = self._leave_out(u, v, path)
+                if new:
+                    route, ahead = new, None
+                    continue
             e = self._edge_index(u, v)
             t_exp, t_path = self.expected_s(u, v), path.time_s + float(p.duration_s[e])
             # 2. late: re-route from here (once per waypoint); a new first edge starts over.
@@ -413,16 +460,70 @@ class Mission:
                 break
             self._edge_done(u, v, e)
             node, route = v, route[1:]
-            # 4. does the rest still fit?
-            rest = sum(self.expected_s(a, b) for a, b in itertools.pairwise(route))
-            if node != p.goal and rest > self.plannable_s:
-                self.emit("behind", self.clock_s, {"rest_s": rest, "remaining_s": self.remaining_s})
-                route, ahead = self.plan_route(node, "behind") or self._home(node), None
+            if node != p.goal:
+                route, ahead = self._after_edge(node, route, ahead)
         if node == p.goal:
             outcome = "goal" if self.clock_s <= self.budget_s else "late"
         summary = self.summary(outcome)
         self.emit("end", self.clock_s, {"outcome": outcome, "success": summary["success"]})
         return summary
+
+    def _leave_out(self, u: int, v: int, path: PathReply) -> list[int]:
+        """Step 1's unflyable edge: leave it out and re-route from ``u``; the new route, or
+        ``[]`` if there is no other way to the goal (then the least bad path is flown, and
+        recorded as over a limit)."""
+        self.unflyable.append((u, v))
+        detail = {"edge": [u, v], "reason": path.reason, "binding": _bindings(path)}
+        self.emit("edge-unflyable", self.clock_s, detail)
+        new = self.plan_route(u, "unflyable") or self._home(u)
+        if not new:
+            self.emit("no-flyable-way", self.clock_s, {"edge": [u, v]})
+        return new
+
+    def _after_edge(
+        self, node: int, route: list[int], ahead: _Ahead | None
+    ) -> tuple[list[int], _Ahead | None]:
+        """Step 4 at ``node``: re-route when the rest of ``route`` no longer fits the time, or when
+        the vehicle is ahead of it by a task's worth; the route to fly on and the path asked ahead
+        (dropped when the route's next edge changed)."""
+        rest = sum(self.expected_s(a, b) for a, b in itertools.pairwise(route))
+        if rest > self.plannable_s:
+            self.emit("behind", self.clock_s, {"rest_s": rest, "remaining_s": self.remaining_s})
+            return self.plan_route(node, "behind") or self._home(node), None
+        if not self._worth_rerouting_ahead(route):
+            return route, ahead
+        self.emit("ahead", self.clock_s, {"slack_s": self._slack_s(route), "remaining_s": self.remaining_s})
+        new = self.plan_route(node, "ahead", better_than=self._weight_of(route))
+        if not new:
+            self._slack_seen_s = self._slack_s(route)  # asked: wait for more time gained
+            return route, ahead
+        return new, ahead if new[:2] == route[:2] else None
+
+    def _slack_s(self, route: list[int]) -> float:
+        """The plannable time the rest of ``route`` leaves unused (its expected times)."""
+        return self.plannable_s - sum(self.expected_s(a, b) for a, b in itertools.pairwise(route))
+
+    def _weight_of(self, route: list[int]) -> float:
+        p = self.setup.problem
+        return float(sum(p.weights[self._edge_index(a, b)] for a, b in itertools.pairwise(route)))
+
+    def _worth_rerouting_ahead(self, route: list[int]) -> bool:
+        """Ahead of the plan by a task's worth (module docstring, step 4): the unused time is at
+        least the expected time of the quickest task edge not done and not on the route, and it
+        has grown by a tenth of that since the last route was planned or asked for."""
+        if not self.setup.scenario.mission.reroute_when_ahead:
+            return False
+        p = self.setup.problem
+        taken = {(min(a, b), max(a, b)) for a, b in [*self.used, *self.unflyable, *itertools.pairwise(route)]}
+        left = [
+            float(p.times_s[e])
+            for e, (a, b) in enumerate(p.edges.tolist())
+            if p.has_task[e] and not p.excluded[e] and (min(a, b), max(a, b)) not in taken
+        ]
+        if not left:
+            return False
+        quickest, slack = min(left), self._slack_s(route)
+        return slack >= quickest and slack >= self._slack_seen_s + 0.1 * quickest
 
     def _edge_done(self, u: int, v: int, e: int) -> None:
         p = self.setup.problem
@@ -439,6 +540,7 @@ class Mission:
         route = self.fastest_way_home(node)
         self.emit("heading-home", self.clock_s, {"nodes": route})
         if route:
+            self._slack_seen_s = self._slack_s(route)
             self.routes.append(
                 {
                     "time_s": self.clock_s,
@@ -468,7 +570,9 @@ class Mission:
             "remaining_s": self.remaining_s,
             "tasks_done": self.tasks_done,
             "weight": self.weight,
-            "reroutes": sum(r["reason"] in ("late", "behind") for r in self.routes),
+            "reroutes": sum(r["reason"] in ("late", "behind", "unflyable") for r in self.routes),
+            "reroutes_ahead": sum(r["reason"] == "ahead" and bool(r["nodes"]) for r in self.routes),
+            "unflyable_edges": [list(e) for e in self.unflyable],
             "route_cpu_s": float(sum(route_cpu)),
             "path_cpu_s": float(sum(path_cpu)),
             "planner_calls": self.calls,
@@ -477,6 +581,16 @@ class Mission:
             "obstacles_seen": self.tracks.ids.tolist(),
             "track_m": self.track,
         }
+
+
+def within_limits(path: PathReply) -> bool:
+    """Whether a path keeps every limit of section 3.3: the planner says so, and no violation
+    term it reports is above zero (a planner's word is checked against its own figures)."""
+    return path.feasible and path.safe and not any(v > 0.0 for v in path.violations.values())
+
+
+def _bindings(path: PathReply) -> list[dict[str, Any]]:
+    return [msgspec.structs.asdict(b) for b in path.binding]
 
 
 def _sent(send: Callable[[], Future[Reply]]) -> Future[Reply]:

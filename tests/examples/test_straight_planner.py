@@ -90,6 +90,8 @@ def test_the_example_speaks_the_projects_keys_versions_and_terms() -> None:
         "violation",
         "violations",
         "safe",
+        "feasible",
+        "binding",
         "cpu_s",
         "reason",
         "alternatives",
@@ -523,3 +525,37 @@ def test_the_program_stops_cleanly_while_it_still_waits_for_the_router() -> None
             process.kill()
         _, err = process.communicate(timeout=5.0)
     assert b"Traceback" not in err, err.decode(errors="replace")
+
+
+# -- feasibility ----------------------------------------------------------------------------------------
+def test_a_leg_within_every_limit_is_feasible_and_names_no_binding_limit() -> None:
+    assert planned().binding == []
+    reply = ask({"problem": OPEN_WATER})
+    assert reply.body["feasible"] is True
+    assert reply.body["binding"] == []
+
+
+def test_a_cross_current_over_the_sway_limit_is_infeasible_and_says_where() -> None:
+    """0.8 m/s across the leg at 2 m/s through the water: the vehicle crabs by asin(0.4), and the
+    current on its body's side axis, 0.8 cos(asin(0.4)) m/s, breaks the 0.5 m/s sway limit."""
+    body = {"problem": {**OPEN_WATER, "currents": {"uniform_mps": [0.0, 0.8]}}}
+    reply = ask(body)
+    assert reply.body["safe"] is True
+    assert reply.body["feasible"] is False
+    (sway,) = [b for b in reply.body["binding"] if b.limit == "sway"]
+    assert abs(sway.value) == pytest.approx(0.8 * math.sqrt(1.0 - 0.4**2), rel=1e-9)
+    assert sway.bound in (-0.5, 0.5)
+    assert 100.0 < sway.at_m[0] < 1100.0
+
+
+def test_an_obstacle_and_land_on_the_leg_are_placed_where_they_are() -> None:
+    obstacles = [{"center": [600.0, 200.0, 10.0], "radius_m": 50.0}]
+    land = [[[785.0, 150.0], [835.0, 150.0], [835.0, 250.0], [785.0, 250.0]]]
+    result = planned(obstacles=obstacles, land=land)
+    found = {b["limit"]: b for b in result.binding}
+    assert found["obstacle"]["at_m"] == [600.0, 200.0, 10.0]
+    assert found["obstacle"]["value"] == 0.0
+    assert found["obstacle"]["bound"] == pytest.approx(55.0)
+    assert found["land"]["at_m"] == [790.0, 200.0, 10.0]
+    assert found["land"]["value"] == 5  # 790, 800, ..., 830
+    assert all(b["broken"] for b in result.binding)

@@ -25,7 +25,14 @@ from numpy.typing import NDArray
 
 from auv_mission.common.currents import LambField
 from auv_mission.common.expected_times import travel_through_current_s
-from auv_mission.common.messages import PathReply, PathRequest, RouteReply, RouteRequest, SonarContacts
+from auv_mission.common.messages import (
+    LimitBinding,
+    PathReply,
+    PathRequest,
+    RouteReply,
+    RouteRequest,
+    SonarContacts,
+)
 from auv_mission.common.path_problem import currents_from_dict, path_problem_from_dict
 from auv_mission.common.route_problem import RouteProblem, route_problem_from_dict
 from auv_mission.common.scenario import Scenario
@@ -74,10 +81,49 @@ def straight_path(request: PathRequest, cpu_s: float = 0.0, time_factor: float =
         violation=0.0,
         violations={},
         safe=True,
+        feasible=True,
+        binding=[],
         cpu_s=cpu_s,
         reason="",
         alternatives=[],
     )
+
+
+def over_sway(request: PathRequest) -> PathReply:
+    """The straight leg, but breaking the sway limit by a little: within no limit (feasible false)."""
+    reply = straight_path(request)
+    middle = [float(x) for x in reply.points[len(reply.points) // 2]]
+    return msgspec.structs.replace(
+        reply,
+        violation=1e4 * 0.003,
+        violations={"sway": 0.003},
+        feasible=False,
+        binding=[LimitBinding(limit="sway", at_m=middle, value=0.52, bound=0.5, broken=True)],
+        reason="violates sway",
+    )
+
+
+def best_route(request: RouteRequest) -> Future[RouteReply]:
+    """A route reply: the simple path of most weight within the budget (all of them tried)."""
+    problem = route_problem_from_dict(request.problem)
+    graph = free_graph(problem, problem.times_s)
+    best: list[int] = []
+    if problem.start in graph and problem.goal in graph:
+        fits = [
+            r
+            for r in nx.all_simple_paths(graph, problem.start, problem.goal)
+            if nx.path_weight(graph, r, "time") <= problem.time_budget_s
+        ]
+        weight = {
+            (min(u, v), max(u, v)): float(w)
+            for (u, v), w in zip(problem.edges.tolist(), problem.weights, strict=True)
+        }
+        best = max(
+            fits,
+            key=lambda r: sum(weight[min(a, b), max(a, b)] for a, b in itertools.pairwise(r)),
+            default=[],
+        )
+    return done(route_reply(problem, [int(n) for n in best], 0.0))
 
 
 def route_reply(problem: RouteProblem, nodes: list[int], cpu_s: float) -> RouteReply:
@@ -829,3 +875,106 @@ def test_a_path_request_is_built_through_the_type_the_planner_reads() -> None:
         assert read.to_dict() == sent
         assert read.map_blocked is not None
         assert read.limits == world.scenario.vehicle.limits()
+
+
+# -- limits and time gained (issue 13) ----------------------------------------------------------
+SQUARE = [(500.0, 500.0, 20.0), (1500.0, 500.0, 20.0), (500.0, 1500.0, 20.0), (1500.0, 1500.0, 20.0)]
+"""Two ways from 0 to 3: over 1 (edges 0-1, 1-3) and over 2 (edges 0-2, 2-3), each 2000 m."""
+
+
+def test_an_edge_with_no_path_within_the_limits_is_left_out_and_the_vehicle_reroutes() -> None:
+    setup = open_water(SQUARE, [(0, 1), (1, 3), (0, 2), (2, 3)], 0, 3, 3000.0)
+
+    def paths(request: PathRequest) -> Future[PathReply]:
+        start = request.problem["start"]
+        return done(
+            over_sway(request)
+            if start == [500.0, 500.0, 20.0] and request.problem["goal"][0] > 1000.0
+            else straight_path(request)
+        )
+
+    planners = FakePlanners(quickest_route, paths)
+    summary, events = run(setup, planners)
+    assert summary["success"], summary["outcome"]
+    (unflyable,) = events.of("edge-unflyable")
+    assert unflyable["edge"] == [0, 1]
+    assert unflyable["binding"] == [
+        {
+            "limit": "sway",
+            "at_m": unflyable["binding"][0]["at_m"],
+            "value": 0.52,
+            "bound": 0.5,
+            "broken": True,
+        }
+    ]
+    assert summary["unflyable_edges"] == [[0, 1]]
+    # Firefly's and the grid planner's paths both broke the limit before the edge was left out,
+    assert [r.planner for r in planners.path_requests[:2]] == [None, "grid"]
+    # and every route asked for afterwards leaves it out.
+    rerouted = [route_problem_from_dict(r.problem) for r in planners.route_requests[1:]]
+    assert rerouted
+    assert all(p.excluded[_edge_index(p, 0, 1)] for p in rerouted)
+    assert [(e["u"], e["v"]) for e in summary["edges"]] == [(0, 2), (2, 3)]
+    assert all(e["path_feasible"] and not e["path_broken"] for e in summary["edges"])
+
+
+def test_with_no_other_way_the_vehicle_flies_the_least_bad_path_and_says_so() -> None:
+    setup = open_water(SQUARE[:2], [(0, 1)], 0, 1, 3000.0)
+    summary, events = run(setup, FakePlanners(quickest_route, lambda r: done(over_sway(r))))
+    assert summary["success"]
+    assert events.of("no-flyable-way") == [{"edge": [0, 1]}]
+    (edge,) = summary["edges"]
+    assert not edge["path_feasible"]
+    assert edge["path_broken"] == {"sway": 0.003}
+
+
+def gaining_setup(reroute_when_ahead: bool) -> MissionSetup:
+    """0 -> 1 -> 2 straight, or with two task edges over 3; every edge is expected at 1.6 times its
+    still-water time (a current estimate far too pessimistic): the vehicle gains time as it flies."""
+    nodes = [(500.0, 500.0, 20.0), (1500.0, 500.0, 20.0), (2500.0, 500.0, 20.0), (2000.0, 1300.0, 20.0)]
+    edges = [(0, 1), (1, 2), (1, 3), (3, 2)]
+    scenario = small(obstacles=False, time_reserve=0.0, reroute_when_ahead=reroute_when_ahead)
+    setup = open_water(nodes, edges, 0, 2, 2100.0, durations={2: 0.0, 3: 0.0}, scenario=scenario)
+    still = setup.problem.lengths_m / SPEED
+    return dataclasses.replace(setup, problem=dataclasses.replace(setup.problem, travel_s=1.6 * still))
+
+
+def test_a_vehicle_ahead_of_its_plan_reroutes_and_collects_more_than_without() -> None:
+    without, events_without = run(
+        gaining_setup(False), FakePlanners(best_route, lambda r: done(straight_path(r)))
+    )
+    planners = FakePlanners(best_route, lambda r: done(straight_path(r)))
+    summary, events = run(gaining_setup(True), planners)
+    # Planned at 1.6 times: 0-1-2 (1600 s) fits 2100 s, the task detour 0-1-3-2 (2310 s) does not.
+    assert [r["nodes"] for r in without["routes"]] == [[0, 1, 2]]
+    assert not events_without.of("ahead")
+    assert without["weight"] == 2.0
+    # At 1 after 500 s: 1600 s left, the rest expected 800 s: 800 s spare, more than the 755 s of
+    # the quickest task edge. The vehicle asks, and takes the route over both tasks.
+    (ahead,) = events.of("ahead")
+    assert ahead["slack_s"] == pytest.approx(800.0, abs=1.0)
+    assert [r["nodes"] for r in summary["routes"]] == [[0, 1, 2], [1, 3, 2]]
+    assert [r["reason"] for r in summary["routes"]] == ["start", "ahead"]
+    assert summary["reroutes_ahead"] == 1
+    assert summary["success"]
+    assert summary["tasks_done"] == 2
+    assert summary["weight"] == 11.0 > without["weight"]
+    flown_walk(gaining_setup(True).problem, summary)
+
+
+def test_a_route_asked_for_ahead_is_taken_only_if_it_collects_more() -> None:
+    """The same gain, but edge 1-3 is gone (flown already): the task edge 3-2 is left, but no
+    route from 1 reaches it, so the route asked for collects no more and is not taken."""
+    setup = gaining_setup(True)
+    setup = dataclasses.replace(
+        setup, problem=setup.problem.rerouted(0, [(1, 3)], setup.problem.time_budget_s)
+    )
+    summary, events = run(setup, FakePlanners(best_route, lambda r: done(straight_path(r))))
+    assert len(events.of("ahead")) == 1
+    assert summary["success"]
+    assert [(r["reason"], r["nodes"], r["discarded"]) for r in summary["routes"]] == [
+        ("start", [0, 1, 2], False),
+        ("ahead", [], True),
+    ]
+    assert summary["reroutes_ahead"] == 0
+    assert [(e["u"], e["v"]) for e in summary["edges"]] == [(0, 1), (1, 2)]
