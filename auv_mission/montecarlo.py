@@ -286,7 +286,12 @@ DEPARTURES: tuple[tuple[str, str, str, tuple[str, ...]], ...] = (
     ("reserve", "D17: a 5% time reserve", "mission", ("time_reserve",)),
     ("reroute-ahead", "re-routing when ahead of time", "mission", ("reroute_when_ahead",)),
     ("route-planner", "D5: DE's additions (budget-aware, greedy, polish, restarts)", "route_planner", ()),
-    ("path-planner", "D8: Firefly's additions (grid seed, ...)", "path_planner", ()),
+    (
+        "path-planner",
+        "D7-D8: Firefly's additions (grid seed, feasible first, polish, grid fallback)",
+        "path_planner",
+        (),
+    ),
 )
 """Our departures from the paper that a scenario switch can turn back, one at a time."""
 
@@ -317,8 +322,14 @@ def departure_variants(printed: Path = PRINTED_SCENARIO) -> dict[str, tuple[str,
     return variants
 
 
-def study_figures(rows: list[dict[str, Any]], edges: list[dict[str, Any]]) -> dict[str, Any]:
-    """The figures the comparison puts side by side, from one study's ``runs.csv``/``edges.csv`` rows."""
+def study_figures(
+    rows: list[dict[str, Any]], edges: list[dict[str, Any]], share_seeds: set[str] | None = None
+) -> dict[str, Any]:
+    """The figures the comparison puts side by side, from one study's ``runs.csv``/``edges.csv`` rows.
+
+    The share of the optimum is over the missions whose optimum was proved, and among them only
+    ``share_seeds`` when given (the seeds proved in both studies of a pair: whether the exact
+    planner proves one within its 30 s depends on the machine's load)."""
 
     def values(name: str, among: list[dict[str, Any]] | None = None) -> list[float]:
         return [float(r[name]) for r in (rows if among is None else among) if r.get(name) not in ("", None)]
@@ -326,7 +337,11 @@ def study_figures(rows: list[dict[str, Any]], edges: list[dict[str, Any]]) -> di
     def median(xs: list[float]) -> float | None:
         return statistics.median(xs) if xs else None
 
-    proved = [r for r in rows if r.get("optimum_proved") in ("True", True)]
+    proved = [
+        r
+        for r in rows
+        if r.get("optimum_proved") in ("True", True) and (share_seeds is None or r["seed"] in share_seeds)
+    ]
     ratio = [
         float(e["t_path_s"]) / float(e["t_exp_s"])
         for e in edges
@@ -352,6 +367,11 @@ def study_figures(rows: list[dict[str, Any]], edges: list[dict[str, Any]]) -> di
         "ratio": median(ratio),
         "ratio_p90": float(np.percentile(ratio, 90)) if ratio else None,
     }
+
+
+def proved_seeds(rows: list[dict[str, Any]]) -> set[str]:
+    """The seeds whose offline optimum was proved."""
+    return {r["seed"] for r in rows if r.get("optimum_proved") in ("True", True)}
 
 
 def _num(value: float | None, digits: int = 2) -> str:
@@ -444,8 +464,8 @@ def paper_as_printed_markdown(
         "[docs/equations.md](../equations.md) in place); *as printed* is",
         "`scenarios/paper-as-printed.toml`: section 5 as the paper prints it where a switch exists",
         "(Gaussian waypoint topology, one fixed set of 15 tasks, eq. 3's weights `priority / risk`,",
-        "still-water expected times `d / V + delta`, no time reserve, re-routing only when late, the",
-        "paper's DE and Firefly). The same seeds, currents, obstacles and map; the offline optimum of",
+        "still-water expected times `d / V + delta`, no time reserve, the paper's DE and Firefly).",
+        "The same seeds, currents, obstacles and map; the offline optimum of",
         "each mission is taken under that mission's own weights, so the shares compare. Both flown",
         "through the four services over the Zenoh bus. The tables and the as-printed study's Fig. 9-11",
         "and report are in [paper-as-printed/](paper-as-printed/).",
@@ -467,7 +487,9 @@ def paper_as_printed_markdown(
         "",
         "Each line: the default scenario with that one departure turned back to the paper (the",
         "setting of `paper-as-printed.toml`), flown on the first seeds of the study, against ours on",
-        "the same seeds (ours -> with the paper's setting). A departure buys what turning it back loses.",
+        "the same seeds (ours -> with the paper's setting); the shares of the optimum over the seeds",
+        "proved in both. A departure buys what turning it back loses. A few seeds say little: read",
+        "these as signs, the two full columns above as the measurement.",
         "",
     ]
     for name, (departure, base, back) in variants.items():
@@ -519,10 +541,13 @@ def paper_as_printed(
         if not tables_only or (folder / "runs.csv").is_file():
             rows, edges = fly(folder, variant_runs, folder / f"{name}.toml")
             seeds = {r["seed"] for r in rows}
+            both = proved_seeds(rows) & proved_seeds(ours_rows)
             base = study_figures(
-                [r for r in ours_rows if r["seed"] in seeds], [e for e in ours_edges if e["seed"] in seeds]
+                [r for r in ours_rows if r["seed"] in seeds],
+                [e for e in ours_edges if e["seed"] in seeds],
+                both,
             )
-            variants[name] = (departure, base, study_figures(rows, edges))
+            variants[name] = (departure, base, study_figures(rows, edges, both))
     command = (
         f".venv/bin/python -m auv_mission.montecarlo --runs {runs} --variant-runs {variant_runs}"
         f" --jobs {jobs} --ours {ours_dir} --printed {printed_dir}"
