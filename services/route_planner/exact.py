@@ -1,4 +1,4 @@
-"""The exact route planner: the route problem as a mixed-integer program (HiGHS via scipy).
+"""The exact route planner: the route problem as a mixed-integer program (HiGHS).
 
 Variables: ``y_a in {0, 1}`` for each direction ``a = (i, j)`` of each usable edge. Constraints:
 
@@ -6,16 +6,24 @@ Variables: ``y_a in {0, 1}`` for each direction ``a = (i, j)`` of each usable ed
 - each node entered at most once (``in(v) <= 1``; none into the start), so a node is not
   visited twice; each edge used in at most one direction;
 - budget: ``sum t_a y_a <= T_budget`` (eq. 16-17);
-- subtour elimination, added lazily: a solution may close cycles apart from the path; for every
-  such cycle's node set ``S``, ``sum_{a inside S} y_a <= |S| - 1`` is added and the program
-  solved again, until the solution is one simple path.
+- subtour elimination: a solution may close cycles apart from the path; such a cycle's node set
+  ``S`` violates ``y(delta_in(S)) >= x_k`` for its nodes ``k`` (``x_k = in(k)``: a visited node
+  must be entered from outside any set without the start), the generalised subtour elimination
+  constraint. These rows are added as needed.
 
 Objective: ``max sum w_a y_a + eps sum t_a y_a`` with ``eps = 1e-4 / T_budget``, so among routes
 of equal weight the one using more of the budget wins (eq. 17's tie-break) while no weight
 difference above ``1e-4`` can be traded for time.
 
-Under a time limit the planner returns the path part of the last solution (always a feasible
-route: a subset of a solution's arcs that still joins start and goal) with ``optimal`` false.
+:func:`solve_exact` solves it by :mod:`branch_cut` (highspy): cuts separated on the linear
+relaxation first (minimum cuts), then MIP rounds started from Differential Evolution's route,
+each cyclic solution cut and the MIP solved again. :func:`solve_exact_reference` is the first
+formulation, kept to compare with: ``scipy.optimize.milp`` rounds with only the cycles of each
+integer solution cut.
+
+Under a time limit the planner returns the best route it has met (DE's, or the path part of a
+solution: a subset of its arcs that still joins start and goal, so a feasible route) with
+``optimal`` false.
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ from numpy.typing import NDArray
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import csr_matrix, vstack
 
+from auv_mission.services.route_planner import branch_cut
 from auv_mission.services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph
 
 TIE_BREAK = 1e-4
@@ -155,13 +164,102 @@ def _native_stdout_silenced() -> Iterator[None]:
         os.close(saved)
 
 
+def _checked_times(
+    graph: RouteGraph, directed_times_s: tuple[NDArray[np.float64], NDArray[np.float64]] | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    p = graph.problem
+    forward_s, backward_s = directed_times_s if directed_times_s is not None else (p.times_s, p.times_s)
+    if np.any(p.times_s > np.minimum(forward_s, backward_s) + 1e-9):
+        raise ValueError("directed_times_s: the problem's edge times must not exceed either direction's")
+    return forward_s, backward_s
+
+
+def _unsolvable(graph: RouteGraph, arcs: int) -> ExactResult | None:
+    """The answer when there is nothing to search: start at the goal, or the goal out of reach."""
+    p = graph.problem
+    if p.start == p.goal:
+        return ExactResult([p.start], True, 0, 0, "start is the goal")
+    if arcs == 0 or not np.isfinite(graph.to_goal_s[p.start]):
+        return ExactResult([], True, 0, 0, "the goal cannot be reached")
+    if graph.to_goal_s[p.start] > p.time_budget_s + TIME_TOLERANCE_S:
+        return ExactResult([], True, 0, 0, "the goal cannot be reached within the budget")
+    return None
+
+
+def _warm_route(graph: RouteGraph) -> list[int]:
+    """Differential Evolution's route (the default configuration, seed 0): the MIP's start."""
+    from auv_mission.common.scenario import RoutePlannerConfig
+    from auv_mission.services.route_planner.de import DifferentialEvolution
+
+    return list(DifferentialEvolution(graph, RoutePlannerConfig(), np.random.default_rng(0)).solve().route)
+
+
 def solve_exact(
+    graph: RouteGraph,
+    time_limit_s: float = 60.0,
+    max_rounds: int = 1000,
+    directed_times_s: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+    warm_start: bool = True,
+) -> ExactResult:
+    """The optimal route (module docstring), or the best found within ``time_limit_s``.
+
+    ``directed_times_s``: each edge's time (task included) from ``u`` to ``v`` and from ``v`` to
+    ``u``, when they differ (a current); the problem's own times must be at most the smaller.
+    ``warm_start``: start the MIP from Differential Evolution's route (only a start: the proof
+    does not depend on it). ``rounds`` counts the relaxations solved, linear and MIP;
+    ``max_rounds`` caps them (the best route so far is then returned, not proved).
+    """
+    started = time.monotonic()
+    p = graph.problem
+    if p.start == p.goal:
+        return ExactResult([p.start], True, 0, 0, "start is the goal")
+    forward_s, backward_s = _checked_times(graph, directed_times_s)
+    tail, head, edge, arc_times = _arcs(graph, forward_s, backward_s)
+    if (answer := _unsolvable(graph, len(tail))) is not None:
+        return answer
+    if time_limit_s <= 0.0 or max_rounds < 1:
+        return ExactResult([], False, 0, 0, "stopped at the time or round limit: no route")
+    model = branch_cut.ArcModel(
+        tail=tail,
+        head=head,
+        times=arc_times,
+        cost=-(p.weights[edge] + (TIE_BREAK / p.time_budget_s) * arc_times),
+        start=p.start,
+        goal=p.goal,
+        n=p.node_count,
+    )
+    start_route = _warm_route(graph) if warm_start else None
+    if start_route:
+        y = model.route_vector(start_route)
+        if y is None or arc_times @ y > p.time_budget_s + TIME_TOLERANCE_S:
+            start_route = None  # over the directed times: not a start
+    left = time_limit_s - (time.monotonic() - started)
+    with _native_stdout_silenced():
+        outcome = branch_cut.solve(
+            model,
+            p.time_budget_s + TIME_TOLERANCE_S,
+            left,
+            max_rounds,
+            start_route,
+            lambda chosen: _split(chosen, tail, head, p.start, p.goal),
+            MIP_REL_GAP,
+        )
+    route: list[int] = []
+    if outcome.arcs is not None:
+        route, cycles = _split(outcome.arcs, tail, head, p.start, p.goal)
+        if cycles or route[-1] != p.goal:
+            raise AssertionError("branch_cut returned arcs that are not one start-goal path")
+    return ExactResult(route, outcome.optimal, outcome.rounds, outcome.cuts, outcome.message)
+
+
+def solve_exact_reference(
     graph: RouteGraph,
     time_limit_s: float = 60.0,
     max_rounds: int = 500,
     directed_times_s: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> ExactResult:
-    """The optimal route (module docstring), or the best found within ``time_limit_s``.
+    """The first formulation (module docstring), for comparison: the optimal route, or the path
+    part of the last solution within ``time_limit_s``; ``rounds`` counts MIP solves.
 
     ``directed_times_s``: each edge's time (task included) from ``u`` to ``v`` and from ``v`` to
     ``u``, when they differ (a current); the problem's own times must be at most the smaller.
