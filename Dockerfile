@@ -9,4 +9,7 @@ COPY services services
 COPY auv_mission auv_mission
 COPY scenarios scenarios
 RUN pip install --no-cache-dir --no-deps .
+# One thread per numeric library: each service scales by processes (replicas), as the supervisor's
+# children do (auv_mission/supervisor.py: THREAD_DEFAULTS).
+ENV OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 ENTRYPOINT ["auv-mission"]

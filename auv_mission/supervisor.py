@@ -32,6 +32,10 @@ from auv_mission.common.bus import SERVICES, Bus, BusOptions
 from auv_mission.common.validation import InputError
 
 GRACE_S = 5.0
+THREAD_DEFAULTS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+"""Each child's numeric libraries run on one thread unless the environment says otherwise: a
+service answers one request at a time and scales by processes (replicas), and idle BLAS threads
+spinning beside it tripled the path planner's CPU time per plan (benchmarks/path.py)."""
 SUPERVISOR_ENV = "AUV_MISSION_SUPERVISOR_PID"
 """Set in each child's environment: the pid of the supervisor that started it."""
 ORPHAN_CHECK_S = 0.5
@@ -130,7 +134,12 @@ class Child:
         self._log_file = self.log.open("ab")
         # The child exits when this process is gone; a restarted one knows it is (the recorder
         # then writes a new piece of its recording).
-        env = {**os.environ, SUPERVISOR_ENV: str(os.getpid()), RESTARTS_ENV: str(self.restarts)}
+        env = {
+            **THREAD_DEFAULTS,
+            **os.environ,
+            SUPERVISOR_ENV: str(os.getpid()),
+            RESTARTS_ENV: str(self.restarts),
+        }
         self.process = subprocess.Popen(
             self.command, stdout=self._log_file, stderr=subprocess.STDOUT, start_new_session=True, env=env
         )
