@@ -19,22 +19,33 @@ added to it, and a known route is handed to it as a start. Three things on top:
    A solution that is one simple path and proved optimal ends it.
 
 ``rounds`` counts every relaxation solved (linear and MIP).
+
+Two programs share this search: :class:`ArcModel` (the directed one above, the default, and the
+only one for times that differ by direction) and :class:`EdgeModel` (undirected: a ``z_e`` per
+edge and an ``x_v`` per node, cuts ``z(delta(S)) >= 2 x_k``), which measured slower on the
+100-waypoint problems (``exact.UNDIRECTED``; benchmarks/exact.py).
 """
 
 from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import highspy
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import csr_matrix, vstack
+from scipy.sparse import csr_matrix, hstack, vstack
 
-from auv_mission.services.route_planner.cuts import Cut, cut_row, violated_cuts
+from auv_mission.services.route_planner.cuts import (
+    Cut,
+    cut_row,
+    split_arcs,
+    split_edges,
+    violated_cuts,
+    violated_edge_cuts,
+)
 
 INF = highspy.kHighsInf
 ROOT_STALL_ROUNDS = 5
@@ -60,6 +71,22 @@ class ArcModel:
     @property
     def m(self) -> int:
         return len(self.tail)
+
+    def lower(self) -> NDArray[np.float64]:
+        return np.zeros(self.m)
+
+    def upper(self) -> NDArray[np.float64]:
+        upper = np.ones(self.m)
+        upper[(self.head == self.start) | (self.tail == self.goal)] = 0.0
+        return upper
+
+    def separate(self, y: NDArray[np.float64]) -> list[Cut]:
+        return violated_cuts(self.tail, self.head, y, self.start, self.n)
+
+    def split(self, y: NDArray[np.float64]) -> tuple[list[int], list[Cut]]:
+        """The path of an integer solution, and the cuts of its cycles (one per node)."""
+        path, cycles = split_arcs(np.flatnonzero(y > 0.5), self.tail, self.head, self.start, self.goal)
+        return path, cycle_cuts(cycles, self.n)
 
     def base_rows(self, budget_s: float) -> tuple[csr_matrix, NDArray[np.float64], NDArray[np.float64]]:
         n, m, start, goal = self.n, self.m, self.start, self.goal
@@ -95,7 +122,7 @@ class ArcModel:
         upper = np.concatenate([balance, in_cap, out_cap, np.ones(half), np.zeros(len(ends)), [budget_s]])
         return matrix.tocsr(), lower, upper
 
-    def new_rows(self, cuts: list[Cut]) -> csr_matrix | None:
+    def new_rows(self, cuts: list[Cut]) -> tuple[csr_matrix, NDArray[np.float64]] | None:
         """The rows of the cuts not added before (``None``: no new one)."""
         indptr, indices, values = [0], [], []
         for cut in cuts:
@@ -109,10 +136,11 @@ class ArcModel:
             indptr.append(indptr[-1] + len(cols))
         if len(indptr) == 1:
             return None
-        return csr_matrix(
+        matrix = csr_matrix(
             (np.concatenate(values), np.concatenate(indices), np.array(indptr)),
             shape=(len(indptr) - 1, self.m),
         )
+        return matrix, np.zeros(matrix.shape[0])
 
     def route_vector(self, route: list[int]) -> NDArray[np.float64] | None:
         """``y`` of a route, or ``None`` if it uses an arc the program does not have."""
@@ -126,7 +154,125 @@ class ArcModel:
         return y
 
 
-def _highs(model: ArcModel, budget_s: float, upper: NDArray[np.float64]) -> highspy.Highs:
+@dataclass
+class EdgeModel:
+    """The undirected program: ``z_e`` per usable edge, then ``x_v`` per node (visited).
+
+    Degrees: ``z(delta(v)) = 2 x_v``, 1 at the start and at the goal (``x = 1`` there); ``z_e
+    <= x_v`` for both ends; the budget. Cuts (:mod:`cuts`, undirected): ``z(delta(S)) >= 2 x_k
+    - [goal in S]`` for ``S`` without the start. Only for equal times both ways.
+    """
+
+    u: NDArray[np.int64]
+    v: NDArray[np.int64]
+    times: NDArray[np.float64]
+    edge_cost: NDArray[np.float64]
+    start: int
+    goal: int
+    n: int
+    reachable: NDArray[np.bool_]
+    """Nodes that a route within the budget may visit."""
+    known: set[tuple[int, bytes]] = field(default_factory=set)
+
+    @property
+    def edges(self) -> int:
+        return len(self.u)
+
+    @property
+    def m(self) -> int:
+        return self.edges + self.n
+
+    @property
+    def cost(self) -> NDArray[np.float64]:
+        return np.concatenate([self.edge_cost, np.zeros(self.n)])
+
+    def upper(self) -> NDArray[np.float64]:
+        return np.concatenate([np.ones(self.edges), self.reachable.astype(float)])
+
+    def lower(self) -> NDArray[np.float64]:
+        lower = np.zeros(self.m)
+        lower[self.edges + np.array([self.start, self.goal])] = 1.0
+        return lower
+
+    def base_rows(self, budget_s: float) -> tuple[csr_matrix, NDArray[np.float64], NDArray[np.float64]]:
+        n, e = self.n, self.edges
+        ends = np.concatenate([self.u, self.v])
+        cols = np.concatenate([np.arange(e)] * 2)
+        degree = csr_matrix((np.ones(2 * e), (ends, cols)), shape=(n, e))
+        terminal = np.zeros(n, dtype=bool)
+        terminal[[self.start, self.goal]] = True
+        inner = np.flatnonzero(~terminal)
+        nodes = csr_matrix((np.full(len(inner), -2.0), (inner, inner)), shape=(n, n))
+        rhs = terminal.astype(float)
+        # z_e - x_end <= 0 for the ends that are not the start or the goal.
+        keep = ~terminal[ends]
+        rows = np.arange(int(keep.sum()))
+        pairs_z = csr_matrix((np.ones(len(rows)), (rows, cols[keep])), shape=(len(rows), e))
+        pairs_x = csr_matrix((-np.ones(len(rows)), (rows, ends[keep])), shape=(len(rows), n))
+        budget = csr_matrix(np.concatenate([self.times, np.zeros(n)])[np.newaxis, :])
+        matrix = vstack([hstack([degree, nodes]), hstack([pairs_z, pairs_x]), budget])
+        lower = np.concatenate([rhs, np.full(len(rows), -INF), [-INF]])
+        upper = np.concatenate([rhs, np.zeros(len(rows)), [budget_s]])
+        return matrix.tocsr(), lower, upper
+
+    def separate(self, y: NDArray[np.float64]) -> list[Cut]:
+        z, x = y[: self.edges], y[self.edges :]
+        return violated_edge_cuts(self.u, self.v, z, x, self.start, self.goal, self.n)
+
+    def split(self, y: NDArray[np.float64]) -> tuple[list[int], list[Cut]]:
+        path, cycles = split_edges(
+            np.flatnonzero(y[: self.edges] > 0.5), self.u, self.v, self.start, self.goal
+        )
+        return path, cycle_cuts(cycles, self.n)
+
+    def new_rows(self, cuts: list[Cut]) -> tuple[csr_matrix, NDArray[np.float64]] | None:
+        """Rows ``2 x_k - z(delta(S)) <= [goal in S]`` of the cuts not added before."""
+        indptr, indices, values, rhs = [0], [], [], []
+        for inside, k in cuts:
+            key = (k, np.packbits(inside).tobytes())
+            if key in self.known:
+                continue
+            self.known.add(key)
+            crossing = np.flatnonzero(inside[self.u] != inside[self.v])
+            indices.append(np.concatenate([crossing, [self.edges + k]]))
+            values.append(np.concatenate([-np.ones(len(crossing)), [2.0]]))
+            indptr.append(indptr[-1] + len(crossing) + 1)
+            rhs.append(1.0 if inside[self.goal] else 0.0)
+        if len(indptr) == 1:
+            return None
+        matrix = csr_matrix(
+            (np.concatenate(values), np.concatenate(indices), np.array(indptr)),
+            shape=(len(indptr) - 1, self.m),
+        )
+        return matrix, np.array(rhs)
+
+    def route_vector(self, route: list[int]) -> NDArray[np.float64] | None:
+        index = {}
+        for i, (a, b) in enumerate(zip(self.u, self.v, strict=True)):
+            index[(int(a), int(b))] = index[(int(b), int(a))] = i
+        y = np.zeros(self.m)
+        for a, b in itertools.pairwise(route):
+            edge = index.get((int(a), int(b)))
+            if edge is None:
+                return None
+            y[edge] = 1.0
+        y[self.edges + np.asarray(route)] = 1.0
+        return y
+
+
+def cycle_cuts(cycles: list[list[int]], n: int) -> list[Cut]:
+    cuts: list[Cut] = []
+    for cycle in cycles:
+        inside = np.zeros(n, dtype=bool)
+        inside[cycle] = True
+        cuts.extend((inside, int(k)) for k in cycle)
+    return cuts
+
+
+Model = ArcModel | EdgeModel
+
+
+def _highs(model: Model, budget_s: float) -> highspy.Highs:
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     matrix, row_lower, row_upper = model.base_rows(budget_s)
@@ -134,8 +280,8 @@ def _highs(model: ArcModel, budget_s: float, upper: NDArray[np.float64]) -> high
     lp.num_col_ = model.m
     lp.num_row_ = matrix.shape[0]
     lp.col_cost_ = model.cost
-    lp.col_lower_ = np.zeros(model.m)
-    lp.col_upper_ = upper
+    lp.col_lower_ = model.lower()
+    lp.col_upper_ = model.upper()
     lp.row_lower_ = row_lower
     lp.row_upper_ = row_upper
     lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
@@ -148,12 +294,12 @@ def _highs(model: ArcModel, budget_s: float, upper: NDArray[np.float64]) -> high
     return h
 
 
-def _add_rows(h: highspy.Highs, rows: csr_matrix) -> None:
+def _add_rows(h: highspy.Highs, rows: csr_matrix, upper: NDArray[np.float64]) -> None:
     count = rows.shape[0]
     h.addRows(
         count,
         np.full(count, -INF),
-        np.zeros(count),
+        upper,
         rows.nnz,
         rows.indptr[:-1].astype(np.int32),
         rows.indices.astype(np.int32),
@@ -170,10 +316,10 @@ def _solution(y: NDArray[np.float64]) -> highspy.HighsSolution:
 
 @dataclass(frozen=True)
 class Outcome:
-    """What :func:`solve` found: the chosen arcs of the best path (``None``: none), whether it
-    is proved optimal, the relaxations solved, the cuts added and a message."""
+    """What :func:`solve` found: the best route (``None``: none), whether it is proved optimal,
+    the relaxations solved, the cuts added and a message."""
 
-    arcs: NDArray[np.int64] | None
+    route: list[int] | None
     optimal: bool
     rounds: int
     cuts: int
@@ -186,19 +332,16 @@ class _Search:
 
     def __init__(
         self,
-        model: ArcModel,
+        model: Model,
         budget_s: float,
         time_limit_s: float,
         max_rounds: int,
         start_route: list[int] | None,
-        split: Callable[[NDArray[np.int64]], tuple[list[int], list[list[int]]]],
     ) -> None:
-        self.model, self.split, self.max_rounds = model, split, max_rounds
+        self.model, self.max_rounds = model, max_rounds
         self.started = time.monotonic()
         self.deadline = self.started + time_limit_s
-        upper = np.ones(model.m)
-        upper[(model.head == model.start) | (model.tail == model.goal)] = 0.0
-        self.h = _highs(model, budget_s, upper)
+        self.h = _highs(model, budget_s)
         self.best = model.route_vector(start_route) if start_route else None
         self.rounds = self.cuts = 0
         self.stats: dict[str, Any] = {}
@@ -220,14 +363,14 @@ class _Search:
         rows = self.model.new_rows(cuts)
         if rows is None:
             return False
-        _add_rows(self.h, rows)
-        self.cuts += rows.shape[0]
+        _add_rows(self.h, *rows)
+        self.cuts += rows[0].shape[0]
         return True
 
     def finish(self, optimal: bool, message: str) -> Outcome:
-        arcs = None if self.best is None else np.flatnonzero(self.best > 0.5)
+        route = None if self.best is None else self.model.split(self.best)[0]
         self.stats["wall_s"] = time.monotonic() - self.started
-        return Outcome(arcs, optimal, self.rounds, self.cuts, message, self.stats)
+        return Outcome(route, optimal, self.rounds, self.cuts, message, self.stats)
 
     def root(self) -> Outcome | None:
         """The linear relaxation's cut loop; an outcome if that already ends the search."""
@@ -244,7 +387,7 @@ class _Search:
                 bounds[-1 - ROOT_STALL_ROUNDS] - bounds[-1] < ROOT_STALL * abs(bounds[-1])
             )
             y = np.asarray(self.h.getSolution().col_value)
-            if stalled or not self.add(violated_cuts(m.tail, m.head, y, m.start, m.n)):
+            if stalled or not self.add(m.separate(y)):
                 break
         self.stats |= {"root_bound": bounds[-1] if bounds else None, "root_rounds": self.rounds}
         self.stats["root_s"] = time.monotonic() - self.started
@@ -254,16 +397,11 @@ class _Search:
         """Keep the path part of an integer solution if it is the best route yet; the cuts of
         its cycles (one per node of each)."""
         m = self.model
-        path, cycles = self.split(np.flatnonzero(y > 0.5))
+        path, cuts = m.split(y)
         if path[-1] == m.goal:
             path_y = m.route_vector(path)
             if path_y is not None and (self.best is None or m.cost @ path_y < m.cost @ self.best - 1e-12):
                 self.best = path_y
-        cuts: list[Cut] = []
-        for cycle in cycles:
-            inside = np.zeros(m.n, dtype=bool)
-            inside[cycle] = True
-            cuts.extend((inside, int(k)) for k in cycle)
         return cuts
 
     def mip(self, mip_rel_gap: float) -> Outcome:
@@ -290,8 +428,8 @@ class _Search:
             found = np.asarray(solution.col_value) if solution.value_valid else None
             cuts = [cut for y in ([found] if found is not None else []) + seen for cut in self.consider(y)]
             if found is not None and status == highspy.HighsModelStatus.kOptimal:
-                path, cycles = self.split(np.flatnonzero(found > 0.5))
-                if not cycles:
+                path, cycle_rows = m.split(found)
+                if not cycle_rows:
                     self.best = m.route_vector(path)
                     self.stats["mip_rounds"] = self.rounds - self.stats["root_rounds"]
                     return self.finish(True, "optimal")
@@ -305,14 +443,13 @@ STOPPED = "stopped at the time or round limit: best route so far"
 
 
 def solve(
-    model: ArcModel,
+    model: Model,
     budget_s: float,
     time_limit_s: float,
     max_rounds: int,
     start_route: list[int] | None,
-    split: Callable[[NDArray[np.int64]], tuple[list[int], list[list[int]]]],
     mip_rel_gap: float,
 ) -> Outcome:
-    """Root cut loop, then MIP rounds (module docstring). ``split(arcs) -> (path, cycles)``."""
-    search = _Search(model, budget_s, time_limit_s, max_rounds, start_route, split)
+    """Root cut loop, then MIP rounds (module docstring)."""
+    search = _Search(model, budget_s, time_limit_s, max_rounds, start_route)
     return search.root() or search.mip(mip_rel_gap)

@@ -141,3 +141,114 @@ def violated_cuts(
     if cuts or not fractional:
         return cuts
     return min_cut_cuts(tail, head, y, start, n)
+
+
+def split_arcs(
+    chosen: NDArray[np.int64], tail: NDArray[np.int64], head: NDArray[np.int64], start: int, goal: int
+) -> tuple[list[int], list[list[int]]]:
+    """The start-goal path and the cycles among the chosen arcs (of an integer solution)."""
+    succ = {int(tail[a]): int(head[a]) for a in chosen}
+    path = [start]
+    while path[-1] != goal and path[-1] in succ:
+        path.append(succ.pop(path[-1]))
+    cycles = []
+    while succ:
+        first, nxt = succ.popitem()
+        cycle = [first]
+        while nxt != first:
+            cycle.append(nxt)
+            nxt = succ.pop(nxt)
+        cycles.append(cycle)
+    return path, cycles
+
+
+def split_edges(
+    chosen: NDArray[np.int64], u: NDArray[np.int64], v: NDArray[np.int64], start: int, goal: int
+) -> tuple[list[int], list[list[int]]]:
+    """The same for chosen undirected edges, each node at degree 2 but the start and the goal
+    (degree 1): the path walked from the start, and the node lists of the other pieces."""
+    around: dict[int, list[int]] = {}
+    for e in chosen:
+        a, b = int(u[e]), int(v[e])
+        around.setdefault(a, []).append(b)
+        around.setdefault(b, []).append(a)
+    path, seen = [start], {start}
+    while path[-1] != goal:
+        step = [w for w in around.get(path[-1], []) if w not in seen]
+        if not step:
+            break
+        path.append(step[0])
+        seen.add(step[0])
+    cycles = []
+    for first in around:
+        if first in seen:
+            continue
+        piece, todo = [], [first]
+        seen.add(first)
+        while todo:
+            node = todo.pop()
+            piece.append(node)
+            for w in around[node]:
+                if w not in seen:
+                    seen.add(w)
+                    todo.append(w)
+        cycles.append(piece)
+    return path, cycles
+
+
+def violated_edge_cuts(
+    u: NDArray[np.int64],
+    v: NDArray[np.int64],
+    z: NDArray[np.float64],
+    x: NDArray[np.float64],
+    start: int,
+    goal: int,
+    n: int,
+    least_visit: float = 1e-3,
+) -> list[Cut]:
+    """Violated undirected cuts ``z(delta(S)) + [goal in S] >= 2 x_k`` (``S`` without the
+    start): the pieces of the support apart from the start, else minimum cuts from the start
+    to each visited node over capacities ``z`` both ways and 1 between goal and start (the path
+    closed into a cycle)."""
+    support = z > SUPPORT
+    graph = csr_matrix((np.ones(int(support.sum())), (u[support], v[support])), shape=(n, n))
+    count, label = connected_components(graph, directed=False)
+    cuts: list[Cut] = []
+    for piece in range(count):
+        if piece == label[start]:
+            continue
+        inside = label == piece
+        least = 0.5 + VIOLATION if inside[goal] else SUPPORT  # with the goal: z(delta) + 1 >= 2 x_k
+        cuts.extend((inside, int(k)) for k in np.flatnonzero(inside & (x > least)))
+    if cuts:
+        return cuts
+    nodes = np.unique(np.concatenate([u[support], v[support], [start, goal]]))
+    local = np.full(n, -1, dtype=np.int64)
+    local[nodes] = np.arange(len(nodes))
+    size = len(nodes)
+    capacity = np.zeros((size, size), dtype=np.int64)
+    scaled = np.floor(z[support] * FLOW_SCALE).astype(np.int64)
+    a, b = local[u[support]], local[v[support]]
+    np.add.at(capacity, (a, b), scaled)
+    np.add.at(capacity, (b, a), scaled)
+    source, sink_goal = int(local[start]), int(local[goal])
+    capacity[source, sink_goal] += FLOW_SCALE
+    capacity[sink_goal, source] += FLOW_SCALE
+    flow_graph = csr_matrix(capacity.astype(np.int32))
+    covered = np.zeros(n, dtype=bool)
+    for k in nodes[np.argsort(-x[nodes], kind="stable")]:
+        if x[k] <= least_visit:
+            break
+        if k in (start, goal) or covered[k]:
+            continue
+        result = maximum_flow(flow_graph, source, int(local[k]))
+        if result.flow_value >= (2.0 * x[k] - VIOLATION) * FLOW_SCALE:
+            continue
+        reached = _reachable(capacity - result.flow.toarray() > 0, source)
+        inside = np.zeros(n, dtype=bool)
+        inside[nodes[~reached]] = True
+        crossing = inside[u] != inside[v]
+        if 2.0 * x[k] - z[crossing].sum() - float(inside[goal]) > VIOLATION:
+            cuts.append((inside, int(k)))
+            covered |= inside & (x <= x[k])
+    return cuts

@@ -41,8 +41,11 @@ from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import csr_matrix, vstack
 
 from auv_mission.services.route_planner import branch_cut
+from auv_mission.services.route_planner.cuts import split_arcs
 from auv_mission.services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph
 
+UNDIRECTED = False
+"""Solve problems with the same time both ways by the undirected program (``EdgeModel``)."""
 TIE_BREAK = 1e-4
 """Weight the whole budget is worth in the objective: breaks ties towards using more of it."""
 MIP_REL_GAP = 1e-7
@@ -109,23 +112,7 @@ def _base_constraints(
     ]
 
 
-def _split(
-    chosen: NDArray[np.int64], tail: NDArray[np.int64], head: NDArray[np.int64], start: int, goal: int
-) -> tuple[list[int], list[list[int]]]:
-    """The start-goal path and the cycles among the chosen arcs."""
-    succ = {int(tail[a]): int(head[a]) for a in chosen}
-    path = [start]
-    while path[-1] != goal and path[-1] in succ:
-        path.append(succ.pop(path[-1]))
-    cycles = []
-    while succ:
-        first, nxt = succ.popitem()
-        cycle = [first]
-        while nxt != first:
-            cycle.append(nxt)
-            nxt = succ.pop(nxt)
-        cycles.append(cycle)
-    return path, cycles
+_split = split_arcs
 
 
 def _subtour_cuts(
@@ -219,36 +206,38 @@ def solve_exact(
         return answer
     if time_limit_s <= 0.0 or max_rounds < 1:
         return ExactResult([], False, 0, 0, "stopped at the time or round limit: no route")
-    model = branch_cut.ArcModel(
-        tail=tail,
-        head=head,
-        times=arc_times,
-        cost=-(p.weights[edge] + (TIE_BREAK / p.time_budget_s) * arc_times),
-        start=p.start,
-        goal=p.goal,
-        n=p.node_count,
-    )
+    cost = -(p.weights[edge] + (TIE_BREAK / p.time_budget_s) * arc_times)
+    model: branch_cut.Model
+    half = len(tail) // 2
+    if UNDIRECTED and np.array_equal(arc_times[:half], arc_times[half:]):
+        limit = p.time_budget_s + TIME_TOLERANCE_S
+        model = branch_cut.EdgeModel(
+            u=tail[:half],
+            v=head[:half],
+            times=arc_times[:half],
+            edge_cost=cost[:half],
+            start=p.start,
+            goal=p.goal,
+            n=p.node_count,
+            reachable=graph.from_start_s + graph.to_goal_s <= limit,
+        )
+    else:
+        model = branch_cut.ArcModel(tail, head, arc_times, cost, p.start, p.goal, p.node_count)
     start_route = _warm_route(graph) if warm_start else None
     if start_route:
-        y = model.route_vector(start_route)
+        y = branch_cut.ArcModel(tail, head, arc_times, cost, p.start, p.goal, p.node_count).route_vector(
+            start_route
+        )
         if y is None or arc_times @ y > p.time_budget_s + TIME_TOLERANCE_S:
-            start_route = None  # over the directed times: not a start
+            start_route = None  # over the directed times (or the pruned arcs): not a start
     left = time_limit_s - (time.monotonic() - started)
     with _native_stdout_silenced():
         outcome = branch_cut.solve(
-            model,
-            p.time_budget_s + TIME_TOLERANCE_S,
-            left,
-            max_rounds,
-            start_route,
-            lambda chosen: _split(chosen, tail, head, p.start, p.goal),
-            MIP_REL_GAP,
+            model, p.time_budget_s + TIME_TOLERANCE_S, left, max_rounds, start_route, MIP_REL_GAP
         )
-    route: list[int] = []
-    if outcome.arcs is not None:
-        route, cycles = _split(outcome.arcs, tail, head, p.start, p.goal)
-        if cycles or route[-1] != p.goal:
-            raise AssertionError("branch_cut returned arcs that are not one start-goal path")
+    route = outcome.route or []
+    if route and (route[0] != p.start or route[-1] != p.goal or len(set(route)) != len(route)):
+        raise AssertionError(f"branch_cut returned no simple start-goal path: {route}")
     return ExactResult(route, outcome.optimal, outcome.rounds, outcome.cuts, outcome.message)
 
 
