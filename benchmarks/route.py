@@ -1,40 +1,58 @@
 """Route planner benchmark: DE against the exact optimum on paper-size problems, and scaling.
 
-    .venv/bin/python benchmarks/route.py [--problems 100] [--scaling 5] [--time-limit 60]
+    .venv/bin/python benchmarks/route.py [--problems 100] [--scaling 5] [--time-limit 60] [--tsiligirides]
 
 Problems are the paper's (section 5) on the real map: waypoints U(30, 50), 15 tasks, 7200 s,
 from the default scenario with seeds 1000, 1001, ... For each, the exact planner (MILP, HiGHS)
 gives the optimum; DE runs in several configurations, from the paper's alone to ours, so the
 table says what each addition buys. Then: tasks done under eq. 3 as printed and under the
 default weights, and under the paper's route cost (eq. 22-23). CPU seconds are process time on
-one core. Last, a scaling table for 50-500 waypoints.
+one core. Last, a scaling table for 50-500 waypoints. ``--tsiligirides``: first, DE at its
+defaults on the orienteering sets of Tsiligirides (1984) against their best-known scores
+(benchmarks/data/orienteering/README.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.scenario import GraphConfig, RoutePlannerConfig, Scenario, TasksConfig, WeightModel
+from auv_mission.services.route_planner.orienteering import (
+    orienteering_route_problem,
+    orienteering_score,
+    read_orienteering,
+)
 from auv_mission.services.route_planner.planner import RouteResult, plan_route
 from auv_mission.services.world.model import build_world
 
-PAPER = RoutePlannerConfig(greed=0.0, budget_aware=False, polish=False, patience=10**6, restarts=0)
+PAPER = RoutePlannerConfig(
+    greed=0.0, lookahead=False, budget_aware=False, polish=False, kicks=0, patience=10**6, restarts=0
+)
+_BIASED = replace(PAPER, budget_aware=True, greed=1.0)
 VARIANTS = [
     ("paper DE (keys only, no budget check, 200 generations)", PAPER),
     ("+ budget-aware decoder", replace(PAPER, budget_aware=True)),
-    ("+ greedy bias (greed 1)", replace(PAPER, budget_aware=True, greed=1.0)),
-    ("+ local search on the 2 best", replace(PAPER, budget_aware=True, greed=1.0, polish=True)),
-    ("+ early stop (patience 15)", replace(RoutePlannerConfig(), restarts=0)),
-    ("+ 3 restarts on stagnation = default", RoutePlannerConfig()),
+    ("+ greedy bias (greed 1)", _BIASED),
+    ("+ lookahead in the greedy bias", replace(_BIASED, lookahead=True)),
+    ("+ local search on the best", replace(_BIASED, lookahead=True, polish=True, polish_top=1)),
+    (
+        "+ 60 kicks (iterated local search)",
+        replace(_BIASED, lookahead=True, polish=True, polish_top=1, kicks=60),
+    ),
+    ("+ early stop (patience 10)", replace(RoutePlannerConfig(), restarts=0)),
+    ("+ 2 restarts on stagnation = default", RoutePlannerConfig()),
     ("default, population 200", replace(RoutePlannerConfig(), population=200)),
 ]
+ORIENTEERING = Path(__file__).parent / "data" / "orienteering"
 
 
 def problem_for(
@@ -145,6 +163,42 @@ def scaling(per_size: int, limit_s: float) -> None:
         )
 
 
+def best_known() -> dict[str, dict[float, float]]:
+    """Set -> budget -> best-known score (benchmarks/data/orienteering/best_known.json)."""
+    table = json.loads((ORIENTEERING / "best_known.json").read_text())
+    return {s: {float(b): float(v) for b, v in row.items()} for s, row in table.items() if s.isdigit()}
+
+
+def tsiligirides(seed: int = 0) -> None:
+    """DE at its defaults on the Tsiligirides (1984) sets 1-3, each budget, against the best-known
+    scores; CPU seconds are process time of one solve (``plan_route``, graph building included)."""
+    print(
+        "Tsiligirides (1984) orienteering sets 1-3, DE at its defaults, one solve each (seed",
+        seed,
+        end="):\n",
+    )
+    print(f"  {'set':>3s} {'budget':>6s} {'best-known':>10s} {'ours':>6s} {'ratio':>6s} {'CPU s':>6s}")
+    ratios: dict[str, list[float]] = {}
+    cpu: list[float] = []
+    for name, row in best_known().items():
+        instance = read_orienteering(ORIENTEERING / f"tsiligirides_{name}.txt")
+        for budget, best in row.items():
+            result = plan_route(
+                orienteering_route_problem(instance, budget), "de", np.random.default_rng(seed)
+            )
+            score = orienteering_score(result.nodes, instance)
+            ratios.setdefault(name, []).append(score / best)
+            cpu.append(result.cpu_s)
+            print(f"  {name:>3s} {budget:6g} {best:10g} {score:6g} {score / best:6.3f} {result.cpu_s:6.3f}")
+    for name, r in ratios.items():
+        print(f"  set {name}: median {statistics.median(r):.3f}  worst {min(r):.3f}")
+    every = [v for r in ratios.values() for v in r]
+    print(
+        f"  all {len(every)}: median {statistics.median(every):.3f}  worst {min(every):.3f}; "
+        f"CPU s median {statistics.median(cpu):.3f}  max {max(cpu):.3f}"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -152,7 +206,12 @@ def main() -> None:
     parser.add_argument("--problems", type=int, default=100)
     parser.add_argument("--scaling", type=int, default=5, help="problems per size in the scaling table")
     parser.add_argument("--time-limit", type=float, default=60.0, help="exact planner limit, seconds")
+    parser.add_argument(
+        "--tsiligirides", action="store_true", help="also the Tsiligirides (1984) orienteering sets 1-3"
+    )
     args = parser.parse_args()
+    if args.tsiligirides:
+        tsiligirides()
     if args.problems:
         paper_size(args.problems, args.time_limit)
     if args.scaling:

@@ -445,8 +445,10 @@ class RoutePlannerConfig(Declared):
     ``greed`` adds ``greed * (edge weight per second, scaled to [0, 1])`` to a node's key when
     the decoder chooses the next node (0: keys alone, as in the paper); ``budget_aware`` only
     offers steps from which the goal is still reachable in time; ``polish`` runs local search on
-    the ``polish_top`` best final routes; after ``patience`` generations without improvement the
-    population is drawn anew but for its best, up to ``restarts`` times, then the search stops.
+    the ``polish_top`` best final routes (``kicks`` times more after random cuts: iterated local
+    search); ``lookahead`` lets the greedy bias count the best step after each step; after
+    ``patience`` generations without improvement the population is drawn anew but for its best,
+    up to ``restarts`` times, then the search stops.
     """
 
     population: Annotated[int, about("routes per generation", ge=4, le=100_000)] = 100
@@ -461,11 +463,11 @@ class RoutePlannerConfig(Declared):
     ] = 200
     patience: Annotated[
         int, about("after this many generations without improvement: restart, or stop", ge=1, le=100_000)
-    ] = 15
+    ] = 10
     restarts: Annotated[
         int,
         about("restarts on stagnation: a new random population but for the best individual", ge=0, le=1000),
-    ] = 3
+    ] = 2
     greed: Annotated[
         float,
         about(
@@ -474,13 +476,29 @@ class RoutePlannerConfig(Declared):
             ge=0.0,
         ),
     ] = 1.0
+    lookahead: Annotated[
+        bool,
+        about(
+            "the greedy bias looks one step further: a step also counts the best step after it, and"
+            " each node's best step gets 1"
+        ),
+    ] = True
     budget_aware: Annotated[
         bool, about("the decoder offers only steps from which the goal can still be reached in time")
     ] = True
     polish: Annotated[bool, about("local search on the best final routes")] = True
     polish_top: Annotated[
         int, about("how many of the best distinct final routes are polished", ge=1, le=1000)
-    ] = 2
+    ] = 1
+    kicks: Annotated[
+        int,
+        about(
+            "iterated local search after the polish: this many times, cut random stretches out of the"
+            " best route and polish it again, kept if not worse",
+            ge=0,
+            le=100_000,
+        ),
+    ] = 60
     objective: Annotated[
         Literal["weight", "paper-cost"],
         about("`weight`: most weight within the budget (eq. 16-17); `paper-cost`: eq. 22-23"),

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auv_mission.common.scenario import RoutePlannerConfig
-from auv_mission.services.route_planner.local_search import improve
+from auv_mission.services.route_planner.local_search import improve, kick
 from auv_mission.services.route_planner.routes import (
     Decoded,
     RouteGraph,
@@ -71,10 +71,14 @@ class DifferentialEvolution:
         self.options = options
         self.rng = rng
         self.keys = rng.random((options.population, graph.n))
-        self.decoded = decode(self.keys, graph, options.budget_aware, options.greed)
+        self.decoded = self._decode(self.keys)
         self.primary, self.secondary = self._score(self.decoded)
         self.evaluations = options.population
         self.history: list[float] = []
+
+    def _decode(self, keys: NDArray[np.float64]) -> Decoded:
+        o = self.options
+        return decode(keys, self.graph, o.budget_aware, o.greed, o.lookahead)
 
     def _score(self, decoded: Decoded) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         return scores(decoded, self.graph, self.options.objective, self.options.phi)
@@ -103,8 +107,11 @@ class DifferentialEvolution:
     def step(self) -> Generation:
         """One generation (mutation, crossover, selection)."""
         mutant, trial = self._offspring()
-        for candidate in (mutant, trial):
-            decoded = decode(candidate, self.graph, self.options.budget_aware, self.options.greed)
+        pop = len(mutant)
+        # Both at once (one decoder pass over 2P rows), then selected in turn: mutant, trial.
+        both = self._decode(np.vstack([mutant, trial]))
+        for half, candidate in enumerate((mutant, trial)):
+            decoded = both.rows(slice(half * pop, (half + 1) * pop))
             primary, secondary = self._score(decoded)
             win = better(primary, secondary, self.primary, self.secondary)
             self.keys[win] = candidate[win]
@@ -146,7 +153,7 @@ class DifferentialEvolution:
         keep = self.best_index()
         fresh = self.rng.random(self.keys.shape)
         fresh[keep] = self.keys[keep]
-        decoded = decode(fresh, self.graph, self.options.budget_aware, self.options.greed)
+        decoded = self._decode(fresh)
         self.keys = fresh
         self.decoded = decoded
         self.primary, self.secondary = self._score(decoded)
@@ -180,6 +187,18 @@ class DifferentialEvolution:
             value = _evaluate(polished, self.graph, self.options)
             if strictly_better(value, best_value):
                 best_route, best_value = polished, value
+        for _ in range(self.options.kicks):
+            tried, moves = improve(
+                kick(best_route, self.graph, self.rng),
+                self.graph,
+                self.options.objective,
+                self.options.phi,
+                deep=False,
+            )
+            total_moves += moves
+            value = _evaluate(tried, self.graph, self.options)
+            if not strictly_better(best_value, value):
+                best_route, best_value = tried, value
         return best_route, total_moves
 
 

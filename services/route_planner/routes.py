@@ -32,7 +32,9 @@ class RouteGraph:
     """Dense ``(N, N)`` views of a problem's usable (not excluded) edges.
 
     ``edge_of[i, j]`` is the edge index or -1; ``time_s``/``weight``/``risk_per_priority`` hold
-    the edge's values (``inf``/0/0 where there is no edge); ``to_goal_s[v]`` and
+    the edge's values (``inf``/0/0 where there is no edge), ``time_s[i, j]`` its time from ``i``
+    to ``j`` (the problem's ``travel_back_s`` makes it differ from ``time_s[j, i]``: a route is
+    then timed in the direction it takes each edge); ``to_goal_s[v]`` and
     ``from_start_s[v]`` are the shortest times from ``v`` to the goal and from the start to ``v``
     (``inf`` where there is no way).
     """
@@ -46,6 +48,10 @@ class RouteGraph:
     from_start_s: NDArray[np.float64]
     rate: NDArray[np.float64]
     """Weight per second of each edge, scaled to [0, 1] (0 where there is no edge)."""
+    lookahead_rate: NDArray[np.float64]
+    """Per step ``c -> v``: the better of its own weight per second and that of ``c -> v -> u``
+    over ``v``'s best next steps ``u``, scaled per ``c`` so that ``c``'s best step is 1
+    (:func:`lookahead_rate`)."""
 
     @classmethod
     def from_problem(cls, problem: RouteProblem) -> RouteGraph:
@@ -55,9 +61,10 @@ class RouteGraph:
         edge_of = np.full((n, n), -1, dtype=np.int64)
         edge_of[u, v] = usable
         edge_of[v, u] = usable
-        times = problem.times_s
+        forward, backward = problem.times_s[usable], problem.times_back_s[usable]
         time_s = np.full((n, n), np.inf)
-        time_s[u, v] = time_s[v, u] = times[usable]
+        time_s[u, v] = forward  # from u to v; the same both ways unless the problem is directed
+        time_s[v, u] = backward
         weight = np.zeros((n, n))
         weight[u, v] = weight[v, u] = problem.weights[usable]
         rp = np.where(
@@ -68,18 +75,29 @@ class RouteGraph:
         # Dijkstra wants explicit zero-time edges kept: shift by a tiny epsilon, then remove it.
         graph = csr_matrix(
             (
-                np.concatenate([times[usable], times[usable]]) + 1e-12,
+                np.concatenate([forward, backward]) + 1e-12,
                 (np.concatenate([u, v]), np.concatenate([v, u])),
             ),
             shape=(n, n),
         )
-        to_goal = np.asarray(dijkstra(graph, directed=False, indices=problem.goal), dtype=float)
-        from_start = np.asarray(dijkstra(graph, directed=False, indices=problem.start), dtype=float)
+        # Directed: from the start along the arcs, to the goal against them (the reversed graph).
+        to_goal = np.asarray(dijkstra(graph.T.tocsr(), directed=True, indices=problem.goal), dtype=float)
+        from_start = np.asarray(dijkstra(graph, directed=True, indices=problem.start), dtype=float)
         with np.errstate(divide="ignore", invalid="ignore"):
             rate = np.where(np.isfinite(time_s), weight / np.maximum(time_s, 1e-9), 0.0)
         top = rate.max(initial=0.0)
         rate = rate / top if top > 0 else rate
-        return cls(problem, edge_of, time_s, weight, risk_per_priority, to_goal, from_start, rate)
+        return cls(
+            problem,
+            edge_of,
+            time_s,
+            weight,
+            risk_per_priority,
+            to_goal,
+            from_start,
+            rate,
+            lookahead_rate(time_s, weight),
+        )
 
     @property
     def n(self) -> int:
@@ -93,6 +111,40 @@ class RouteGraph:
         return np.flatnonzero(self.edge_of[node] >= 0)
 
 
+def lookahead_rate(
+    time_s: NDArray[np.float64], weight: NDArray[np.float64], branches: int = 8
+) -> NDArray[np.float64]:
+    """Weight per second of each step ``c -> v`` looking one step further: the larger of
+    ``w_cv / t_cv`` and ``(w_cv + w_vu) / (t_cv + t_vu)`` over the ``branches`` steps ``v -> u``
+    (``u != c``) of most weight per second (times of eq. 16; a zero time counts as a thousandth
+    of the median step). Scaled per row ``c`` to [0, 1]: the decoder compares the steps out of
+    one node, so each node's best step gets 1 wherever it lies. A step onto a node that opens onto
+    a task edge is then worth taking too, even when that step itself carries nothing."""
+    n = len(time_s)
+    finite = np.isfinite(time_s)
+    positive = time_s[finite & (time_s > 0)]
+    floor = 1e-3 * float(np.median(positive)) if positive.size else 1e-9
+    t = np.where(finite, np.maximum(time_s, floor), np.inf)
+    one = np.where(finite, weight / t, 0.0)
+    if n < 3:
+        best = one
+    else:
+        k = min(branches, n - 1)
+        top = np.argpartition(-one, k - 1, axis=1)[:, :k]  # (v, k): v's best next steps u
+        rows = np.arange(n)[:, np.newaxis]
+        w_vu, t_vu = weight[rows, top], t[rows, top]
+        with np.errstate(invalid="ignore"):
+            two = (weight[:, :, np.newaxis] + w_vu[np.newaxis]) / (t[:, :, np.newaxis] + t_vu[np.newaxis])
+        ok = (
+            finite[:, :, np.newaxis]
+            & np.isfinite(t_vu)[np.newaxis]
+            & (top[np.newaxis] != rows[:, :, np.newaxis])
+        )
+        best = np.maximum(one, np.where(ok, two, 0.0).max(axis=2))
+    top_of_row = best.max(axis=1, keepdims=True)
+    return np.where(top_of_row > 0, best / np.where(top_of_row > 0, top_of_row, 1.0), 0.0)
+
+
 @dataclass(frozen=True, eq=False)
 class Decoded:
     """A decoded population: ``routes (P, N)`` padded with -1, and per route its ``length``
@@ -103,6 +155,15 @@ class Decoded:
     reached: NDArray[np.bool_]
     weight_sum: NDArray[np.float64]
     time_s: NDArray[np.float64]
+
+    def rows(self, which: slice) -> Decoded:
+        return Decoded(
+            self.routes[which],
+            self.length[which],
+            self.reached[which],
+            self.weight_sum[which],
+            self.time_s[which],
+        )
 
     def where(self, take: NDArray[np.bool_], other: Decoded) -> Decoded:
         """Row by row: ``other``'s route where ``take``, else this one's."""
@@ -116,7 +177,11 @@ class Decoded:
 
 
 def decode(
-    keys: NDArray[np.float64], graph: RouteGraph, budget_aware: bool = True, greed: float = 0.0
+    keys: NDArray[np.float64],
+    graph: RouteGraph,
+    budget_aware: bool = True,
+    greed: float = 0.0,
+    lookahead: bool = False,
 ) -> Decoded:
     """Random keys ``(P, N)`` to routes, the whole population at once (section 4.1 i).
 
@@ -126,42 +191,42 @@ def decode(
     reaches the goal is within the budget. Without it (the paper's decoder, for comparison) a
     route may overrun the budget and is then infeasible. A route that runs into a dead end (no
     neighbour left) does not reach the goal and is infeasible. ``greed`` adds that much of each
-    edge's scaled weight per second (:attr:`RouteGraph.rate`) to the keys when choosing.
+    edge's scaled weight per second (:attr:`RouteGraph.rate`, or with ``lookahead``
+    :attr:`RouteGraph.lookahead_rate`) to the keys when choosing.
     """
     pop, n = keys.shape
-    rows = np.arange(pop)
     start, goal, budget = graph.problem.start, graph.problem.goal, graph.budget_s
     routes = np.full((pop, n), -1, dtype=np.int64)
     routes[:, 0] = start
     cur = np.full(pop, start, dtype=np.int64)
-    visited = np.zeros((pop, n), dtype=bool)
-    visited[:, start] = True
+    # The keys with visited nodes at -inf: one array says both "preferred" and "still free".
+    open_keys = np.array(keys, dtype=float)
+    open_keys[:, start] = -np.inf
+    bias = greed * (graph.lookahead_rate if lookahead else graph.rate) if greed != 0.0 else None
     time_s = np.zeros(pop)
     weight_sum = np.zeros(pop)
     length = np.ones(pop, dtype=np.int64)
-    active = np.full(pop, start != goal)
-    slack = budget + TIME_TOLERANCE_S - graph.to_goal_s
+    idx = np.flatnonzero(np.full(pop, start != goal))
+    # A step c -> v must exist and (budget-aware) leave time to reach the goal:
+    # time + t(c, v) + shortest_time(v, goal) <= budget.
+    through = graph.time_s + graph.to_goal_s[np.newaxis, :] if budget_aware else graph.time_s
+    room = budget + TIME_TOLERANCE_S if budget_aware else np.finfo(float).max  # inf <= room: no edge
     for step in range(1, n):
-        if not active.any():
+        if idx.size == 0:
             break
-        idx = rows[active]
         c = cur[idx]
-        step_time = graph.time_s[c]
-        allowed = np.isfinite(step_time) & ~visited[idx]
-        if budget_aware:
-            allowed &= time_s[idx, np.newaxis] + step_time <= slack[np.newaxis, :]
-        preference = keys[idx] if greed == 0.0 else keys[idx] + greed * graph.rate[c]
-        choice = np.argmax(np.where(allowed, preference, -np.inf), axis=1)
-        moves = allowed[np.arange(len(idx)), choice]
-        active[idx[~moves]] = False  # dead end: stays short of the goal
-        idx, c, choice = idx[moves], c[moves], choice[moves]
+        preference = open_keys[idx] if bias is None else open_keys[idx] + bias[c]
+        preference = np.where(through[c] <= (room - time_s[idx])[:, np.newaxis], preference, -np.inf)
+        choice = np.argmax(preference, axis=1)
+        moves = np.isfinite(preference[np.arange(idx.size), choice])
+        idx, c, choice = idx[moves], c[moves], choice[moves]  # the others: a dead end, short of the goal
         time_s[idx] += graph.time_s[c, choice]
         weight_sum[idx] += graph.weight[c, choice]
         cur[idx] = choice
-        visited[idx, choice] = True
+        open_keys[idx, choice] = -np.inf
         routes[idx, step] = choice
         length[idx] += 1
-        active[idx[choice == goal]] = False
+        idx = idx[choice != goal]
     reached = cur == goal
     return Decoded(routes, length, reached, weight_sum, time_s)
 
