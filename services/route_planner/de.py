@@ -13,9 +13,11 @@ turns the whole population into routes at once. One generation, all individuals 
 
 Our additions, each switchable for the benchmark (:class:`auv_mission.common.scenario.RoutePlannerConfig`):
 the budget-aware decoder (``budget_aware``), a decoder that leans towards edges with much weight
-per second (``greed``), local improvement of the final best routes (``polish``,
-:mod:`local_search`), and after ``patience`` generations without improvement a restart that keeps
-only the best individual (``restarts`` times), then a stop.
+per second (``greed``; ``lookahead``: counting the best step after each step too), local
+improvement of the final best routes (``polish``, :mod:`local_search`) and then iterated local
+search on the best (``kicks``: random stretches cut out, the route polished again, kept if not
+worse by eq. 17's order), and after ``patience`` generations without improvement a restart that
+keeps only the best individual (``restarts`` times), then a stop.
 """
 
 from __future__ import annotations

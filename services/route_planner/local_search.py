@@ -10,7 +10,12 @@ paid for by shortening the route somewhere else. The neighbourhood of a route
 - **pair**: two exchanges at non-overlapping places at once, one that frees time and one that
   spends it, so the route can give up a little here to gain more there;
 - **deep exchange**: a stretch of up to 6 steps replaced by any simple path of up to 5 inner
-  nodes (every such path expanded at once, level by level), tried when nothing above improves.
+  nodes (every such path expanded at once, level by level), tried when nothing above improves;
+- **shortening**: 2-opt (a stretch reversed) and or-opt (1-3 nodes moved elsewhere) moves that
+  keep which nodes the route visits and save time; applied until none is left, then exchanges
+  again, kept if the result beats the route (the classic orienteering heuristics, Tsiligirides
+  1984, Chao, Golden and Wasil 1996: shorten the route, then insert);
+- **kick** (for iterated local search): random stretches cut out, for the search to rebuild.
 
 Each round evaluates every move as arrays, applies the best that keeps the route a simple path
 within the budget and improves the objective (or, at equal objective, uses more of the budget:
