@@ -1,6 +1,7 @@
 """Exact route planner: the branch-and-cut solver against the first formulation, side by side.
 
     .venv/bin/python benchmarks/exact.py [--sizes 100:10 200:3] [--time-limit 60] [--only new]
+    .venv/bin/python benchmarks/exact.py --sizes 0:20      # paper-size problems: same optimum?
 
 Problems as in benchmarks/route.py's scaling table (the default scenario's world on the 10 km
 box, ``problem_for(seed, waypoints=(n, n))``, seeds 2000, 2001, ...). For each size and seed,
@@ -43,15 +44,22 @@ def weight_of(result: ExactResult, graph: RouteGraph) -> float:
     return float(graph.weight[route[:-1], route[1:]].sum()) if len(route) > 1 else 0.0
 
 
+PAPER = 0
+"""``--sizes 0:COUNT``: the paper-size problems of benchmarks/route.py (30-50 waypoints, seeds
+1000, 1001, ...) instead of a fixed size."""
+
+
 def run(sizes: list[tuple[int, int]], limit_s: float, names: list[str]) -> None:
     print(f"exact planner, time limit {limit_s:g} s per solve; seconds: wall / CPU")
     for n, count in sizes:
         rows: dict[str, dict[str, list[float]]] = {
             k: {"wall": [], "cpu": [], "ok": [], "w": []} for k in names
         }
-        for seed in range(2000, 2000 + count):
-            graph = RouteGraph.from_problem(problem_for(seed, waypoints=(n, n)))
-            line = [f"  n={n} seed {seed}:"]
+        first = 1000 if n == PAPER else 2000
+        for seed in range(first, first + count):
+            problem = problem_for(seed) if n == PAPER else problem_for(seed, waypoints=(n, n))
+            graph = RouteGraph.from_problem(problem)
+            line = [f"  n={problem.node_count} seed {seed}:"]
             for name in names:
                 wall, cpu = time.perf_counter(), time.process_time()
                 result = SOLVERS[name](graph, limit_s)
@@ -65,7 +73,7 @@ def run(sizes: list[tuple[int, int]], limit_s: float, names: list[str]) -> None:
                 w = row["w"][-1]
                 line.append(f"{name} {wall:6.1f}/{cpu:6.1f} s {proved:6s} w {w:8.4f} rounds {result.rounds}")
             print("  ".join(line), flush=True)
-        print(f"n={n}, {count} problems:")
+        print(f"{'paper size (30-50)' if n == PAPER else f'n={n}'}, {count} problems:")
         for name in names:
             row = rows[name]
             spans = [
@@ -88,7 +96,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--sizes", nargs="+", default=["100:10", "200:3"], help="waypoints:problems")
+    parser.add_argument(
+        "--sizes", nargs="+", default=["100:10", "200:3"], help="waypoints:problems (0: paper size)"
+    )
     parser.add_argument("--time-limit", type=float, default=60.0, help="per solve, seconds")
     parser.add_argument("--only", choices=sorted(SOLVERS), help="run one solver only")
     args = parser.parse_args()
