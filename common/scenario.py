@@ -559,6 +559,60 @@ class PathPlannerConfig(Declared):
         bool,
         about("our addition: if no Firefly path keeps every limit, a polished fit of the 25 m grid path"),
     ] = True
+    corridor_starts: Annotated[
+        int,
+        about(
+            "our addition: the polish also starts from up to this many grid paths (cell "
+            "grid_seed_cell_m) through different corridors between vortices and obstacles (0: only "
+            "the grid seed)",
+            ge=0,
+            le=20,
+        ),
+    ] = 6
+    batch_polish: Annotated[
+        Literal["off", "lockstep", "numpy"],
+        about(
+            "our addition: polish all starts (and the straight line) in one batch: 'lockstep' runs "
+            "scipy's L-BFGS-B core for every start with one batched objective call per round, "
+            "'numpy' a projected L-BFGS over the batch; 'off': scipy per start, Firefly's best and "
+            "the grid seed only"
+        ),
+    ] = "lockstep"
+    polish_population: Annotated[
+        int,
+        about(
+            "our addition: with the polish on, the swarm has this many fireflies (it only has to "
+            "find the basin; 0: population)",
+            ge=0,
+            le=10_000,
+        ),
+    ] = 30
+    polish_swarm_iterations: Annotated[
+        int,
+        about(
+            "our addition: with the polish on, the swarm runs this many iterations (0: iterations)",
+            ge=0,
+            le=10_000,
+        ),
+    ] = 20
+    polish_refine: Annotated[
+        int,
+        about(
+            "our addition: this many polished paths that break a limit between the polish's "
+            "samples are polished again on as many samples as they are returned with (0: off)",
+            ge=0,
+            le=20,
+        ),
+    ] = 2
+    swarm_starts: Annotated[
+        int,
+        about(
+            "our addition, with batch_polish: this many more of the final swarm's paths, each distinct "
+            "from the brighter ones, are polish starts too",
+            ge=0,
+            le=50,
+        ),
+    ] = 3
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,11 @@ MOVES = np.array(
 )
 
 
+RIDGE = 0.01
+"""Two corridors of :func:`corridor_paths` are told apart by a rise of this share of the
+fastest time between them along the bisector."""
+
+
 def grid_path(
     problem: PathProblem, cell_m: float = 25.0, keep_limits: bool = True
 ) -> NDArray[np.float64] | None:
@@ -55,57 +60,146 @@ def grid_path(
     ``keep_limits``: only moves within the surge and sway limits (if that leaves no path, the
     fastest path that breaks them is returned).
     """
-    (x0, x1), (y0, y1) = problem.bounds_m[0], problem.bounds_m[1]
-    cols = max(int(np.floor((x1 - x0) / cell_m)), 1)
-    rows = max(int(np.floor((y1 - y0) / cell_m)), 1)
-    cx = x0 + (np.arange(cols) + 0.5) * (x1 - x0) / cols
-    cy = y0 + (np.arange(rows) + 0.5) * (y1 - y0) / rows
-    gx, gy = np.meshgrid(cx, cy)
-    evaluator = PathEvaluator(problem)
-    blocked = _blocked(problem, evaluator, gx, gy, cell_m)
-    s_cell = _cell(problem.start_m, x0, y0, x1, y1, rows, cols)
-    g_cell = _cell(problem.goal_m, x0, y0, x1, y1, rows, cols)
-    blocked.ravel()[[s_cell, g_cell]] = False  # the waypoints are valid (checked on input)
-    r, c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
-    tails, heads, times = [], [], []
-    for dc, dr in MOVES:
-        r2, c2 = r + dr, c + dc
-        ok = (r2 >= 0) & (r2 < rows) & (c2 >= 0) & (c2 < cols)
-        ok[ok] &= ~blocked[r[ok], c[ok]] & ~blocked[r2[ok], c2[ok]]
-        a, b = (r[ok], c[ok]), (r2[ok], c2[ok])
-        start = np.column_stack([gx[a], gy[a]])
-        end = np.column_stack([gx[b], gy[b]])
-        ok_mid = np.ones(len(start), dtype=bool)
-        knight = abs(dc) + abs(dr) == 3  # a knight's move crosses two cells besides its ends
-        for f in (0.25, 0.5, 0.75) if knight else (0.5,):
-            point = start + f * (end - start)
-            ok_mid &= ~_blocked(problem, evaluator, point[:, 0], point[:, 1], cell_m)
-        moves = np.zeros((len(start), 2, 3))
-        moves[:, 0, :2], moves[:, 1, :2] = start, end
-        k = along_path(moves, problem.currents, problem.speed_mps)
-        good = ok_mid & k.feasible[:, 0]
-        if keep_limits:
-            lim = problem.limits
-            good &= (k.surge_mps[:, 0] <= lim.u_max_mps) & (k.sway_mps[:, 0] >= lim.v_min_mps)
-            good &= k.sway_mps[:, 0] <= lim.v_max_mps
-        time = k.piece_time_s[:, 0]
-        tails.append(a[0][good] * cols + a[1][good])
-        heads.append(b[0][good] * cols + b[1][good])
-        times.append(time[good])
-    n = rows * cols
-    graph = csr_matrix((np.concatenate(times), (np.concatenate(tails), np.concatenate(heads))), shape=(n, n))
-    dist, pred = dijkstra(graph, directed=True, indices=s_cell, return_predecessors=True)
-    if not np.isfinite(dist[g_cell]):
+    grid = _Grid(problem, cell_m, keep_limits)
+    dist, pred = dijkstra(grid.graph, directed=True, indices=grid.s_cell, return_predecessors=True)
+    if not np.isfinite(dist[grid.g_cell]):
         return grid_path(problem, cell_m, keep_limits=False) if keep_limits else None
-    chain = [g_cell]
-    while chain[-1] != s_cell:
+    chain = [grid.g_cell]
+    while chain[-1] != grid.s_cell:
         chain.append(int(pred[chain[-1]]))
-    cells = np.array(chain[::-1])
-    xy = np.column_stack([gx.ravel()[cells], gy.ravel()[cells]])
-    xy[0], xy[-1] = problem.start_m[:2], problem.goal_m[:2]
-    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
-    z = problem.start_m[2] + (problem.goal_m[2] - problem.start_m[2]) * along / max(along[-1], 1e-9)
-    return np.column_stack([xy, z])
+    return grid.polyline(chain[::-1])
+
+
+def corridor_paths(
+    problem: PathProblem, cell_m: float = 50.0, count: int = 4, slack: float = 1.3
+) -> list[NDArray[np.float64]]:
+    """Up to ``count`` fastest grid paths ``(M, 3)`` that pass on different sides of the vortices
+    and obstacles between start and goal (our addition: homotopy-diverse starts for the polish).
+
+    Every path from start to goal crosses the perpendicular bisector of the start-goal line. One
+    Dijkstra from the start and one to the goal (on the reversed moves) give, for each cell ``c``
+    on the bisector, the fastest path through ``c``: ``T_s(c) + T_g(c)``. Along the bisector this
+    time has a local minimum in each corridor between two obstacles or strong vortices; the
+    fastest path through each of the ``count`` best minima (at most ``slack`` times the fastest)
+    is returned, fastest first. The limits as in :func:`grid_path` (dropped if no path keeps them).
+    """
+    grid = _Grid(problem, cell_m, keep_limits=True)
+    ds, ps = dijkstra(grid.graph, directed=True, indices=grid.s_cell, return_predecessors=True)
+    if not np.isfinite(ds[grid.g_cell]):
+        grid = _Grid(problem, cell_m, keep_limits=False)
+        ds, ps = dijkstra(grid.graph, directed=True, indices=grid.s_cell, return_predecessors=True)
+        if not np.isfinite(ds[grid.g_cell]):
+            return []
+    dg, pg = dijkstra(grid.graph.T.tocsr(), directed=True, indices=grid.g_cell, return_predecessors=True)
+    total = ds + dg
+    # The bisector's cells, in order along it.
+    mid = 0.5 * (problem.start_m[:2] + problem.goal_m[:2])
+    along = problem.goal_m[:2] - problem.start_m[:2]
+    normal = np.array([-along[1], along[0]]) / max(float(np.linalg.norm(along)), 1e-9)
+    xy = np.column_stack([grid.gx.ravel(), grid.gy.ravel()])
+    offset = (xy - mid) @ (along / max(float(np.linalg.norm(along)), 1e-9))
+    on_line = np.flatnonzero(np.abs(offset) <= 0.5 * grid.cell)
+    position = (xy[on_line] - mid) @ normal
+    order = on_line[np.argsort(position)]
+    profile = total[order]
+    best = float(profile.min()) if len(profile) else np.inf
+    if not np.isfinite(best):
+        return []
+    padded = np.concatenate([[np.inf], profile, [np.inf]])
+    minima = [
+        i
+        for i in range(len(profile))
+        if np.isfinite(profile[i])
+        and profile[i] <= padded[i]
+        and profile[i] < padded[i + 2]
+        and profile[i] <= slack * best
+    ]
+    minima.sort(key=lambda i: profile[i])
+    # Two minima are different corridors only if the time between them rises by a ridge (and
+    # the path through one does not cross the bisector again at the other).
+    ridge = RIDGE * best
+    chosen: list[int] = []
+    used: set[int] = set()
+    out = []
+    for i in minima:
+        if len(out) >= count:
+            break
+        cell = int(order[i])
+        if cell in used or not all(
+            profile[min(i, j) : max(i, j) + 1].max() > max(profile[i], profile[j]) + ridge for j in chosen
+        ):
+            continue
+        head = [cell]
+        while head[-1] != grid.s_cell:
+            head.append(int(ps[head[-1]]))
+        tail = [cell]
+        while tail[-1] != grid.g_cell:
+            tail.append(int(pg[tail[-1]]))
+        chain = head[::-1] + tail[1:]
+        chosen.append(i)
+        used.update(chain)
+        out.append(grid.polyline(chain))
+    return out
+
+
+class _Grid:
+    """The cells, moves and move times of :func:`grid_path` (module docstring)."""
+
+    def __init__(self, problem: PathProblem, cell_m: float, keep_limits: bool) -> None:
+        self.problem = problem
+        (x0, x1), (y0, y1) = problem.bounds_m[0], problem.bounds_m[1]
+        cols = max(int(np.floor((x1 - x0) / cell_m)), 1)
+        rows = max(int(np.floor((y1 - y0) / cell_m)), 1)
+        self.cell = cell_m
+        cx = x0 + (np.arange(cols) + 0.5) * (x1 - x0) / cols
+        cy = y0 + (np.arange(rows) + 0.5) * (y1 - y0) / rows
+        gx, gy = np.meshgrid(cx, cy)
+        self.gx, self.gy = gx, gy
+        evaluator = PathEvaluator(problem)
+        blocked = _blocked(problem, evaluator, gx, gy, cell_m)
+        self.s_cell = _cell(problem.start_m, x0, y0, x1, y1, rows, cols)
+        self.g_cell = _cell(problem.goal_m, x0, y0, x1, y1, rows, cols)
+        blocked.ravel()[[self.s_cell, self.g_cell]] = False  # the waypoints are valid (checked on input)
+        r, c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+        tails, heads, times = [], [], []
+        for dc, dr in MOVES:
+            r2, c2 = r + dr, c + dc
+            ok = (r2 >= 0) & (r2 < rows) & (c2 >= 0) & (c2 < cols)
+            ok[ok] &= ~blocked[r[ok], c[ok]] & ~blocked[r2[ok], c2[ok]]
+            a, b = (r[ok], c[ok]), (r2[ok], c2[ok])
+            start = np.column_stack([gx[a], gy[a]])
+            end = np.column_stack([gx[b], gy[b]])
+            ok_mid = np.ones(len(start), dtype=bool)
+            knight = abs(dc) + abs(dr) == 3  # a knight's move crosses two cells besides its ends
+            for f in (0.25, 0.5, 0.75) if knight else (0.5,):
+                point = start + f * (end - start)
+                ok_mid &= ~_blocked(problem, evaluator, point[:, 0], point[:, 1], cell_m)
+            moves = np.zeros((len(start), 2, 3))
+            moves[:, 0, :2], moves[:, 1, :2] = start, end
+            k = along_path(moves, problem.currents, problem.speed_mps)
+            good = ok_mid & k.feasible[:, 0]
+            if keep_limits:
+                lim = problem.limits
+                good &= (k.surge_mps[:, 0] <= lim.u_max_mps) & (k.sway_mps[:, 0] >= lim.v_min_mps)
+                good &= k.sway_mps[:, 0] <= lim.v_max_mps
+            time = k.piece_time_s[:, 0]
+            tails.append(a[0][good] * cols + a[1][good])
+            heads.append(b[0][good] * cols + b[1][good])
+            times.append(time[good])
+        n = rows * cols
+        self.graph = csr_matrix(
+            (np.concatenate(times), (np.concatenate(tails), np.concatenate(heads))), shape=(n, n)
+        )
+
+    def polyline(self, cells: list[int]) -> NDArray[np.float64]:
+        """The chain of cells as a path from the exact start to the exact goal, depth linear."""
+        problem = self.problem
+        index = np.array(cells)
+        xy = np.column_stack([self.gx.ravel()[index], self.gy.ravel()[index]])
+        xy[0], xy[-1] = problem.start_m[:2], problem.goal_m[:2]
+        along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+        z = problem.start_m[2] + (problem.goal_m[2] - problem.start_m[2]) * along / max(along[-1], 1e-9)
+        return np.column_stack([xy, z])
 
 
 def _cell(

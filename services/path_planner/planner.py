@@ -20,9 +20,9 @@ from auv_mission.common.scenario import PathPlannerConfig
 from auv_mission.services.path_planner.bspline import by_arc_length, curves, fit_inner, refine_inner
 from auv_mission.services.path_planner.cost import PathEvaluator
 from auv_mission.services.path_planner.firefly import optimise
-from auv_mission.services.path_planner.grid import grid_path
+from auv_mission.services.path_planner.grid import corridor_paths, grid_path
 from auv_mission.services.path_planner.limits import check
-from auv_mission.services.path_planner.polish import Polisher
+from auv_mission.services.path_planner.polish import PENALTY_WEIGHTS, BatchPolisher, Polisher
 
 MAX_SPACING_M = 10.0
 """docs/contracts.md: the returned path is sampled at most this far apart."""
@@ -105,11 +105,25 @@ def plan_path(
     extra = config.additions
     rng = rng or np.random.default_rng(0)
     seeds = []
+    corridors: list[NDArray[np.float64]] = []
+    coarse_paths: list[NDArray[np.float64]] = []
     if extra and config.grid_seed_cell_m > 0.0:
-        coarse = grid_path(problem, config.grid_seed_cell_m)
+        if config.corridor_starts > 0:
+            corridors = corridor_paths(problem, config.grid_seed_cell_m, config.corridor_starts)
+            coarse = corridors[0] if corridors else None
+        else:
+            coarse = grid_path(problem, config.grid_seed_cell_m)
         if coarse is not None:
+            coarse_paths.append(coarse)
             seeds.append(fit_inner(coarse, config.control_points))
-    result = optimise(evaluator, config, rng, seeds, feasible_first=extra and config.feasible_first)
+    search = config
+    if extra and config.polish_iterations > 0:
+        search = replace(
+            config,
+            population=config.polish_population or config.population,
+            iterations=config.polish_swarm_iterations or config.iterations,
+        )
+    result = optimise(evaluator, search, rng, seeds, feasible_first=extra and config.feasible_first)
     # The swarm was judged on SEARCH_SAMPLES points per path; judge its best few again on the
     # samples the vehicle flies (a corner of land can hide between coarse samples).
     top = list(result.control_m[:RECHECK])
@@ -118,11 +132,8 @@ def plan_path(
     order = sorted(range(len(top)), key=lambda i: costs[i])
     candidates = [(top[i], fine[i], costs[i]) for i in order[:1]]
     if extra and config.polish_iterations > 0:
-        starts = [top[order[0]], *seeds[:1]]
-        for start in starts:
-            polished = _polish(problem, start, config)
-            points = fine_samples(polished, problem)
-            candidates.append((polished, points, _rank(evaluator, points)))
+        starts = [top[order[0]], *_distinct(result.control_m, problem, 1 + config.swarm_starts)[1:]]
+        candidates += _polished(problem, evaluator, config, starts, corridors or coarse_paths, seeds[:1])
     if extra and config.grid_fallback and not any(c[2][0] == 0 for c in candidates):
         candidates.extend(_grid_candidates(problem, evaluator, config))
     best = min(candidates, key=lambda c: c[2])
@@ -136,6 +147,41 @@ def plan_path(
     )
 
 
+Candidate = tuple[NDArray[np.float64], NDArray[np.float64], tuple[int, float]]
+"""Inner control points, the returned samples, and :func:`_rank` on them."""
+
+
+def _polished(
+    problem: PathProblem,
+    evaluator: PathEvaluator,
+    config: PathPlannerConfig,
+    swarm: list[NDArray[np.float64]],
+    grid: list[NDArray[np.float64]],
+    seeds: list[NDArray[np.float64]],
+) -> list[Candidate]:
+    """The polished paths (:mod:`polish`), each judged on its returned samples: from the swarm's
+    best (and, with ``batch_polish``, its other distinct paths ``swarm[1:]`` and the straight
+    line) and from the grid polylines ``grid`` (the corridors, or the grid seed's path).
+    ``batch_polish`` "off": scipy per start from the swarm's best and the grid seed ``seeds``
+    (inner control points), as before the batch."""
+    n = config.polish_control_points
+    if config.batch_polish != "off":
+        starts = [_refined(problem, c, n) for c in swarm] + [fit_inner(c, n) for c in grid]
+        starts.append(fit_inner(np.stack([problem.start_m, problem.goal_m]), n))
+        batch = BatchPolisher(problem, n, config.polish_samples, MAX_SPACING_M)
+        run = batch.run_lockstep if config.batch_polish == "lockstep" else batch.run_batch
+        polished_all = list(run(np.stack(starts), config.polish_iterations))
+    else:
+        polished_all = [_polish(problem, c, config) for c in [swarm[0], *seeds]]
+    out = []
+    for polished in polished_all:
+        points = fine_samples(polished, problem)
+        out.append((polished, points, _rank(evaluator, points)))
+    if config.polish_refine > 0:
+        out += _refine_broken(problem, evaluator, out, config)
+    return out
+
+
 def _rank(evaluator: PathEvaluator, points: NDArray[np.float64]) -> tuple[int, float]:
     """Feasible before infeasible, then by the cost of eq. 14."""
     costs = evaluator.evaluate(points[np.newaxis])
@@ -147,22 +193,64 @@ def _polish(
 ) -> NDArray[np.float64]:
     """``inner`` refined to ``polish_control_points`` and polished under the limits (:mod:`polish`)."""
     n = config.polish_control_points
-    start = (
-        refine_inner(inner, problem.start_m, problem.goal_m, n)
-        if n >= len(inner)
-        else fit_inner(
-            np.concatenate(
-                [
-                    problem.start_m[None],
-                    curves(inner, problem.start_m, problem.goal_m, 200)[0],
-                    problem.goal_m[None],
-                ]
-            ),
-            n,
-        )
-    )
+    start = _refined(problem, inner, n)
     polisher = Polisher(problem, n, config.polish_samples, MAX_SPACING_M)
     return polisher.run(start, config.polish_iterations)
+
+
+DISTINCT = 0.05
+"""Two fireflies are distinct polish starts if their control points differ by this RMS share
+of the bounds."""
+
+
+def _distinct(control: NDArray[np.float64], problem: PathProblem, count: int) -> list[NDArray[np.float64]]:
+    """Up to ``count`` of the swarm's paths ``control`` (brightest first), each at least
+    :data:`DISTINCT` from the ones taken before it (different basins for the polish)."""
+    span = np.maximum(problem.bounds_m[:, 1] - problem.bounds_m[:, 0], 1e-9)
+    unit = control / span
+    taken: list[int] = []
+    for i in range(len(control)):
+        if len(taken) >= count:
+            break
+        if all(np.sqrt(np.mean((unit[i] - unit[j]) ** 2)) > DISTINCT for j in taken):
+            taken.append(i)
+    return [control[i] for i in taken]
+
+
+def _refine_broken(
+    problem: PathProblem,
+    evaluator: PathEvaluator,
+    polished: list[Candidate],
+    config: PathPlannerConfig,
+) -> list[Candidate]:
+    """The ``polish_refine`` fastest polished paths that break a limit on their returned samples
+    while no feasible one is as fast, polished again (in one batch) on as many samples as they are
+    returned with: between the polish's samples the curve can still break a limit (sway in a
+    vortex), and judged on the samples the vehicle flies it must not."""
+    best_ok = min((c[2][1] for c in polished if c[2][0] == 0), default=np.inf)
+    broken = sorted((c for c in polished if c[2][0] == 1 and c[2][1] < best_ok), key=lambda c: c[2][1])
+    broken = broken[: config.polish_refine]
+    if not broken:
+        return []
+    samples = int(min(max(max(len(c[1]) for c in broken), config.polish_samples), 2000))
+    n = config.polish_control_points
+    batch = BatchPolisher(problem, n, samples, MAX_SPACING_M)
+    starts = np.stack([c[0] for c in broken])
+    run = batch.run_lockstep if config.batch_polish != "numpy" else batch.run_batch
+    out = []
+    for again in run(starts, config.polish_iterations, PENALTY_WEIGHTS[1:]):
+        points = fine_samples(again, problem)
+        out.append((again, points, _rank(evaluator, points)))
+    return out
+
+
+def _refined(problem: PathProblem, inner: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    """``n`` inner control points of the curve of ``inner`` (exact by knot insertion when it has
+    fewer, else a least-squares fit)."""
+    if n >= len(inner):
+        return refine_inner(inner, problem.start_m, problem.goal_m, n)
+    dense = curves(inner, problem.start_m, problem.goal_m, 200)[0]
+    return fit_inner(np.concatenate([problem.start_m[None], dense, problem.goal_m[None]]), n)
 
 
 def _grid_candidates(
