@@ -36,12 +36,12 @@ from tqdm import tqdm
 from auv_mission.common.kinematics import VehicleLimits
 from auv_mission.common.path_problem import PathProblem
 from auv_mission.common.scenario import CurrentsConfig, PathPlannerConfig
-from auv_mission.services.path_planner.bspline import curves, fit_inner
+from auv_mission.services.path_planner.bspline import curves, fit_inner, refine_inner
 from auv_mission.services.path_planner.cost import PathEvaluator
-from auv_mission.services.path_planner.grid import grid_path
+from auv_mission.services.path_planner.grid import corridor_paths, grid_path
 from auv_mission.services.path_planner.limits import check
 from auv_mission.services.path_planner.planner import MAX_SPACING_M, PathResult, fine_samples, plan_path
-from auv_mission.services.path_planner.polish import Polisher
+from auv_mission.services.path_planner.polish import BatchPolisher, Polisher
 from auv_mission.services.world.ocean import true_field
 
 BOX_M = 3500.0
@@ -81,16 +81,31 @@ def problem_for(seed: int) -> PathProblem:
 
 BINDING = VehicleLimits(u_max_mps=2.3, v_min_mps=-0.3, v_max_mps=0.3, yaw_rate_max_rps=math.radians(2.0))
 """Limits that bind on these problems: surge, sway and yaw rate tightened."""
+EARLIER_SETTINGS: dict[str, Any] = {
+    "batch_polish": "off",
+    "corridor_starts": 0,
+    "swarm_starts": 0,
+    "polish_refine": 0,
+    "polish_population": 0,
+    "polish_swarm_iterations": 0,
+}
+"""The planner as of commit a1cdf08 (before the batch polish and its starts)."""
 VARIANTS: dict[str, dict[str, Any]] = {
     "paper": {"additions": False},
     "+grid seed": {"feasible_first": False, "polish_iterations": 0, "grid_fallback": False},
     "+feasible first": {"polish_iterations": 0, "grid_fallback": False},
-    "+polish": {"grid_fallback": False},
-    "default": {},
-    "fast": {"population": 30, "iterations": 30, "polish_iterations": 15},
+    "+polish": {**EARLIER_SETTINGS, "grid_fallback": False},
+    "+grid fallback": EARLIER_SETTINGS,
+    "+small swarm": {**EARLIER_SETTINGS, "polish_population": 30, "polish_swarm_iterations": 20},
+    "+lockstep batch": {"corridor_starts": 0, "swarm_starts": 0, "polish_refine": 0},
+    "+corridors": {"swarm_starts": 0, "polish_refine": 0},
+    "+swarm starts": {"polish_refine": 0},
+    "+refine": {},
+    "numpy batch": {"batch_polish": "numpy"},
 }
 """Planner settings measured: the paper's Firefly, then one addition after another (each row has
-the ones above it), and the default with a smaller swarm."""
+the ones above it; "+refine" is the default), and the default with the numpy L-BFGS batch in
+place of the lock-step L-BFGS-B."""
 EFFORTS = {"A": (9, 150, 60, 1), "B": (17, 300, 100, 2)}
 """Reference efforts: (inner control points, samples, L-BFGS-B iterations per weight, Firefly
 seeds polished)."""
@@ -100,7 +115,7 @@ def reference(problem: PathProblem, seed: int, effort: str) -> float:
     """The reference time: the fastest path within every limit found by the constrained polish
     with many control points and samples (:data:`EFFORTS`) from many starts: fits of the 25 m
     and 50 m grid paths and of the straight line, and the best paths of several Firefly runs
-    (default settings, other seeds). ``inf`` if none keeps every limit."""
+    (:data:`EARLIER` settings, other seeds). ``inf`` if none keeps every limit."""
     n, samples, iterations, runs = EFFORTS[effort]
     evaluator = PathEvaluator(problem)
     starts = []
@@ -110,7 +125,7 @@ def reference(problem: PathProblem, seed: int, effort: str) -> float:
             starts.append(fit_inner(grid, n))
     starts.append(fit_inner(np.stack([problem.start_m, problem.goal_m]), n))
     for run in range(runs):
-        found = plan_path(problem, np.random.default_rng(10_000 + 97 * seed + run), alternatives=0)
+        found = plan_path(problem, np.random.default_rng(10_000 + 97 * seed + run), EARLIER, alternatives=0)
         if len(found.control_points):
             starts.append(fit_inner(curves(found.control_points, problem.start_m, problem.goal_m, 400)[0], n))
     best = math.inf
@@ -122,11 +137,73 @@ def reference(problem: PathProblem, seed: int, effort: str) -> float:
     return best
 
 
+DIVERSE = ((25.0, 50.0), 6, 2, (9, 150, 60), (17, 300, 60))
+"""Effort C: corridor grid cells, corridors per cell, Firefly seeds, then (inner control points,
+samples, L-BFGS-B iterations per weight) of its two stages."""
+
+
+EARLIER = replace(PathPlannerConfig(), **EARLIER_SETTINGS)
+"""The planner as before the batch polish (commit a1cdf08): effort C's Firefly starts do not
+move with the defaults."""
+
+
+def reference_diverse(problem: PathProblem, seed: int) -> float:
+    """Effort C of the reference: homotopy-diverse starts (up to 6 grid paths through different
+    corridors at each of 25 m and 50 m cells, :func:`corridor_paths`; the straight line; the
+    paths of 2 plans of :data:`EARLIER` with other seeds), all polished in lock step with 9 inner control
+    points and 150 samples, then every result refined exactly to 17 and polished again with 300
+    samples. The fastest path within every limit on its returned samples; ``inf`` if none."""
+    cells, per_cell, runs, first, second = DIVERSE
+    evaluator = PathEvaluator(problem)
+    paths = [c for cell in cells for c in corridor_paths(problem, cell, per_cell)]
+    paths.append(np.stack([problem.start_m, problem.goal_m]))
+    for run in range(runs):
+        found = plan_path(problem, np.random.default_rng(20_000 + 97 * seed + run), EARLIER, alternatives=0)
+        if len(found.control_points):
+            paths.append(curves(found.control_points, problem.start_m, problem.goal_m, 400)[0])
+    best = math.inf
+    n, samples, iterations = first
+    starts = np.stack([fit_inner(c, n) for c in paths])
+    stage = BatchPolisher(problem, n, samples, MAX_SPACING_M).run_lockstep(starts, iterations)
+    results = list(stage)
+    n2, samples2, iterations2 = second
+    refined = np.stack([refine_inner(c, problem.start_m, problem.goal_m, n2) for c in stage])
+    results += list(BatchPolisher(problem, n2, samples2, MAX_SPACING_M).run_lockstep(refined, iterations2))
+    for polished in results:
+        points = fine_samples(polished, problem)
+        if check(points, evaluator).feasible:
+            best = min(best, float(evaluator.evaluate(points[None]).time_s[0]))
+    return best
+
+
 def describe(values: list[float]) -> str:
     v = np.array(values)
     if len(v) == 0:
         return "none"
     return f"median {np.median(v):.4f}  p90 {np.percentile(v, 90):.4f}  worst {v.max():.4f}"
+
+
+def reference_times(
+    args: argparse.Namespace, problems: list[PathProblem], cache: dict[str, float], efforts: list[str]
+) -> tuple[dict[str, list[float]], list[float]]:
+    """Per effort the reference times (``nan``: not cached with ``--cached``), and per problem the
+    best of them (``inf``: no effort found a path within every limit)."""
+    refs: dict[str, list[float]] = {}
+    for effort in efforts:
+        refs[effort] = []
+        for seed, problem in enumerate(tqdm(problems, desc=f"reference {effort}", leave=False)):
+            key = f"{args.limits}/{effort}/{seed}"
+            if key not in cache and not args.cached:
+                run = reference_diverse(problem, seed) if effort == "C" else reference(problem, seed, effort)
+                cache[key] = run
+                if args.cache:
+                    args.cache.write_text(json.dumps(cache, indent=0))
+            refs[effort].append(cache.get(key, math.nan))
+    ref = []
+    for values in zip(*refs.values(), strict=True):
+        known = [v for v in values if not math.isnan(v)]
+        ref.append(min(known, default=math.inf))
+    return refs, ref
 
 
 def main() -> None:
@@ -140,31 +217,32 @@ def main() -> None:
     )
     parser.add_argument("--cache", type=Path, help="a JSON file keeping the reference times between runs")
     parser.add_argument("--figure", type=Path, help="also draw the first problem with an obstacle")
+    parser.add_argument(
+        "--efforts", default="A,B,C", help="reference efforts: A, B (reference) and C (reference_diverse)"
+    )
+    parser.add_argument("--cached", action="store_true", help="use only the cached reference times")
     args = parser.parse_args()
     problems = [problem_for(seed) for seed in range(args.problems)]
     if args.limits == "binding":
         problems = [replace(p, limits=BINDING) for p in problems]
     cache: dict[str, float] = json.loads(args.cache.read_text()) if args.cache and args.cache.exists() else {}
-    refs: dict[str, list[float]] = {}
-    for effort in EFFORTS:
-        refs[effort] = []
-        for seed, problem in enumerate(tqdm(problems, desc=f"reference {effort}", leave=False)):
-            key = f"{args.limits}/{effort}/{seed}"
-            if key not in cache:
-                cache[key] = reference(problem, seed, effort)
-                if args.cache:
-                    args.cache.write_text(json.dumps(cache, indent=0))
-            refs[effort].append(cache[key])
-    both = [
-        (a, b) for a, b in zip(refs["A"], refs["B"], strict=True) if math.isfinite(a) and math.isfinite(b)
-    ]
-    ref = [min(a, b) for a, b in zip(refs["A"], refs["B"], strict=True)]
+    efforts = args.efforts.split(",")
+    refs, ref = reference_times(args, problems, cache, efforts)
     print(f"path problems: {args.problems} (3.5 km box, 12 vortices, 0-8 obstacles, 2-3.5 km legs)")
     print(f"  limits: {args.limits}")
     print(
-        f"  reference: {sum(map(math.isfinite, ref))} of {len(ref)} with a path within every limit; "
-        f"effort A / effort B: {describe([a / b for a, b in both])}"
+        f"  reference (best of efforts {', '.join(efforts)}): {sum(map(math.isfinite, ref))} of "
+        f"{len(ref)} with a path within every limit"
     )
+    for effort in efforts:
+        mine = refs[effort]
+        have = [i for i, v in enumerate(mine) if not math.isnan(v)]
+        ratios = [mine[i] / ref[i] for i in have if math.isfinite(mine[i]) and math.isfinite(ref[i])]
+        missing = sum(1 for i in have if math.isinf(mine[i]) and math.isfinite(ref[i]))
+        print(
+            f"    effort {effort} ({len(have)} problems): / reference {describe(ratios)}; "
+            f"none where the reference has one: {missing}; over 1.005: {sum(r > 1.005 for r in ratios)}"
+        )
     grid = [plan_path(p, planner="grid") for p in problems]
     grid_ratios = [g.time_s / r for g, r in zip(grid, ref, strict=True) if g.feasible and math.isfinite(r)]
     print(
@@ -197,6 +275,13 @@ def main() -> None:
             for i, (r, t) in enumerate(zip(results, ref, strict=True))
             if math.isfinite(t) and (not r.feasible or r.time_s > 1.02 * t)
         ]
+        beats = [
+            i
+            for i, (r, t) in enumerate(zip(results, ref, strict=True))
+            if r.feasible and r.time_s < 0.999 * t
+        ]
+        if beats:
+            print("  " + " " * 16 + f" faster than the reference by over 0.1%: problems {beats}")
         if missed:
             print("  " + " " * 16 + f" over 1.02 or infeasible where the reference is not: problems {missed}")
     if args.figure and first:
