@@ -28,6 +28,7 @@ import math
 import statistics
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -183,6 +184,61 @@ def describe(values: list[float]) -> str:
     return f"median {np.median(v):.4f}  p90 {np.percentile(v, 90):.4f}  worst {v.max():.4f}"
 
 
+def variant_plans(
+    args: argparse.Namespace, problems: list[PathProblem], name: str, plans: dict[str, dict[str, Any]]
+) -> list[Any]:
+    """The plans of setting ``name`` (:data:`VARIANTS`), or their summaries kept in ``--plans``."""
+    config = replace(PathPlannerConfig(), **VARIANTS[name])
+    out: list[Any] = []
+    for seed, p in enumerate(tqdm(problems, desc=name, leave=False)):
+        key = f"{args.limits}/{name}/{seed}"
+        if key in plans:
+            out.append(SimpleNamespace(**plans[key]))
+            continue
+        r = plan_path(p, np.random.default_rng(seed), config)
+        out.append(r)
+        if args.plans:
+            plans[key] = {
+                "time_s": r.time_s,
+                "feasible": r.feasible,
+                "safe": r.safe,
+                "cpu_s": r.cpu_s,
+                "violations": r.violations,
+            }
+            args.plans.write_text(json.dumps(plans, indent=0))
+    return out
+
+
+def print_row(name: str, results: list[Any], ref: list[float]) -> None:
+    """One setting's line: safe and feasible shares, CPU, time over the reference's."""
+    ratios = [r.time_s / t for r, t in zip(results, ref, strict=True) if r.feasible and math.isfinite(t)]
+    broken: dict[str, int] = {}
+    for r in results:
+        for term, value in r.violations.items():
+            broken[term] = broken.get(term, 0) + (value > 0.0)
+    cpu = [r.cpu_s for r in results]
+    where = [r.feasible for r, t in zip(results, ref, strict=True) if math.isfinite(t)]
+    print(
+        f"  {name:16s} safe {np.mean([r.safe for r in results]):6.1%}  "
+        f"feasible {np.mean([r.feasible for r in results]):6.1%} ({sum(where)} of {len(where)} where "
+        f"the reference is)  CPU s median {statistics.median(cpu):.3f} max {max(cpu):.3f}  "
+        f"time / reference ({len(ratios)} feasible): {describe(ratios)}"
+    )
+    print("  " + " " * 16 + " breaking: " + ", ".join(f"{k} {v}" for k, v in broken.items() if v))
+    missed = [
+        i
+        for i, (r, t) in enumerate(zip(results, ref, strict=True))
+        if math.isfinite(t) and (not r.feasible or r.time_s > 1.02 * t)
+    ]
+    beats = [
+        i for i, (r, t) in enumerate(zip(results, ref, strict=True)) if r.feasible and r.time_s < 0.999 * t
+    ]
+    if beats:
+        print("  " + " " * 16 + f" faster than the reference by over 0.1%: problems {beats}")
+    if missed:
+        print("  " + " " * 16 + f" over 1.02 or infeasible where the reference is not: problems {missed}")
+
+
 def reference_times(
     args: argparse.Namespace, problems: list[PathProblem], cache: dict[str, float], efforts: list[str]
 ) -> tuple[dict[str, list[float]], list[float]]:
@@ -221,6 +277,11 @@ def main() -> None:
         "--efforts", default="A,B,C", help="reference efforts: A, B (reference) and C (reference_diverse)"
     )
     parser.add_argument("--cached", action="store_true", help="use only the cached reference times")
+    parser.add_argument(
+        "--plans",
+        type=Path,
+        help="a JSON file keeping each setting's plans (time, feasible, CPU) between runs",
+    )
     args = parser.parse_args()
     problems = [problem_for(seed) for seed in range(args.problems)]
     if args.limits == "binding":
@@ -249,41 +310,14 @@ def main() -> None:
         f"  {'grid':16s} feasible {np.mean([g.feasible for g in grid]):6.1%}  "
         f"time / reference ({len(grid_ratios)} feasible): {describe(grid_ratios)}"
     )
+    plans: dict[str, dict[str, Any]] = (
+        json.loads(args.plans.read_text()) if args.plans and args.plans.exists() else {}
+    )
     first: list[PathResult] = []
     for name in args.variants.split(","):
-        config = replace(PathPlannerConfig(), **VARIANTS[name])
-        results = [
-            plan_path(p, np.random.default_rng(seed), config)
-            for seed, p in enumerate(tqdm(problems, desc=name, leave=False))
-        ]
-        first = first or results
-        ratios = [r.time_s / t for r, t in zip(results, ref, strict=True) if r.feasible and math.isfinite(t)]
-        broken: dict[str, int] = {}
-        for r in results:
-            for term, value in r.violations.items():
-                broken[term] = broken.get(term, 0) + (value > 0.0)
-        cpu = [r.cpu_s for r in results]
-        print(
-            f"  {name:16s} safe {np.mean([r.safe for r in results]):6.1%}  "
-            f"feasible {np.mean([r.feasible for r in results]):6.1%}  "
-            f"CPU s median {statistics.median(cpu):.3f} max {max(cpu):.3f}  "
-            f"time / reference ({len(ratios)} feasible): {describe(ratios)}"
-        )
-        print("  " + " " * 16 + " breaking: " + ", ".join(f"{k} {v}" for k, v in broken.items() if v))
-        missed = [
-            i
-            for i, (r, t) in enumerate(zip(results, ref, strict=True))
-            if math.isfinite(t) and (not r.feasible or r.time_s > 1.02 * t)
-        ]
-        beats = [
-            i
-            for i, (r, t) in enumerate(zip(results, ref, strict=True))
-            if r.feasible and r.time_s < 0.999 * t
-        ]
-        if beats:
-            print("  " + " " * 16 + f" faster than the reference by over 0.1%: problems {beats}")
-        if missed:
-            print("  " + " " * 16 + f" over 1.02 or infeasible where the reference is not: problems {missed}")
+        results = variant_plans(args, problems, name, plans)
+        first = first or [r for r in results if isinstance(r, PathResult)]
+        print_row(name, results, ref)
     if args.figure and first:
         from auv_mission.figures import render_path
 
