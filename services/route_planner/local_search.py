@@ -25,6 +25,7 @@ eq. 17's tie-break), and stops when none does.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -300,25 +301,35 @@ def _deep_exchange(
     return best_route
 
 
-def _two_opt_moves(route: list[int], graph: RouteGraph) -> tuple[NDArray[np.float64], ...]:
+def _two_opt_moves(route: list[int], graph: RouteGraph) -> tuple[NDArray[Any], ...]:
     """Every 2-opt move: ``(.., a, b, .., c, d, ..)`` to ``(.., a, c, .., b, d, ..)`` (the stretch
-    ``b .. c`` reversed; its own edges are undirected, so they keep their weight and time). Arrays
-    over ``(i, j)``, ``a = route[i]``, ``c = route[j]``: ``dw, dt, dr, i, j`` (``inf`` time where
-    ``a - c`` or ``b - d`` is not an edge)."""
+    ``b .. c`` reversed: its own edges keep their weight, and their time too unless the problem
+    times each direction, :func:`_reversal_s`). Arrays over ``(i, j)``, ``a = route[i]``,
+    ``c = route[j]``: ``dw, dt, dr, i, j`` (``inf`` time where ``a - c`` or ``b - d`` is not an edge)."""
     w, t, rp = graph.weight, graph.time_s, graph.risk_per_priority
     nodes = np.asarray(route)
     i, j = np.triu_indices(len(nodes) - 1, k=2)
     a, b, c, d = nodes[i], nodes[i + 1], nodes[j], nodes[j + 1]
+    flip = _reversal_s(nodes, graph)
     return (
         w[a, c] + w[b, d] - w[a, b] - w[c, d],
-        t[a, c] + t[b, d] - t[a, b] - t[c, d],
+        t[a, c] + t[b, d] - t[a, b] - t[c, d] + flip[j] - flip[i + 1],
         rp[a, c] + rp[b, d] - rp[a, b] - rp[c, d],
         i,
         j,
     )
 
 
-def _or_opt_moves(route: list[int], graph: RouteGraph) -> tuple[NDArray[np.float64], ...]:
+def _reversal_s(nodes: NDArray[np.int64], graph: RouteGraph) -> NDArray[np.float64]:
+    """Prefix sums of what flying each step of the route the other way adds to its time:
+    ``out[k] - out[m]`` for the stretch ``nodes[m .. k]`` reversed (all 0 when both directions of
+    every edge take the same time)."""
+    t = graph.time_s
+    back = t[nodes[1:], nodes[:-1]] - t[nodes[:-1], nodes[1:]]
+    return np.concatenate([[0.0], np.cumsum(back)])
+
+
+def _or_opt_moves(route: list[int], graph: RouteGraph) -> tuple[NDArray[Any], ...]:
     """The or-opt moves that save time: a stretch ``route[i .. i+s-1]`` (``s`` = 1-3 inner nodes)
     taken out (``route[i-1] - route[i+s]`` joined) and put between ``route[j]`` and
     ``route[j+1]`` elsewhere, as it was or reversed. Flat arrays ``dw, dt, dr, i, s, j, reversed``."""
@@ -337,7 +348,9 @@ def _or_opt_moves(route: list[int], graph: RouteGraph) -> tuple[NDArray[np.float
     apart = (j[None, :] <= i[:, None] - 2) | (j[None, :] >= i[:, None] + s[:, None])
     head = np.stack([f, last])[:, :, None]  # (reversed, stretch, 1)
     tail = np.stack([last, f])[:, :, None]
-    dt = out_t[None, :, None] + t[rj[None, None, :], head] + t[tail, rj1[None, None, :]] - t[rj, rj1]
+    flip = _reversal_s(nodes, graph)
+    turned = np.stack([np.zeros(len(i)), flip[i + s - 1] - flip[i]])[:, :, None]  # the stretch reversed
+    dt = out_t[None, :, None] + t[rj[None, None, :], head] + t[tail, rj1[None, None, :]] - t[rj, rj1] + turned
     rev, ii, jj = np.nonzero(apart[None] & (dt < -1e-9))
     h, tl, x, y = head[rev, ii, 0], tail[rev, ii, 0], rj[jj], rj1[jj]
     pp, qq, ff, ll = p[ii], q[ii], f[ii], last[ii]
