@@ -434,7 +434,8 @@ class _Search:
                     self.stats["mip_rounds"] = self.rounds - self.stats["root_rounds"]
                     return self.finish(True, "optimal")
             if not self.add(cuts) and status == highspy.HighsModelStatus.kOptimal:
-                break  # cannot happen: an optimal solution's cycles are cut for the first time
+                # Should not happen (an optimal solution's cycles are new): say so, not loop.
+                return self.finish(False, "stopped: a cyclic optimum gave no new cut")
         self.stats["mip_rounds"] = self.rounds - self.stats.get("root_rounds", 0)
         return self.finish(False, STOPPED)
 
