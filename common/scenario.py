@@ -394,7 +394,7 @@ class MissionConfig(Declared):
             " flown, so the route planner sees that a leg with the current is quicker than against it"
             " (`false`: the slower direction both ways, a conservative undirected time)"
         ),
-    ] = False
+    ] = True
     reroute_tolerance: Annotated[
         float,
         about(

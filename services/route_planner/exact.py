@@ -154,9 +154,14 @@ def _native_stdout_silenced() -> Iterator[None]:
 def _checked_times(
     graph: RouteGraph, directed_times_s: tuple[NDArray[np.float64], NDArray[np.float64]] | None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Each edge's time from ``u`` to ``v`` and back: ``directed_times_s`` (checked against the
+    problem's, which the graph's pruning bounds come from), else the problem's own (its
+    ``travel_back_s`` where it gives one)."""
     p = graph.problem
-    forward_s, backward_s = directed_times_s if directed_times_s is not None else (p.times_s, p.times_s)
-    if np.any(p.times_s > np.minimum(forward_s, backward_s) + 1e-9):
+    if directed_times_s is None:
+        return p.times_s, p.times_back_s
+    forward_s, backward_s = directed_times_s
+    if np.any(np.maximum(p.times_s, p.times_back_s) > np.minimum(forward_s, backward_s) + 1e-9):
         raise ValueError("directed_times_s: the problem's edge times must not exceed either direction's")
     return forward_s, backward_s
 
@@ -256,9 +261,7 @@ def solve_exact_reference(
     p = graph.problem
     if p.start == p.goal:
         return ExactResult([p.start], True, 0, 0, "start is the goal")
-    forward_s, backward_s = directed_times_s if directed_times_s is not None else (p.times_s, p.times_s)
-    if np.any(p.times_s > np.minimum(forward_s, backward_s) + 1e-9):
-        raise ValueError("directed_times_s: the problem's edge times must not exceed either direction's")
+    forward_s, backward_s = _checked_times(graph, directed_times_s)
     tail, head, edge, arc_times = _arcs(graph, forward_s, backward_s)
     if len(tail) == 0 or not np.isfinite(graph.to_goal_s[p.start]):
         return ExactResult([], True, 0, 0, "the goal cannot be reached")

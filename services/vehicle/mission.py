@@ -11,10 +11,12 @@ goal within the time budget, then, edge by edge:
    case);
 2. it compares the path's time ``T_path`` (plus the task's duration) with the route's expected
    time ``T_exp`` of the edge (eq. 3's ``t_ij``, with the leg's time through the known current in
-   place of ``d / V`` when ``mission.current_aware_times``). Late
-   (``T_path > T_exp (1 + tolerance)``): it drops the edges already used, takes the remaining
-   time, and asks for a new route from the waypoint it is at (at most once per waypoint; the
-   paper's re-routing);
+   place of ``d / V`` when ``mission.current_aware_times``, in the direction flown with
+   ``mission.directed_times``). Late (``T_path > T_exp (1 + tolerance)``): it drops the edges
+   already used, takes the remaining time, and asks for a new route from the waypoint it is at
+   (at most once per waypoint; the paper's re-routing). From then on every route problem it sends
+   prices that edge, in that direction, at ``T_path``: what it has learned (our addition; the
+   paper re-routes with the same ``T_exp`` that was wrong, and may choose the same edge again);
 3. it asks for the next edge's path and flies this one through the *true* world
    (:func:`auv_mission.services.vehicle.flight.fly`), pinging the sonar as it goes: a ping that shows an
    obstacle across the rest of the path stops it there and the rest is planned again from where
@@ -55,6 +57,7 @@ from numpy.typing import NDArray
 from auv_mission.common.expected_times import straight_leg_times_s, travel_through_current_s
 from auv_mission.common.messages import PathReply, PathRequest, RouteReply, RouteRequest, SonarContacts
 from auv_mission.common.path_problem import currents_from_dict
+from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.tracks import Contacts, ObstacleTracks
 from auv_mission.services.vehicle.flight import Flight, fly, merged, positions_at, stopped_at
 from auv_mission.services.vehicle.requests import MissionSetup, path_request, route_request
@@ -121,6 +124,8 @@ class Mission:
     _edge_of: dict[tuple[int, int], int] = field(default_factory=dict)
     _times_s: tuple[NDArray[np.float64], NDArray[np.float64]] = (np.zeros(0), np.zeros(0))
     """Each edge's expected time from ``u`` to ``v`` and from ``v`` to ``u`` (the same if undirected)."""
+    _learned_s: dict[tuple[int, int], float] = field(default_factory=dict)
+    """``T_path`` (task included) of the edges planned so far, per direction ``(u, v)``."""
     _slack_seen_s: float = 0.0
     """The unused time of the route when it was planned (or a better one last asked for)."""
 
@@ -204,7 +209,27 @@ class Mission:
         return path_request(self.setup, start, goal, centers, radii, self._seed())
 
     def _route_request(self, node: int) -> RouteRequest:
-        return route_request(self.setup, node, [*self.used, *self.unflyable], self.plannable_s, self._seed())
+        return route_request(
+            self.setup,
+            node,
+            [*self.used, *self.unflyable],
+            self.plannable_s,
+            self._seed(),
+            self._problem_now(),
+        )
+
+    def _problem_now(self) -> RouteProblem:
+        """The mission's route problem with each edge's time as the vehicle knows it now: the
+        path time it planned (in the direction planned) where it has one, else its ``T_exp``."""
+        p = self.setup.problem
+        if not self._learned_s:
+            return p
+        there, back = self._times_s[0] - p.duration_s, self._times_s[1] - p.duration_s
+        there, back = there.copy(), back.copy()
+        for (u, v), t in self._learned_s.items():
+            e = self._edge_index(u, v)
+            (there if int(p.edges[e, 0]) == u else back)[e] = max(t - float(p.duration_s[e]), 1e-6)
+        return dataclasses.replace(p, travel_s=there, travel_back_s=back)
 
     def _ask_route(self, request: RouteRequest) -> Future[RouteReply]:
         return _sent(lambda: self.planners.route(request, self.clock_s))
@@ -278,6 +303,13 @@ class Mission:
         the task's duration."""
         e = self._edge_index(u, v)
         return float(self._times_s[0 if int(self.setup.problem.edges[e, 0]) == u else 1][e])
+
+    def estimate_s(self, u: int, v: int) -> float:
+        """What the vehicle now expects the edge to take: its planned path's time, else ``T_exp``."""
+        return self._learned_s.get((u, v), self.expected_s(u, v))
+
+    def _rest_s(self, route: list[int]) -> float:
+        return sum(self.estimate_s(a, b) for a, b in itertools.pairwise(route))
 
     # -- paths ------------------------------------------------------------------------------
     def _plan_path(self, start: NDArray[np.float64], goal: NDArray[np.float64]) -> PathReply:
@@ -440,6 +472,8 @@ class Mission:
                     continue
             e = self._edge_index(u, v)
             t_exp, t_path = self.expected_s(u, v), path.time_s + float(p.duration_s[e])
+            if within_limits(path):
+                self._learned_s[(u, v)] = t_path
             # 2. late: re-route from here (once per waypoint); a new first edge starts over.
             if t_path > t_exp * (1.0 + tolerance) and node not in rerouted_at:
                 rerouted_at.add(node)
@@ -486,7 +520,7 @@ class Mission:
         """Step 4 at ``node``: re-route when the rest of ``route`` no longer fits the time, or when
         the vehicle is ahead of it by a task's worth; the route to fly on and the path asked ahead
         (dropped when the route's next edge changed)."""
-        rest = sum(self.expected_s(a, b) for a, b in itertools.pairwise(route))
+        rest = self._rest_s(route)
         if rest > self.plannable_s:
             self.emit("behind", self.clock_s, {"rest_s": rest, "remaining_s": self.remaining_s})
             return self.plan_route(node, "behind") or self._home(node), None
@@ -501,7 +535,7 @@ class Mission:
 
     def _slack_s(self, route: list[int]) -> float:
         """The plannable time the rest of ``route`` leaves unused (its expected times)."""
-        return self.plannable_s - sum(self.expected_s(a, b) for a, b in itertools.pairwise(route))
+        return self.plannable_s - self._rest_s(route)
 
     def _weight_of(self, route: list[int]) -> float:
         p = self.setup.problem

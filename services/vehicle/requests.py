@@ -103,10 +103,16 @@ def map_window(
 
 
 def route_request(
-    setup: MissionSetup, node: int, used: list[tuple[int, int]], plannable_s: float, seed: int
+    setup: MissionSetup,
+    node: int,
+    used: list[tuple[int, int]],
+    plannable_s: float,
+    seed: int,
+    problem: RouteProblem | None = None,
 ) -> RouteRequest:
     """The ``route.request`` body from waypoint ``node``, without the ``used`` edges, within
-    ``plannable_s`` (section 4.3's re-routing; also the first route, from the start)."""
-    problem = setup.problem.rerouted(node, used, plannable_s)
+    ``plannable_s`` (section 4.3's re-routing; also the first route, from the start), on
+    ``problem`` (default: the mission's; the vehicle sends it with the edge times it knows now)."""
+    problem = (problem or setup.problem).rerouted(node, used, plannable_s)
     config = config_table(setup.scenario.route_planner)
     return RouteRequest(problem=problem.to_dict(), planner="de", seed=seed, config=config)

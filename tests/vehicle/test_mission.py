@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from auv_mission.common.currents import LambField
-from auv_mission.common.expected_times import travel_through_current_s
+from auv_mission.common.expected_times import straight_leg_times_s, travel_through_current_s
 from auv_mission.common.messages import (
     LimitBinding,
     PathReply,
@@ -428,7 +428,7 @@ def test_a_small_mission_reaches_the_goal_on_time(small_mission: tuple[World, Re
     assert [e["task"] for e in flown] == [bool(problem.has_task[i]) for i in index]
     assert summary["tasks_done"] == sum(e["task"] for e in flown)
     assert summary["weight"] == pytest.approx(float(problem.weights[index].sum()), rel=1e-12)
-    travel = travel_through_current_s(problem, currents_from_dict(setup_of(world).currents_known))
+    there, back = straight_leg_times_s(problem, currents_from_dict(setup_of(world).currents_known))
     for e, record in zip(index, flown, strict=True):
         for key in ("t_exp_s", "t_path_s", "t_flown_s"):
             assert isinstance(record[key], float)
@@ -436,8 +436,10 @@ def test_a_small_mission_reaches_the_goal_on_time(small_mission: tuple[World, Re
         # The edge is done when its flight ends and its task is done.
         done_s = record["end_time_s"] + problem.duration_s[e]
         assert record["start_s"] + record["t_flown_s"] == pytest.approx(done_s, abs=1e-9)
-        # current_aware_times (the default): T_exp is the straight leg through the known current.
-        assert record["t_exp_s"] == pytest.approx(travel[e] + problem.duration_s[e], rel=1e-9)
+        # current_aware_times and directed_times (the defaults): T_exp is the straight leg through
+        # the known current in the direction flown.
+        travel = there[e] if record["u"] == problem.edges[e, 0] else back[e]
+        assert record["t_exp_s"] == pytest.approx(travel + problem.duration_s[e], rel=1e-9)
     assert_clock_runs_forward(summary)
     assert summary["end_time_s"] == pytest.approx(flown[-1]["start_s"] + flown[-1]["t_flown_s"], abs=1e-9)
     assert events.kinds[0] == "start"
@@ -483,11 +485,14 @@ def test_without_a_route_planner_the_vehicle_heads_home_the_fastest_way() -> Non
     setup = setup_of(world)
     summary, events = run(setup, planners)
     problem = setup.problem
-    # Tasks on the way are done too: the fastest way counts their durations.
-    times = travel_through_current_s(problem, currents_from_dict(setup.currents_known)) + problem.duration_s
-    fastest = [
-        int(n) for n in nx.shortest_path(free_graph(problem, times), problem.start, problem.goal, "time")
-    ]
+    # Tasks on the way are done too: the fastest way counts their durations; each edge in the
+    # direction it is flown (directed_times, the default).
+    there, back = straight_leg_times_s(problem, currents_from_dict(setup.currents_known))
+    arcs = nx.DiGraph()
+    for e, (u, v) in enumerate(problem.edges.tolist()):
+        arcs.add_edge(u, v, time=float(there[e] + problem.duration_s[e]))
+        arcs.add_edge(v, u, time=float(back[e] + problem.duration_s[e]))
+    fastest = [int(n) for n in nx.shortest_path(arcs, problem.start, problem.goal, "time")]
     assert events.kinds[:3] == ["start", "fault", "heading-home"]
     assert events.of("fault")[0]["service"] == "route_planner"
     assert events.of("heading-home")[0]["nodes"] == fastest
@@ -823,9 +828,18 @@ def test_current_aware_times_are_what_the_mission_expects(currents: LambField) -
     nodes, edges = grid_nodes(3, 700.0)
     setup = open_water(nodes, edges, 0, 8, 1e4)
     setup = dataclasses.replace(setup, currents_known=currents.to_dict())
-    mission = Mission(setup, FakePlanners(lambda r: failed("unused"), lambda r: failed("unused")))
+    unused = FakePlanners(lambda r: failed("unused"), lambda r: failed("unused"))
+    mission = Mission(setup, unused)
+    there, back = straight_leg_times_s(setup.problem, currents)
+    np.testing.assert_allclose(mission.setup.problem.times_s, there + setup.problem.duration_s, rtol=1e-12)
+    np.testing.assert_allclose(
+        mission.setup.problem.times_back_s, back + setup.problem.duration_s, rtol=1e-12
+    )
+    undirected = dataclasses.replace(setup, scenario=small(False, directed_times=False))
+    slower = Mission(undirected, unused).setup.problem
     expected = travel_through_current_s(setup.problem, currents) + setup.problem.duration_s
-    np.testing.assert_allclose(mission.setup.problem.times_s, expected, rtol=1e-12)
+    np.testing.assert_allclose(slower.times_s, expected, rtol=1e-12)
+    np.testing.assert_allclose(slower.times_back_s, expected, rtol=1e-12)
     still = dataclasses.replace(setup, scenario=small(False, current_aware_times=False))
     plain = Mission(still, FakePlanners(lambda r: failed("unused"), lambda r: failed("unused")))
     np.testing.assert_allclose(plain.setup.problem.times_s, setup.problem.lengths_m / SPEED, rtol=1e-12)
