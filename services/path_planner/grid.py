@@ -120,7 +120,7 @@ def corridor_paths(
     ridge = RIDGE * best
     chosen: list[int] = []
     used: set[int] = set()
-    out = []
+    out: list[NDArray[np.float64]] = []
     for i in minima:
         if len(out) >= count:
             break
