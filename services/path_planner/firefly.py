@@ -22,7 +22,7 @@ both sides of an obstacle are tried from the first iteration.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +45,9 @@ class FireflyResult:
     costs: PathCosts
     history: list[float]
     iterations: int
+    violation_history: list[float] = field(default_factory=list)
+    """The brightest firefly's weighted violation (eq. 14's penalty sum) before each iteration
+    and after the last: with ``history``, the paper's Fig. 5-6."""
 
 
 def _to_metres(
@@ -122,6 +125,7 @@ def optimise(
     costs = cost_of(x)
     kappa = rng.uniform(*config.damping)
     history = [float(costs.cost.min())]
+    violation_history = [float(costs.violation[int(np.argmin(key(costs)))])]
     for t in range(config.iterations):
         bright = key(costs)
         brighter = bright[np.newaxis, :] < bright[:, np.newaxis]  # [i, j]: j brighter than i
@@ -141,8 +145,11 @@ def optimise(
             moved_costs = _replace_row(moved_costs, best, costs)
         x, costs = moved, moved_costs
         history.append(float(costs.cost.min()))
+        violation_history.append(float(costs.violation[int(np.argmin(key(costs)))]))
     order = np.argsort(key(costs), kind="stable")
-    return FireflyResult(_to_metres(x[order], low, span, n), _take(costs, order), history, config.iterations)
+    return FireflyResult(
+        _to_metres(x[order], low, span, n), _take(costs, order), history, config.iterations, violation_history
+    )
 
 
 def _take(costs: PathCosts, index: NDArray[np.intp]) -> PathCosts:
