@@ -45,9 +45,10 @@ class FireflyResult:
     costs: PathCosts
     history: list[float]
     iterations: int
-    violation_history: list[float] = field(default_factory=list)
-    """The brightest firefly's weighted violation (eq. 14's penalty sum) before each iteration
-    and after the last: with ``history``, the paper's Fig. 5-6."""
+    brightest_history: list[tuple[float, float]] = field(default_factory=list)
+    """The brightest firefly's cost (eq. 13-14) and weighted violation (eq. 14's penalty sum)
+    before each iteration and after the last: the paper's Fig. 5-6. (``history`` is the lowest
+    cost in the swarm, which with feasible-first brightness need not be the brightest's.)"""
 
 
 def _to_metres(
@@ -125,7 +126,7 @@ def optimise(
     costs = cost_of(x)
     kappa = rng.uniform(*config.damping)
     history = [float(costs.cost.min())]
-    violation_history = [float(costs.violation[int(np.argmin(key(costs)))])]
+    brightest = [_brightest(costs, key(costs))]
     for t in range(config.iterations):
         bright = key(costs)
         brighter = bright[np.newaxis, :] < bright[:, np.newaxis]  # [i, j]: j brighter than i
@@ -145,11 +146,16 @@ def optimise(
             moved_costs = _replace_row(moved_costs, best, costs)
         x, costs = moved, moved_costs
         history.append(float(costs.cost.min()))
-        violation_history.append(float(costs.violation[int(np.argmin(key(costs)))]))
+        brightest.append(_brightest(costs, key(costs)))
     order = np.argsort(key(costs), kind="stable")
     return FireflyResult(
-        _to_metres(x[order], low, span, n), _take(costs, order), history, config.iterations, violation_history
+        _to_metres(x[order], low, span, n), _take(costs, order), history, config.iterations, brightest
     )
+
+
+def _brightest(costs: PathCosts, bright: NDArray[np.float64]) -> tuple[float, float]:
+    i = int(np.argmin(bright))
+    return float(costs.cost[i]), float(costs.violation[i])
 
 
 def _take(costs: PathCosts, index: NDArray[np.intp]) -> PathCosts:
