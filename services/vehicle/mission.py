@@ -504,15 +504,21 @@ class Mission:
 
     def _leave_out(self, u: int, v: int, path: PathReply) -> list[int]:
         """Step 1's unflyable edge: leave it out and re-route from ``u``; the new route, or
-        ``[]`` if there is no other way to the goal (then the least bad path is flown, and
-        recorded as over a limit)."""
+        ``[]`` when no other way reaches the goal within the time left (then the edge stays in,
+        its least bad path is flown and recorded as over a limit: arriving hours late round a
+        chain of detours is worse than a leg flown a little over a limit)."""
         self.unflyable.append((u, v))
         detail = {"edge": [u, v], "reason": path.reason, "binding": _bindings(path)}
         self.emit("edge-unflyable", self.clock_s, detail)
-        new = self.plan_route(u, "unflyable") or self._home(u)
-        if not new:
-            self.emit("no-flyable-way", self.clock_s, {"edge": [u, v]})
-        return new
+        new = self.plan_route(u, "unflyable")
+        if new:
+            return new
+        home = self.fastest_way_home(u)
+        if home and self._rest_s(home) <= self.remaining_s:
+            return self._home(u)
+        self.unflyable.remove((u, v))
+        self.emit("no-flyable-way", self.clock_s, {"edge": [u, v], "remaining_s": self.remaining_s})
+        return []
 
     def _after_edge(
         self, node: int, route: list[int], ahead: _Ahead | None

@@ -936,7 +936,7 @@ def test_with_no_other_way_the_vehicle_flies_the_least_bad_path_and_says_so() ->
     setup = open_water(SQUARE[:2], [(0, 1)], 0, 1, 3000.0)
     summary, events = run(setup, FakePlanners(quickest_route, lambda r: done(over_sway(r))))
     assert summary["success"]
-    assert events.of("no-flyable-way") == [{"edge": [0, 1]}]
+    assert [d["edge"] for d in events.of("no-flyable-way")] == [[0, 1]]
     (edge,) = summary["edges"]
     assert not edge["path_feasible"]
     assert edge["path_broken"] == {"sway": 0.003}
@@ -992,3 +992,22 @@ def test_a_route_asked_for_ahead_is_taken_only_if_it_collects_more() -> None:
     ]
     assert summary["reroutes_ahead"] == 0
     assert [(e["u"], e["v"]) for e in summary["edges"]] == [(0, 1), (1, 2)]
+
+
+def test_an_unflyable_edge_is_flown_when_the_other_way_would_make_the_vehicle_late() -> None:
+    """0-1-3 (2000 m) or 0-2-3 (3000 m: node 2 is further out) within 1200 s at 2 m/s: the edge
+    0-1 breaks a limit, but the way round takes 1500 s. The vehicle flies 0-1 over the limit,
+    and is on time."""
+    nodes = [(500.0, 500.0, 20.0), (1500.0, 500.0, 20.0), (500.0, 2000.0, 20.0), (1500.0, 1500.0, 20.0)]
+    setup = open_water(nodes, [(0, 1), (1, 3), (0, 2), (2, 3)], 0, 3, 1200.0)
+
+    def paths(request: PathRequest) -> Future[PathReply]:
+        over = request.problem["start"] == [500.0, 500.0, 20.0] and request.problem["goal"][1] == 500.0
+        return done(over_sway(request) if over else straight_path(request))
+
+    summary, events = run(setup, FakePlanners(quickest_route, paths))
+    assert summary["success"]
+    assert [d["edge"] for d in events.of("edge-unflyable")] == [[0, 1]]
+    assert [d["edge"] for d in events.of("no-flyable-way")] == [[0, 1]]
+    assert summary["unflyable_edges"] == []
+    assert [(e["u"], e["v"], e["path_feasible"]) for e in summary["edges"]] == [(0, 1, False), (1, 3, True)]
