@@ -907,7 +907,7 @@ def test_an_edge_with_no_path_within_the_limits_is_left_out_and_the_vehicle_rero
             else straight_path(request)
         )
 
-    planners = FakePlanners(quickest_route, paths)
+    planners = FakePlanners(lambda r: done(quickest_route(r)), paths)
     summary, events = run(setup, planners)
     assert summary["success"], summary["outcome"]
     (unflyable,) = events.of("edge-unflyable")
@@ -922,6 +922,10 @@ def test_an_edge_with_no_path_within_the_limits_is_left_out_and_the_vehicle_rero
         }
     ]
     assert summary["unflyable_edges"] == [[0, 1]]
+    assert [(r["reason"], r["nodes"]) for r in summary["routes"]] == [
+        ("start", [0, 1, 3]),
+        ("unflyable", [0, 2, 3]),
+    ]
     # Firefly's and the grid planner's paths both broke the limit before the edge was left out,
     assert [r.planner for r in planners.path_requests[:2]] == [None, "grid"]
     # and every route asked for afterwards leaves it out.
@@ -934,7 +938,9 @@ def test_an_edge_with_no_path_within_the_limits_is_left_out_and_the_vehicle_rero
 
 def test_with_no_other_way_the_vehicle_flies_the_least_bad_path_and_says_so() -> None:
     setup = open_water(SQUARE[:2], [(0, 1)], 0, 1, 3000.0)
-    summary, events = run(setup, FakePlanners(quickest_route, lambda r: done(over_sway(r))))
+    summary, events = run(
+        setup, FakePlanners(lambda r: done(quickest_route(r)), lambda r: done(over_sway(r)))
+    )
     assert summary["success"]
     assert [d["edge"] for d in events.of("no-flyable-way")] == [[0, 1]]
     (edge,) = summary["edges"]
@@ -1005,7 +1011,7 @@ def test_an_unflyable_edge_is_flown_when_the_other_way_would_make_the_vehicle_la
         over = request.problem["start"] == [500.0, 500.0, 20.0] and request.problem["goal"][1] == 500.0
         return done(over_sway(request) if over else straight_path(request))
 
-    summary, events = run(setup, FakePlanners(quickest_route, paths))
+    summary, events = run(setup, FakePlanners(lambda r: done(quickest_route(r)), paths))
     assert summary["success"]
     assert [d["edge"] for d in events.of("edge-unflyable")] == [[0, 1]]
     assert [d["edge"] for d in events.of("no-flyable-way")] == [[0, 1]]
