@@ -58,6 +58,8 @@ def _messages() -> list[tuple[str, Message]]:
                     "violation": 0.0,
                     "violations": {},
                     "safe": True,
+                    "feasible": True,
+                    "binding": [],
                     "cpu_s": 0.01,
                     "reason": "ok",
                     "alternatives": [],
