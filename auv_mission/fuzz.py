@@ -179,6 +179,8 @@ class Tally:
     errors: int = 0
     valid: int = 0
     slowest_s: float = 0.0
+    slowest_error_s: float = 0.0
+    """The slowest error reply: bad input is answered at once; a valid payload is real work."""
     wrong: list[str] = field(default_factory=list)
     """Replies of neither the error type nor the queryable's reply type (none expected)."""
 
@@ -197,4 +199,6 @@ def fuzz(bus: Bus, vehicle: str, service: str, topic: str, count: int) -> Tally:
         if reply.type not in ("error", reply_type):
             tally.wrong.append(reply.type)
         tally.slowest_s = max(tally.slowest_s, took_s)
+        if reply.type == "error":
+            tally.slowest_error_s = max(tally.slowest_error_s, took_s)
     return tally

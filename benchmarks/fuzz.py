@@ -17,7 +17,7 @@ from auv_mission.fuzz import fuzz
 from auv_mission.supervisor import Supervisor, free_endpoint
 
 VEHICLE = "fuzz"
-ROW = "{:<22} {:>8} {:>7} {:>6} {:>10} {:>7}"
+ROW = "{:<22} {:>8} {:>7} {:>6} {:>18} {:>7}"
 
 
 def main() -> None:
@@ -29,13 +29,13 @@ def main() -> None:
         try:
             own.start()
             own.wait_ready(60.0)
-            print(ROW.format("queryable", "payloads", "errors", "valid", "slowest s", "wall s"))
+            print(ROW.format("queryable", "payloads", "errors", "valid", "slowest s (error)", "wall s"))
             with Bus(BusOptions(connect=(own.endpoint,), vehicle=VEHICLE)) as bus:
                 for service, topic in QUERIES:
                     started = time.perf_counter()
                     t = fuzz(bus, VEHICLE, service, topic, args.per_queryable)
                     wall = time.perf_counter() - started
-                    slowest = f"{t.slowest_s:.3f}"
+                    slowest = f"{t.slowest_s:.3f} ({t.slowest_error_s:.3f})"
                     print(
                         ROW.format(
                             f"{service}/{topic}", t.payloads, t.errors, t.valid, slowest, f"{wall:.1f}"

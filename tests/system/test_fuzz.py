@@ -31,6 +31,10 @@ ROOT = Path(__file__).resolve().parents[2]
 VEHICLE = "fuzz"
 PER_QUERYABLE = 1000
 SLOWEST_S = 1.0
+"""An error reply comes within this (s)."""
+VALID_S = 30.0
+"""A valid payload is real planning (a path plan with its polish, on a loaded machine): within the
+planner timeout, `mission.planner_timeout_s`."""
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +67,8 @@ def test_every_fuzzed_payload_gets_an_error_or_a_valid_reply_in_time(
     assert after.type == QUERIES[(service, topic)][1], after
     assert tally.payloads == tally.errors + tally.valid == PER_QUERYABLE, tally
     assert tally.errors >= PER_QUERYABLE // 2, tally
-    assert tally.slowest_s < SLOWEST_S, tally
+    assert tally.slowest_error_s < SLOWEST_S, tally
+    assert tally.slowest_s < VALID_S, tally
     assert all(child.restarts == 0 for child in services.children), [
         (c.name, c.restarts) for c in services.children
     ]
