@@ -88,9 +88,13 @@ def plan_path(
     """Plan one path with the Firefly planner or the grid planner.
 
     Firefly (eq. 12 on the cost of eq. 13-14) and, with ``config.additions``: the start swarm
-    holds a fit of a coarse grid path, fireflies within every limit outshine the others, the best
-    path and the grid seed are polished under the limits as constraints (:mod:`polish`), and if
-    no path keeps every limit, a smoothed and polished 25 m grid path is tried. Every candidate is
+    holds a fit of a coarse grid path, fireflies within every limit outshine the others, and the
+    polish under the limits as constraints (:mod:`polish`) starts, in one batch, from the swarm's
+    best and its other distinct paths, grid paths through different corridors
+    (:func:`grid.corridor_paths`) and the straight line (the swarm is then small: it only has to
+    find a basin); polished paths that break a limit between the polish's samples are polished
+    again on their returned sampling; if no path keeps every limit, a smoothed and polished 25 m
+    grid path is tried. Every candidate is
     judged on the samples it would be returned with (by arc length, at most 10 m apart); the
     fastest feasible one is returned, or if there is none the one that breaks least, with
     ``feasible`` false and the broken limits in ``binding``.

@@ -11,12 +11,13 @@ inner control points, subject to every limit of section 3.3 at every piece or sa
 
 Depth and the bounds are bounds on the control points (the curve lies in their convex hull).
 Solved as an exterior penalty with L-BFGS-B (scipy) from a start path (Firefly's best, a fitted
-grid path): SLSQP on the same constraints was tried and dropped (5-10 ms per iteration for some
-hundred constraints, and from a start that breaks a limit it often wandered off). Gradients are
-exact chain rules through the B-spline basis of per-piece derivatives: a piece's kinematics
-(eq. 6, 7, 9-11) depend only on its two end points, so one batch of 7 evaluations of all pieces
-(the pieces, and each end point moved by a small step along each axis) gives every derivative,
-whatever the number of control points.
+grid path), or for many starts at once (:class:`BatchPolisher`: scipy's L-BFGS-B core in lock
+step, or a numpy L-BFGS over the batch). SLSQP on the same constraints was tried and dropped
+(5-10 ms per iteration for some hundred constraints, and from a start that breaks a limit it
+often wandered off). Gradients are exact chain rules through the B-spline basis of per-piece
+derivatives: a piece's kinematics (eq. 6, 7, 9-11) depend only on its two end points, so one
+batch of 7 evaluations of all pieces (the pieces, and each end point moved by a small step along
+each axis) gives every derivative, whatever the number of control points.
 
 The polish tightens each limit by a small margin (``PolishMargins``), so that the same curve
 sampled by arc length for the vehicle (a little differently from the ``M`` samples here) keeps
@@ -107,7 +108,8 @@ def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 class Polisher:
-    """SLSQP on the inner control points of one problem (module docstring)."""
+    """The penalty polish of the inner control points of one problem, one start at a time
+    (module docstring); :class:`BatchPolisher` polishes many at once."""
 
     def __init__(
         self,
