@@ -224,8 +224,8 @@ class Mission:
         p = self.setup.problem
         if not self._learned_s:
             return p
+        # New arrays (the subtraction copies): the learned times are written into them.
         there, back = self._times_s[0] - p.duration_s, self._times_s[1] - p.duration_s
-        there, back = there.copy(), back.copy()
         for (u, v), t in self._learned_s.items():
             e = self._edge_index(u, v)
             (there if int(p.edges[e, 0]) == u else back)[e] = max(t - float(p.duration_s[e]), 1e-6)
