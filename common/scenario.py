@@ -413,6 +413,16 @@ class MissionConfig(Declared):
             " (the paper, `false`: re-route only when late)"
         ),
     ] = True
+    plan_ahead_edges: Annotated[
+        int,
+        about(
+            "while flying an edge, the paths of this many next edges of the route are planned"
+            " (the paper: 1, the next one); their times are learned before the vehicle decides"
+            " whether the rest of the route still fits, and each path is flown when its edge comes"
+            " if no obstacle seen since blocks it",
+            ge=1,
+        ),
+    ] = 3
     state_period_s: Annotated[float, about("mission time between two published vehicle states", gt=0.0)] = (
         10.0
     )

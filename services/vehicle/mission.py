@@ -3,25 +3,33 @@
 The vehicle owns the mission clock. It asks the route planner for a route from the start to the
 goal within the time budget, then, edge by edge:
 
-1. it takes the edge's path (planned while it flew the previous edge, with what it knew then; if
-   an obstacle it has seen since blocks that path, or the route changed, it is planned again).
+1. it takes the edge's path (planned while it flew an edge before, with what it knew then; if
+   an obstacle it has seen since blocks that path, or none was planned, it is planned now).
    A path that breaks a limit of section 3.3 (``feasible`` false from Firefly and then from the
    grid planner) makes the edge unflyable: like a blocked edge it is left out of every later
    route problem and the vehicle re-routes from where it is (our addition; the paper has no such
    case);
-2. it compares the path's time ``T_path`` (plus the task's duration) with the route's expected
-   time ``T_exp`` of the edge (eq. 3's ``t_ij``, with the leg's time through the known current in
-   place of ``d / V`` when ``mission.current_aware_times``, in the direction flown with
-   ``mission.directed_times``). Late (``T_path > T_exp (1 + tolerance)``): it drops the edges
-   already used, takes the remaining time, and asks for a new route from the waypoint it is at
-   (at most once per waypoint; the paper's re-routing). From then on every route problem it sends
-   prices that edge, in that direction, at ``T_path``: what it has learned (our addition; the
-   paper re-routes with the same ``T_exp`` that was wrong, and may choose the same edge again);
-3. it asks for the next edge's path and flies this one through the *true* world
+2. it compares the path's time ``T_path`` (plus the task's duration) with the time the route
+   expected of the edge when it was planned: the expected time ``T_exp`` (eq. 3's ``t_ij``, with
+   the leg's time through the known current in place of ``d / V`` when
+   ``mission.current_aware_times``, in the direction flown with ``mission.directed_times``), or
+   the edge's learned time where the route was priced with one. Late (``T_path`` over that by
+   more than ``1 + tolerance``): it drops the edges already used, takes the remaining time, and
+   asks for a new route from the waypoint it is at (at most once per waypoint; the paper's
+   re-routing). From then on every route problem it sends prices that edge, in that direction,
+   at ``T_path``: what it has learned (our addition; the paper re-routes with the same ``T_exp``
+   that was wrong, and may choose the same edge again). If no route fits the time left, it takes
+   the fastest way home over the unused edges, priced with those learned times, when that
+   arrives sooner than flying on (our addition);
+3. it asks for the paths of the next ``mission.plan_ahead_edges`` edges of the route (the paper:
+   the next one; ours: 3) and flies this one through the *true* world
    (:func:`auv_mission.services.vehicle.flight.fly`), pinging the sonar as it goes: a ping that shows an
    obstacle across the rest of the path stops it there and the rest is planned again from where
    it is;
-4. after the edge (and its task) it re-routes if the rest of the route no longer fits the time;
+4. after the edge (and its task) it collects the paths planned meanwhile, learns their times, and
+   re-routes if the rest of the route, so priced, no longer fits the time (our addition: the
+   paper learns an edge's time only when it comes to fly it, so a slow edge near the end of a
+   tight route is found too late to avoid);
    and (our addition, ``mission.reroute_when_ahead``) when it is ahead of its plan by at least
    the time of the quickest task edge it has not done, it asks for a better route from where it
    is with the time gained, and takes it only if it collects more weight than the rest of the
@@ -30,8 +38,8 @@ goal within the time budget, then, edge by edge:
 The mission ends at the goal (success if within the budget), on land or in a true obstacle
 (failure), when no route to the goal is left, or (outcome ``"stopped"``) before the next edge
 once :attr:`Mission.stop` is set. Planner CPU time is charged to the clock when the
-vehicle waits for it: all of a route plan and of a path it must plan on the spot, the part of a
-path planned ahead that exceeds the flight of the edge before it. The paper's eq. 25 adds the
+vehicle waits for it: all of a route plan and of a path it must plan on the spot, the part of the
+paths planned ahead that exceeds the flight of the edge they were planned during. The paper's eq. 25 adds the
 path's CPU time always; both figures are reported per edge.
 
 Everything here is pure: the planners and the sonar come in as a :class:`Planners` object, events
@@ -128,6 +136,13 @@ class Mission:
     """``T_path`` (task included) of the edges planned so far, per direction ``(u, v)``."""
     _slack_seen_s: float = 0.0
     """The unused time of the route when it was planned (or a better one last asked for)."""
+    _asked: dict[tuple[int, int], _Ahead] = field(default_factory=dict)
+    """Paths asked for ahead while an edge is flown (step 3), collected after its flight."""
+    _ready: dict[tuple[int, int], PathReply] = field(default_factory=dict)
+    """Paths planned ahead and collected, flown when their edge comes (step 1)."""
+    _route_expects_s: dict[tuple[int, int], float] = field(default_factory=dict)
+    """What the route flown expected of each of its edges when it was planned (step 2's
+    ``T_exp``): the learned time where there was one, else the prior ``T_exp``."""
 
     def __post_init__(self) -> None:
         s = self.setup
@@ -264,6 +279,7 @@ class Mission:
             nodes = []  # no gain: the vehicle keeps the route it flies
         if nodes:  # a failed plan keeps the route the vehicle flies
             self._slack_seen_s = self._slack_s(nodes)
+            self._expect(nodes)
             for r in self.routes:
                 r["discarded"] = True
         self.routes.append(
@@ -283,16 +299,18 @@ class Mission:
         return nodes
 
     def fastest_way_home(self, node: int) -> list[int]:
-        """The quickest route to the goal over unused, flyable edges (no tasks): when no route fits."""
+        """The quickest route to the goal over unused, flyable edges (no tasks): when no route
+        fits. Each edge is priced as the vehicle now expects it (:meth:`estimate_s`: a path
+        planned for it, else ``T_exp``), so an edge found slow is not the way home."""
         p = self.setup.problem
         graph = nx.DiGraph()
         left_out = {(min(a, b), max(a, b)) for a, b in [*self.used, *self.unflyable]}
-        for e, (a, b) in enumerate(p.edges):
-            if (min(int(a), int(b)), max(int(a), int(b))) in left_out:
+        for e, (a, b) in enumerate(p.edges.tolist()):
+            if (min(a, b), max(a, b)) in left_out:
                 continue
             # Tasks on the way are done too.
-            graph.add_edge(int(a), int(b), time=float(self._times_s[0][e]))
-            graph.add_edge(int(b), int(a), time=float(self._times_s[1][e]))
+            graph.add_edge(a, b, time=self._learned_s.get((a, b), float(self._times_s[0][e])))
+            graph.add_edge(b, a, time=self._learned_s.get((b, a), float(self._times_s[1][e])))
         try:
             return [int(n) for n in nx.shortest_path(graph, node, p.goal, weight="time")]
         except (nx.NetworkXNoPath, nx.NodeNotFound):
@@ -310,6 +328,9 @@ class Mission:
 
     def _rest_s(self, route: list[int]) -> float:
         return sum(self.estimate_s(a, b) for a, b in itertools.pairwise(route))
+
+    def _expect(self, route: list[int]) -> None:
+        self._route_expects_s = {(a, b): self.estimate_s(a, b) for a, b in itertools.pairwise(route)}
 
     # -- paths ------------------------------------------------------------------------------
     def _plan_path(self, start: NDArray[np.float64], goal: NDArray[np.float64]) -> PathReply:
@@ -401,29 +422,46 @@ class Mission:
                     record["path_broken"][term] = max(record["path_broken"].get(term, 0.0), float(value))
 
     # -- the mission ------------------------------------------------------------------------
-    def _edge_path(self, u: int, v: int, ahead: _Ahead | None) -> PathReply:
+    def _edge_path(self, u: int, v: int) -> PathReply:
         """Step 1: the edge's path, planned ahead if it is still valid, else planned now."""
-        if ahead is not None and (ahead.u, ahead.v) == (u, v):
-            try:
-                path = self._call("path_planner", ahead.future, ahead.asked_s)
-                # The vehicle waits only for what the plan took beyond the flight before it.
-                self.clock_s += max(0.0, path.cpu_s - (self.clock_s - ahead.asked_s))
-                if within_limits(path) and not self._blocked(np.asarray(path.points), self.clock_s):
-                    return path
-            except PlannerError:
-                pass
+        path = self._ready.pop((u, v), None)
+        usable = path is not None and within_limits(path)
+        if path is not None and usable and not self._blocked(np.asarray(path.points), self.clock_s):
+            return path
         try:
             return self._plan_path(self._node(u), self._node(v))
         except PlannerError:
             return self._straight(self._node(u), self._node(v))
 
-    def _plan_ahead(self, route: list[int]) -> _Ahead | None:
-        """Step 3: ask for the next edge's path now, to fly this one meanwhile."""
-        if len(route) <= 2:
-            return None
-        u, v = route[1], route[2]
-        request = self.path_request(self._node(u), self._node(v), self.clock_s)
-        return _Ahead(u, v, self._ask_path(request), self.clock_s)
+    def _plan_ahead(self, route: list[int]) -> None:
+        """Step 3: ask now for the paths of the next ``mission.plan_ahead_edges`` edges after the
+        one about to be flown (those not asked for yet), to plan them while it is flown."""
+        k = self.setup.scenario.mission.plan_ahead_edges
+        for u, v in itertools.pairwise(route[1 : k + 2]):
+            if (u, v) not in self._asked and (u, v) not in self._ready:
+                request = self.path_request(self._node(u), self._node(v), self.clock_s)
+                self._asked[(u, v)] = _Ahead(u, v, self._ask_path(request), self.clock_s)
+
+    def _collect_ahead(self) -> None:
+        """After an edge's flight: the paths asked for ahead, their times learned (step 2's
+        ``T_path``, so the rest of the route is judged on them). The vehicle waits only for what
+        the plans took beyond the flight (one planner answers them one after another)."""
+        if not self._asked:
+            return
+        p = self.setup.problem
+        asked_s = min(a.asked_s for a in self._asked.values())
+        cpu_s = 0.0
+        for (u, v), ahead in self._asked.items():
+            try:
+                path = self._call("path_planner", ahead.future, ahead.asked_s)
+            except PlannerError:
+                continue
+            cpu_s += path.cpu_s
+            self._ready[(u, v)] = path
+            if within_limits(path):
+                self._learned_s[(u, v)] = path.time_s + float(p.duration_s[self._edge_index(u, v)])
+        self._asked.clear()
+        self.clock_s += max(0.0, cpu_s - (self.clock_s - asked_s))
 
     def _record_edge(self, u: int, v: int, path: PathReply, t_exp: float, t_path: float) -> None:
         e = self._edge_index(u, v)
@@ -455,7 +493,6 @@ class Mission:
         self.emit("start", 0.0, {"start": p.start, "goal": p.goal, "budget_s": self.budget_s})
         route = self.plan_route(node, "start") or self._home(node)
         outcome = "stranded"
-        ahead: _Ahead | None = None
         rerouted_at: set[int] = set()
         tolerance = self.setup.scenario.mission.reroute_tolerance
         while route and node != p.goal:
@@ -464,27 +501,30 @@ class Mission:
                 self.emit("stopped", self.clock_s, {"node": node, "remaining_s": self.remaining_s})
                 break
             u, v = route[0], route[1]
-            path = self._edge_path(u, v, ahead)
+            path = self._edge_path(u, v)
             if not within_limits(path) and (u, v) not in self.unflyable:
                 new = self._leave_out(u, v, path)
                 if new:
-                    route, ahead = new, None
+                    route = new
                     continue
             e = self._edge_index(u, v)
             t_exp, t_path = self.expected_s(u, v), path.time_s + float(p.duration_s[e])
             if within_limits(path):
                 self._learned_s[(u, v)] = t_path
-            # 2. late: re-route from here (once per waypoint); a new first edge starts over.
-            if t_path > t_exp * (1.0 + tolerance) and node not in rerouted_at:
+            # 2. late against what the route expected: re-route from here (once per waypoint); a
+            # new first edge starts over.
+            t_expected = self._route_expects_s.get((u, v), t_exp)
+            if t_path > t_expected * (1.0 + tolerance) and node not in rerouted_at:
                 rerouted_at.add(node)
-                self.emit("late", self.clock_s, {"edge": [u, v], "t_path_s": t_path, "t_exp_s": t_exp})
-                new = self.plan_route(node, "late")
+                detail = {"edge": [u, v], "t_path_s": t_path, "t_exp_s": t_expected}
+                self.emit("late", self.clock_s, detail)
+                new = self.plan_route(node, "late") or self._quicker_home(node, route)
                 if new:
                     changed, route = new[:2] != route[:2], new
                     if changed:
-                        ahead = None
+                        self._ready[(u, v)] = path  # for a later route that takes the edge
                         continue
-            ahead = self._plan_ahead(route)
+            self._plan_ahead(route)
             self._record_edge(u, v, path, t_exp, t_path)
             flight = self.fly_leg(u, v, path)
             self.edges[-1].update(flight.to_dict())
@@ -495,7 +535,8 @@ class Mission:
             self._edge_done(u, v, e)
             node, route = v, route[1:]
             if node != p.goal:
-                route, ahead = self._after_edge(node, route, ahead)
+                self._collect_ahead()
+                route = self._after_edge(node, route)
         if node == p.goal:
             outcome = "goal" if self.clock_s <= self.budget_s else "late"
         summary = self.summary(outcome)
@@ -520,24 +561,31 @@ class Mission:
         self.emit("no-flyable-way", self.clock_s, {"edge": [u, v], "remaining_s": self.remaining_s})
         return []
 
-    def _after_edge(
-        self, node: int, route: list[int], ahead: _Ahead | None
-    ) -> tuple[list[int], _Ahead | None]:
-        """Step 4 at ``node``: re-route when the rest of ``route`` no longer fits the time, or when
-        the vehicle is ahead of it by a task's worth; the route to fly on and the path asked ahead
-        (dropped when the route's next edge changed)."""
+    def _quicker_home(self, node: int, route: list[int]) -> list[int]:
+        """Step 2 when no route fits the time left: the fastest way home if it is expected to
+        arrive sooner than the rest of ``route`` (whose next edge has just been found slow),
+        else ``[]`` (the vehicle keeps its route)."""
+        home = self.fastest_way_home(node)
+        if not home or home[:2] == route[:2] or self._rest_s(home) >= self._rest_s(route):
+            return []
+        return self._home(node)
+
+    def _after_edge(self, node: int, route: list[int]) -> list[int]:
+        """Step 4 at ``node``: re-route when the rest of ``route`` no longer fits the time (priced
+        with the times learned so far, those of the paths planned ahead included), or when the
+        vehicle is ahead of it by a task's worth; the route to fly on."""
         rest = self._rest_s(route)
         if rest > self.plannable_s:
             self.emit("behind", self.clock_s, {"rest_s": rest, "remaining_s": self.remaining_s})
-            return self.plan_route(node, "behind") or self._home(node), None
+            return self.plan_route(node, "behind") or self._home(node)
         if not self._worth_rerouting_ahead(route):
-            return route, ahead
+            return route
         self.emit("ahead", self.clock_s, {"slack_s": self._slack_s(route), "remaining_s": self.remaining_s})
         new = self.plan_route(node, "ahead", better_than=self._weight_of(route))
         if not new:
             self._slack_seen_s = self._slack_s(route)  # asked: wait for more time gained
-            return route, ahead
-        return new, ahead if new[:2] == route[:2] else None
+            return route
+        return new
 
     def _slack_s(self, route: list[int]) -> float:
         """The plannable time the rest of ``route`` leaves unused (its expected times)."""
@@ -581,6 +629,7 @@ class Mission:
         self.emit("heading-home", self.clock_s, {"nodes": route})
         if route:
             self._slack_seen_s = self._slack_s(route)
+            self._expect(route)
             self.routes.append(
                 {
                     "time_s": self.clock_s,

@@ -640,22 +640,32 @@ def open_small_setup() -> MissionSetup:
 
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(route_cpu_s=st.floats(0.0, 300.0), path_cpu_s=st.floats(0.0, 3000.0))
+@given(route_cpu_s=st.floats(0.0, 300.0), path_cpu_s=st.floats(0.0, 3000.0), ahead=st.integers(1, 4))
 def test_planner_cpu_is_charged_when_the_vehicle_waits_for_it(
-    open_small_setup: MissionSetup, route_cpu_s: float, path_cpu_s: float
+    open_small_setup: MissionSetup, route_cpu_s: float, path_cpu_s: float, ahead: int
 ) -> None:
     planners = FakePlanners(
         route_fn=lambda r: done(quickest_route(r, cpu_s=route_cpu_s)),
         path_fn=lambda r: done(straight_path(r, cpu_s=path_cpu_s)),
     )
-    summary, events = run(open_small_setup, planners)
-    assert not {"late", "behind", "obstacle-ahead"} & set(events.kinds)
+    scenario = open_small_setup.scenario
+    setup = dataclasses.replace(
+        open_small_setup,
+        scenario=dataclasses.replace(
+            scenario,
+            mission=dataclasses.replace(scenario.mission, plan_ahead_edges=ahead, reroute_when_ahead=False),
+        ),
+    )
+    summary, events = run(setup, planners)
+    assert not {"late", "behind", "ahead", "obstacle-ahead"} & set(events.kinds)
     edges = summary["edges"]
     assert len(edges) >= 2
-    # The first path is planned on the spot; each next one while the edge before it is flown.
+    # The first path is planned on the spot; while edge j is flown the paths of the edges up to
+    # j + ahead not asked for yet are planned, one after another.
     assert edges[0]["start_s"] == pytest.approx(route_cpu_s + path_cpu_s, abs=1e-6)
-    for before, after in itertools.pairwise(edges):
-        waited = max(before["t_flown_s"], path_cpu_s)
+    for j, (before, after) in enumerate(itertools.pairwise(edges)):
+        asked = min(ahead, len(edges) - 1) if j == 0 else int(j + ahead <= len(edges) - 1)
+        waited = max(before["t_flown_s"], asked * path_cpu_s)
         assert after["start_s"] == pytest.approx(before["start_s"] + waited, abs=1e-6)
         assert after["t_path_eq25_s"] == pytest.approx(after["t_path_s"] + path_cpu_s, abs=1e-9)
     assert summary["end_time_s"] == pytest.approx(edges[-1]["start_s"] + edges[-1]["t_flown_s"], abs=1e-6)
@@ -969,10 +979,11 @@ def test_a_vehicle_ahead_of_its_plan_reroutes_and_collects_more_than_without() -
     assert [r["nodes"] for r in without["routes"]] == [[0, 1, 2]]
     assert not events_without.of("ahead")
     assert without["weight"] == 2.0
-    # At 1 after 500 s: 1600 s left, the rest expected 800 s: 800 s spare, more than the 755 s of
-    # the quickest task edge. The vehicle asks, and takes the route over both tasks.
+    # At 1 after 500 s: 1600 s left, the rest (1-2, its path planned while 0-1 was flown: 500 s)
+    # leaves 1100 s spare, more than the 755 s of the quickest task edge. The vehicle asks, and
+    # takes the route over both tasks.
     (ahead,) = events.of("ahead")
-    assert ahead["slack_s"] == pytest.approx(800.0, abs=1.0)
+    assert ahead["slack_s"] == pytest.approx(1100.0, abs=1.0)
     assert [r["nodes"] for r in summary["routes"]] == [[0, 1, 2], [1, 3, 2]]
     assert [r["reason"] for r in summary["routes"]] == ["start", "ahead"]
     assert summary["reroutes_ahead"] == 1
@@ -1017,3 +1028,51 @@ def test_an_unflyable_edge_is_flown_when_the_other_way_would_make_the_vehicle_la
     assert [d["edge"] for d in events.of("no-flyable-way")] == [[0, 1]]
     assert summary["unflyable_edges"] == []
     assert [(e["u"], e["v"], e["path_feasible"]) for e in summary["edges"]] == [(0, 1, False), (1, 3, True)]
+
+
+def detour_path(request: PathRequest, via_m: tuple[float, float, float]) -> PathReply:
+    """A path reply: the two straight legs through ``via_m``, sampled 10 m apart."""
+    a, b = (np.asarray(request.problem[end], dtype=float) for end in ("start", "goal"))
+    corners = np.array([a, via_m, b])
+    lengths = np.linalg.norm(np.diff(corners, axis=0), axis=1)
+    length = float(lengths.sum())
+    along = np.linspace(0.0, length, int(np.ceil(length / 10.0)) + 1)
+    at = np.r_[0.0, np.cumsum(lengths)]
+    points = np.column_stack([np.interp(along, at, corners[:, k]) for k in range(3)])
+    straight = straight_path(request)
+    return msgspec.structs.replace(
+        straight, points=points, time_s=length / float(request.problem["speed_mps"]), length_m=length
+    )
+
+
+def slow_last_edge(plan_ahead_edges: int) -> tuple[Reply, Events]:
+    """0-1-2-3 over a task on 2-3, or 0-1-4-3, each 1500 s at 2 m/s within 2000 s; but 2-3's path
+    detours far east (2786 m, 1393 s against the 500 s expected)."""
+    nodes = [(500.0, 500.0, 20.0), (1500.0, 500.0, 20.0), (2500.0, 500.0, 20.0), (2500.0, 1500.0, 20.0)]
+    nodes.append((1500.0, 1500.0, 20.0))
+    edges = [(0, 1), (1, 2), (2, 3), (1, 4), (4, 3)]
+    scenario = small(
+        obstacles=False, time_reserve=0.0, reroute_when_ahead=False, plan_ahead_edges=plan_ahead_edges
+    )
+    setup = open_water(nodes, edges, 0, 3, 2000.0, durations={2: 0.0}, scenario=scenario)
+
+    def paths(request: PathRequest) -> Future[PathReply]:
+        ends = {tuple(request.problem["start"][:2]), tuple(request.problem["goal"][:2])}
+        slow = ends == {(2500.0, 500.0), (2500.0, 1500.0)}
+        return done(detour_path(request, (3800.0, 1000.0, 20.0)) if slow else straight_path(request))
+
+    return run(setup, FakePlanners(best_route, paths))
+
+
+def test_a_slow_edge_planned_ahead_is_avoided_before_the_vehicle_reaches_it() -> None:
+    summary, events = slow_last_edge(3)
+    # While 0-1 is flown, 1-2 and 2-3 are planned: at 1 the rest is 1893 s against 1500 s left.
+    (behind,) = events.of("behind")
+    assert behind["rest_s"] == pytest.approx(1893.0, abs=1.0)
+    assert [r["nodes"] for r in summary["routes"]] == [[0, 1, 2, 3], [1, 4, 3]]
+    assert summary["success"]
+    assert [(e["u"], e["v"]) for e in summary["edges"]] == [(0, 1), (1, 4), (4, 3)]
+    # The paper's one edge ahead finds 2-3 slow only at 2, with no other way left: late.
+    late, _ = slow_last_edge(1)
+    assert [(e["u"], e["v"]) for e in late["edges"]] == [(0, 1), (1, 2), (2, 3)]
+    assert not late["success"]
