@@ -42,7 +42,7 @@ from auv_mission.services.path_planner.cost import PathEvaluator
 from auv_mission.services.path_planner.grid import corridor_paths, grid_path
 from auv_mission.services.path_planner.limits import check
 from auv_mission.services.path_planner.planner import MAX_SPACING_M, PathResult, fine_samples, plan_path
-from auv_mission.services.path_planner.polish import BatchPolisher, Polisher
+from auv_mission.services.path_planner.polish import Polisher
 from auv_mission.services.world.ocean import true_field
 
 BOX_M = 3500.0
@@ -103,10 +103,12 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "+swarm starts": {"polish_refine": 0},
     "+refine": {},
     "numpy batch": {"batch_polish": "numpy"},
+    "capped polish": {"polish_evaluations": 90},
 }
 """Planner settings measured: the paper's Firefly, then one addition after another (each row has
-the ones above it; "+refine" is the default), and the default with the numpy L-BFGS batch in
-place of the lock-step L-BFGS-B."""
+the ones above it; "+refine" is the default), the default with the numpy L-BFGS batch in
+place of the lock-step L-BFGS-B, and the default with each start's L-BFGS-B capped at 90
+objective values per penalty weight (``polish_evaluations``)."""
 EFFORTS = {"A": (9, 150, 60, 1), "B": (17, 300, 100, 2)}
 """Reference efforts: (inner control points, samples, L-BFGS-B iterations per weight, Firefly
 seeds polished)."""
@@ -165,11 +167,11 @@ def reference_diverse(problem: PathProblem, seed: int) -> float:
     best = math.inf
     n, samples, iterations = first
     starts = np.stack([fit_inner(c, n) for c in paths])
-    stage = BatchPolisher(problem, n, samples, MAX_SPACING_M).run_lockstep(starts, iterations)
+    stage = Polisher(problem, n, samples, MAX_SPACING_M).run_lockstep(starts, iterations)
     results = list(stage)
     n2, samples2, iterations2 = second
     refined = np.stack([refine_inner(c, problem.start_m, problem.goal_m, n2) for c in stage])
-    results += list(BatchPolisher(problem, n2, samples2, MAX_SPACING_M).run_lockstep(refined, iterations2))
+    results += list(Polisher(problem, n2, samples2, MAX_SPACING_M).run_lockstep(refined, iterations2))
     for polished in results:
         points = fine_samples(polished, problem)
         if check(points, evaluator).feasible:

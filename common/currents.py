@@ -82,6 +82,44 @@ class LambField:
             v += scale * dx
         return u, v
 
+    def velocity_and_jacobian(
+        self, x_m: ArrayLike, y_m: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The current of eq. 5 and its spatial derivatives in one pass, at ``N`` points (1-D
+        ``x_m``, ``y_m``): ``u, v`` ``(N,)`` in m/s and the Jacobian ``(2, 2, N)``
+        ``[[du/dx, du/dy], [dv/dx, dv/dy]]`` in 1/s, all vortices at once.
+
+        With ``q = r^2 / l^2``, ``k = -Im / (2 pi)`` and ``f = k expm1(-q) / r^2`` (eq. 5: ``u =
+        -f dy``, ``v = f dx``), ``df/d(r^2) = k / l^4 * (-(1 + expm1(-q)) q - expm1(-q)) / q^2``, a
+        series ``1/2 - q/3 + q^2/8`` below ``q = 1e-3`` (where the closed form cancels).
+        """
+        x = np.asarray(x_m, dtype=float).reshape(-1, 1)
+        y = np.asarray(y_m, dtype=float).reshape(-1, 1)
+        dx = x - self.centers_m[:, 0]  # (N, V)
+        dy = y - self.centers_m[:, 1]
+        inv_l2 = 1.0 / (self.radii_m * self.radii_m)
+        k = -self.strengths_m2ps / (2.0 * np.pi)
+        r2 = np.maximum(dx * dx + dy * dy, TINY_R2)
+        q = r2 * inv_l2
+        e = np.expm1(-q)
+        f = k * e / r2
+        qs = np.maximum(q, 1e-3)  # where q < 1e-3 the series is taken instead
+        closed = (-(1.0 + e) * qs - e) / (qs * qs)
+        series = 0.5 - q / 3.0 + q * q / 8.0
+        h = 2.0 * k * inv_l2 * inv_l2 * np.where(q < 1e-3, series, closed)  # d f / d x = h dx
+        hdx = h * dx
+        hdy = h * dy
+        u = self.uniform_mps[0] - np.einsum("nv,nv->n", f, dy)
+        v = self.uniform_mps[1] + np.einsum("nv,nv->n", f, dx)
+        jac = np.empty((2, 2, len(u)))
+        cross = np.einsum("nv,nv->n", hdx, dy)
+        fsum = f.sum(axis=1)
+        jac[0, 0] = -cross
+        jac[0, 1] = -(np.einsum("nv,nv->n", hdy, dy) + fsum)
+        jac[1, 0] = np.einsum("nv,nv->n", hdx, dx) + fsum
+        jac[1, 1] = cross
+        return u, v, jac
+
     def velocity_at(self, points_m: ArrayLike) -> NDArray[np.float64]:
         """``(N, 2)`` current at ``(N, >=2)`` points (columns x, y; a z column is ignored)."""
         points = np.asarray(points_m, dtype=float)

@@ -623,6 +623,17 @@ class PathPlannerConfig(Declared):
             le=50,
         ),
     ] = 3
+    polish_evaluations: Annotated[
+        int,
+        about(
+            "our addition: with batch_polish 'lockstep' (and the one-start polish), each start's "
+            "L-BFGS-B stops after this many objective values per penalty weight, back at its last "
+            "iterate (0: only polish_iterations bounds it; 90 saves ~40% of the polish's CPU for a "
+            "little quality)",
+            ge=0,
+            le=100_000,
+        ),
+    ] = 0
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from auv_mission.services.path_planner.cost import PathEvaluator
 from auv_mission.services.path_planner.firefly import optimise
 from auv_mission.services.path_planner.grid import corridor_paths, grid_path
 from auv_mission.services.path_planner.limits import check
-from auv_mission.services.path_planner.polish import PENALTY_WEIGHTS, BatchPolisher, Polisher
+from auv_mission.services.path_planner.polish import PENALTY_WEIGHTS, Polisher
 
 MAX_SPACING_M = 10.0
 """docs/contracts.md: the returned path is sampled at most this far apart."""
@@ -168,13 +168,17 @@ def _polished(
     line) and from the grid polylines ``grid`` (the corridors, or the grid seed's path).
     ``batch_polish`` "off": scipy per start from the swarm's best and the grid seed ``seeds``
     (inner control points), as before the batch."""
-    n = config.polish_control_points
+    n, cap = config.polish_control_points, config.polish_evaluations
     if config.batch_polish != "off":
         starts = [_refined(problem, c, n) for c in swarm] + [fit_inner(c, n) for c in grid]
         starts.append(fit_inner(np.stack([problem.start_m, problem.goal_m]), n))
-        batch = BatchPolisher(problem, n, config.polish_samples, MAX_SPACING_M)
-        run = batch.run_lockstep if config.batch_polish == "lockstep" else batch.run_batch
-        polished_all = list(run(np.stack(starts), config.polish_iterations))
+        batch = Polisher(problem, n, config.polish_samples, MAX_SPACING_M)
+        if config.batch_polish == "lockstep":
+            polished_all = list(
+                batch.run_lockstep(np.stack(starts), config.polish_iterations, evaluations=cap)
+            )
+        else:
+            polished_all = list(batch.run_batch(np.stack(starts), config.polish_iterations))
     else:
         polished_all = [_polish(problem, c, config) for c in [swarm[0], *seeds]]
     out = []
@@ -187,9 +191,11 @@ def _polished(
 
 
 def _rank(evaluator: PathEvaluator, points: NDArray[np.float64]) -> tuple[int, float]:
-    """Feasible before infeasible, then by the cost of eq. 14."""
+    """Feasible (0) before safe (1: only the vehicle's limits of eq. 14 broken) before unsafe
+    (2: depth, current, land or an obstacle), then by the cost of eq. 14."""
     costs = evaluator.evaluate(points[np.newaxis])
-    return (int(costs.violation[0] > 0.0), float(costs.cost[0]))
+    tier = 0 if costs.violation[0] <= 0.0 else (1 if costs.safe[0] else 2)
+    return (tier, float(costs.cost[0]))
 
 
 def _polish(
@@ -199,7 +205,7 @@ def _polish(
     n = config.polish_control_points
     start = _refined(problem, inner, n)
     polisher = Polisher(problem, n, config.polish_samples, MAX_SPACING_M)
-    return polisher.run(start, config.polish_iterations)
+    return polisher.run(start, config.polish_iterations, evaluations=config.polish_evaluations)
 
 
 DISTINCT = 0.05
@@ -228,21 +234,31 @@ def _refine_broken(
     config: PathPlannerConfig,
 ) -> list[Candidate]:
     """The ``polish_refine`` fastest polished paths that break a limit on their returned samples
-    while no feasible one is as fast, polished again (in one batch) on as many samples as they are
+    while no feasible one is as fast (if none is feasible: the ones that break least, by the
+    weighted violation of eq. 14), polished again (in one batch) on as many samples as they are
     returned with: between the polish's samples the curve can still break a limit (sway in a
     vortex), and judged on the samples the vehicle flies it must not."""
     best_ok = min((c[2][1] for c in polished if c[2][0] == 0), default=np.inf)
-    broken = sorted((c for c in polished if c[2][0] == 1 and c[2][1] < best_ok), key=lambda c: c[2][1])
+    broken = [c for c in polished if c[2][0] > 0 and c[2][1] < best_ok]
+    if best_ok == np.inf:  # none feasible yet: the least broken are likeliest to become feasible
+        broken.sort(key=lambda c: float(evaluator.evaluate(c[1][np.newaxis]).violation[0]))
+    else:
+        broken.sort(key=lambda c: c[2][1])
     broken = broken[: config.polish_refine]
     if not broken:
         return []
     samples = int(min(max(max(len(c[1]) for c in broken), config.polish_samples), 2000))
     n = config.polish_control_points
-    batch = BatchPolisher(problem, n, samples, MAX_SPACING_M)
+    batch = Polisher(problem, n, samples, MAX_SPACING_M)
     starts = np.stack([c[0] for c in broken])
-    run = batch.run_lockstep if config.batch_polish != "numpy" else batch.run_batch
+    if config.batch_polish != "numpy":
+        refined = batch.run_lockstep(
+            starts, config.polish_iterations, PENALTY_WEIGHTS[1:], config.polish_evaluations
+        )
+    else:
+        refined = batch.run_batch(starts, config.polish_iterations, PENALTY_WEIGHTS[1:])
     out = []
-    for again in run(starts, config.polish_iterations, PENALTY_WEIGHTS[1:]):
+    for again in refined:
         points = fine_samples(again, problem)
         out.append((again, points, _rank(evaluator, points)))
     return out
@@ -271,7 +287,7 @@ def _grid_candidates(
     out = []
     if config.polish_iterations > 0:
         polisher = Polisher(problem, n, max(config.polish_samples, 4 * n), MAX_SPACING_M)
-        inner = polisher.run(inner, config.polish_iterations)
+        inner = polisher.run(inner, config.polish_iterations, evaluations=config.polish_evaluations)
     smooth = fine_samples(inner, problem)
     out.append((inner, smooth, _rank(evaluator, smooth)))
     dense = _densify(points)

@@ -10,14 +10,15 @@ inner control points, subject to every limit of section 3.3 at every piece or sa
     off land (a signed distance to the land raster), z_min <= z <= z_max, inside the bounds
 
 Depth and the bounds are bounds on the control points (the curve lies in their convex hull).
-Solved as an exterior penalty with L-BFGS-B (scipy) from a start path (Firefly's best, a fitted
-grid path), or for many starts at once (:class:`BatchPolisher`: scipy's L-BFGS-B core in lock
-step, or a numpy L-BFGS over the batch). SLSQP on the same constraints was tried and dropped
-(5-10 ms per iteration for some hundred constraints, and from a start that breaks a limit it
-often wandered off). Gradients are exact chain rules through the B-spline basis of per-piece
-derivatives: a piece's kinematics (eq. 6, 7, 9-11) depend only on its two end points, so one
-batch of 7 evaluations of all pieces (the pieces, and each end point moved by a small step along
-each axis) gives every derivative, whatever the number of control points.
+Solved as an exterior penalty with L-BFGS-B (scipy's core ``setulb``) for ``K`` starts at once
+(:meth:`Polisher.run_lockstep`; :meth:`Polisher.run` is the case ``K = 1``), or with a numpy
+L-BFGS over the batch (:meth:`Polisher.run_batch`). SLSQP on the same constraints was tried and
+dropped (5-10 ms per iteration for some hundred constraints, and from a start that breaks a
+limit it often wandered off). Gradients are exact chain rules through the B-spline basis of
+per-piece derivatives: a piece's kinematics (eq. 6, 7, 9-11) depend only on its two end points
+and the current at its midpoint, so analytic derivatives with respect to the piece vector and
+the current (forward mode through eq. 6-11), with the current's Jacobian (eq. 5, differentiated
+in closed form: :meth:`LambField.velocity_and_jacobian`), give every derivative in one pass.
 
 The polish tightens each limit by a small margin (``PolishMargins``), so that the same curve
 sampled by arc length for the vehicle (a little differently from the ``M`` samples here) keeps
@@ -33,15 +34,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import distance_transform_edt
-from scipy.optimize import _lbfgsb, minimize
+from scipy.optimize import _lbfgsb
 
 from auv_mission.common.path_problem import PathProblem
 from auv_mission.services.path_planner.bspline import basis_matrix
 
 PENALTY_WEIGHTS = (1e2, 1e4, 1e6)
 """The exterior penalty's weights, one L-BFGS-B run each (:meth:`Polisher.run`)."""
-STEP_M = 1e-3
-"""Finite-difference step of the per-piece derivatives, metres."""
+QUANTITIES = ("time_s", "sway", "surge", "pitch", "yaw", "ground", "disc")
+"""The per-piece quantities of :func:`pieces`, in the order of its arrays."""
 
 
 @dataclass(frozen=True)
@@ -60,15 +61,18 @@ class PolishMargins:
 
 @dataclass(frozen=True, eq=False)
 class Pieces:
-    """Per piece ``(K,)``: time, sway, surge, pitch, yaw, ground speed and eq. 6's discriminant."""
+    """Per piece, for the :data:`QUANTITIES` (time, sway, surge, pitch, yaw, ground speed ``s``
+    and eq. 6's discriminant): ``value (7, N)`` and the derivatives with respect to the piece's
+    start ``d_a (7, N, 3)`` and end ``d_b (7, N, 3)``."""
 
-    time_s: NDArray[np.float64]
-    sway: NDArray[np.float64]
-    surge: NDArray[np.float64]
-    pitch: NDArray[np.float64]
-    yaw: NDArray[np.float64]
-    ground: NDArray[np.float64]
-    disc: NDArray[np.float64]
+    value: NDArray[np.float64]
+    d_a: NDArray[np.float64]
+    d_b: NDArray[np.float64]
+
+    def __getattr__(self, name: str) -> NDArray[np.float64]:
+        if name in QUANTITIES:
+            return np.asarray(self.value[QUANTITIES.index(name)], dtype=np.float64)
+        raise AttributeError(name)
 
 
 def pieces(
@@ -77,39 +81,88 @@ def pieces(
     b: NDArray[np.float64],
     cu: NDArray[np.float64],
     cv: NDArray[np.float64],
+    jacobian: NDArray[np.float64] | None = None,
 ) -> Pieces:
-    """The vehicle on the straight pieces ``a -> b`` ``(K, 3)`` in the current ``(cu, cv)`` at their
-    midpoints, as ``along_path`` (eq. 6, 7, 9-11) but defined (clamped) where the current beats
-    the vehicle, so that derivatives exist."""
-    piece = b - a
-    length = np.sqrt(np.einsum("kd,kd->k", piece, piece))
-    tangent = piece / np.maximum(length, 1e-9)[:, None]
-    along = cu * tangent[:, 0] + cv * tangent[:, 1]
-    disc = along * along - (cu * cu + cv * cv) + speed * speed
-    s = along + np.sqrt(np.maximum(disc, 1e-6))
+    """The vehicle on the straight pieces ``a -> b`` ``(N, 3)`` in the current ``(cu, cv)`` at
+    their midpoints, as ``along_path`` (eq. 6, 7, 9-11) but defined (clamped) where the current
+    beats the vehicle, with exact derivatives: forward mode over the 5 directions (piece vector
+    ``p = b - a`` along x, y, z; current u, v), then ``d/da = -d/dp + J^T d/dc / 2`` and ``d/db =
+    d/dp + J^T d/dc / 2`` with the current's Jacobian ``J (2, 2, N)`` at the midpoint (eq. 5; none:
+    a uniform current)."""
+    p = b - a
+    n = len(p)
+    length = np.sqrt(np.einsum("nd,nd->n", p, p))
+    safe = np.maximum(length, 1e-9)
+    tangent = (p / safe[:, None]).T  # (3, N)
+    # Tangents of everything over the directions (p_x, p_y, p_z, c_u, c_v): (5, N) each.
+    d_t = np.zeros((5, 3, n))
+    d_t[:3] = (np.eye(3)[:, :, None] - tangent[None, :, :] * tangent[:, None, :]) / safe
+    tx, ty, tz = tangent
+    along = cu * tx + cv * ty
+    d_along = cu * d_t[:, 0] + cv * d_t[:, 1]
+    d_along[3] += tx
+    d_along[4] += ty
+    disc = along * along - (cu * cu + cv * cv) + speed * speed  # eq. 6
+    d_disc = 2.0 * along * d_along
+    d_disc[3] -= 2.0 * cu
+    d_disc[4] -= 2.0 * cv
+    root = np.sqrt(np.maximum(disc, 1e-6))
+    s = along + root
+    d_s = d_along + (disc > 1e-6) * d_disc / (2.0 * root)
     ground = np.maximum(s, 1e-3)
-    wx, wy, wz = ground * tangent[:, 0] - cu, ground * tangent[:, 1] - cv, ground * tangent[:, 2]
+    d_g = (s > 1e-3) * d_s
+    wx, wy, wz = ground * tx - cu, ground * ty - cv, ground * tz  # water-relative velocity
+    d_wx = d_g * tx + ground * d_t[:, 0]
+    d_wx[3] -= 1.0
+    d_wy = d_g * ty + ground * d_t[:, 1]
+    d_wy[4] -= 1.0
+    d_wz = d_g * tz + ground * d_t[:, 2]
     yaw = np.arctan2(wx, wy)
-    pitch = -np.arcsin(np.clip(wz / speed, -1.0, 1.0))
-    cy, sy, cp = np.cos(yaw), np.sin(yaw), np.cos(pitch)
-    return Pieces(
-        time_s=length / ground,
-        sway=cu * cy - cv * sy,
-        surge=speed + (cu * sy + cv * cy) * cp,
-        pitch=pitch,
-        yaw=yaw,
-        ground=s,
-        disc=disc,
-    )
+    d_yaw = (wy * d_wx - wx * d_wy) / np.maximum(wx * wx + wy * wy, 1e-300)
+    ratio = np.clip(wz / speed, -1.0, 1.0)
+    pitch = -np.arcsin(ratio)
+    d_pitch = (np.abs(wz / speed) < 1.0) * -d_wz / (speed * np.sqrt(np.maximum(1.0 - ratio * ratio, 1e-300)))
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    d_time = np.zeros((5, n))
+    d_time[:3] = tangent / ground
+    d_time -= (length / (ground * ground)) * d_g
+    across = cu * sy + cv * cy
+    values = np.stack(
+        [length / ground, cu * cy - cv * sy, speed + across * cp, pitch, yaw, s, disc]
+    )  # eq. 7, 10-11: time, sway, surge, pitch, yaw
+    tangents = np.empty((7, 5, n))
+    tangents[0] = d_time
+    np.multiply(-across, d_yaw, out=tangents[1])  # sway
+    tangents[1, 3] += cy
+    tangents[1, 4] -= sy
+    tangents[2] = ((cu * cy - cv * sy) * cp) * d_yaw - (across * sp) * d_pitch  # surge
+    tangents[2, 3] += sy * cp
+    tangents[2, 4] += cy * cp
+    tangents[3], tangents[4], tangents[5], tangents[6] = d_pitch, d_yaw, d_s, d_disc
+    d_p = tangents[:, :3].transpose(0, 2, 1)  # (7, N, 3)
+    d_mid = np.zeros_like(d_p)
+    if jacobian is not None:  # d/dm = J^T d/dc, halved: either end moves the midpoint by half
+        t_u, t_v = 0.5 * tangents[:, 3], 0.5 * tangents[:, 4]  # (7, N)
+        d_mid[..., 0] = t_u * jacobian[0, 0] + t_v * jacobian[1, 0]
+        d_mid[..., 1] = t_u * jacobian[0, 1] + t_v * jacobian[1, 1]
+    return Pieces(value=values, d_a=d_mid - d_p, d_b=d_mid + d_p)
 
 
 def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.asarray((angle + np.pi) % (2.0 * np.pi) - np.pi, dtype=np.float64)
 
 
+MEMORY = 8
+"""Correction pairs kept per start by :meth:`Polisher.run_batch` (L-BFGS)."""
+ARMIJO = 1e-4
+"""Sufficient decrease of :meth:`Polisher.run_batch`'s backtracking line search."""
+
+
 class Polisher:
-    """The penalty polish of the inner control points of one problem, one start at a time
-    (module docstring); :class:`BatchPolisher` polishes many at once."""
+    """The penalty polish of the inner control points of one problem (module docstring), for
+    ``K`` starts at once (our addition): the penalty, its gradient and the L-BFGS steps are numpy
+    arrays over the starts, so ``K`` starts cost one batch of piece evaluations per round instead
+    of ``K`` scipy calls; :meth:`run` polishes one start (``K = 1``)."""
 
     def __init__(
         self,
@@ -137,7 +190,30 @@ class Polisher:
         self.half_step = 0.5 * final_spacing_m
         self.speed_scale = max(problem.speed_mps, 0.1)
         self.land = _land_distance(problem) if problem.has_land else None
-        self._cache: tuple[bytes, dict[str, Any]] | None = None
+        # The piecewise limits of sway, surge, pitch, ground speed and discriminant (eq. 6, 10-11)
+        # as g = c0 + c1 d + c2 d^2 >= 0 in d = q - centre: two-sided ones
+        # 1 - ((q - centre) / half)^2, one-sided ones (sign q + offset) / scale.
+        speed, scale = problem.speed_mps, self.speed_scale
+
+        def two_sided(low: float, high: float, margin: float) -> tuple[float, float, float, float]:
+            half = max(0.5 * (high - low) - margin, 1e-9)
+            return 0.5 * (low + high), 1.0, 0.0, -1.0 / half**2
+
+        def one_sided(sign: float, offset: float, scale: float) -> tuple[float, float, float, float]:
+            return 0.0, offset / scale, sign / scale, 0.0
+
+        m = self.margins
+        terms = [
+            two_sided(lim.v_min_mps, lim.v_max_mps, m.speed_mps),  # sway
+            one_sided(-1.0, lim.u_max_mps - m.speed_mps, scale),  # surge
+            two_sided(-lim.theta_max_rad, lim.theta_max_rad, m.pitch_rad),  # pitch
+            one_sided(1.0, -0.02 * speed, scale),  # ground speed
+            one_sided(1.0, -0.01 * speed**2, speed**2),  # discriminant
+        ]
+        self.rows = [QUANTITIES.index(q) for q in ("sway", "surge", "pitch", "ground", "disc")]
+        self.centre, self.c0, self.c1, self.c2 = (
+            np.array(c)[:, None, None] for c in zip(*terms, strict=True)
+        )
 
     # -- the unit box of the control points -------------------------------------------------
     def to_unit(self, inner_m: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -149,211 +225,45 @@ class Polisher:
     def points(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.asarray(self.basis @ self.to_metres(x) + self.fixed, dtype=np.float64)
 
-    # -- constraints and their derivatives -------------------------------------------------
-    def _evaluate(self, x: NDArray[np.float64]) -> dict[str, Any]:
-        """Time, its gradient and, per kind of limit, the constraint values ``(R,)`` (``>= 0`` when
-        kept) with their derivatives per sample (chained to the control points on demand)."""
-        key = x.tobytes()
-        if self._cache is not None and self._cache[0] == key:
-            return self._cache[1]
-        p, lim, m = self.problem, self.problem.limits, self.margins
-        pts = self.points(x)
-        a, b = pts[:-1], pts[1:]
-        k = len(a)
-        # The pieces, then each end moved by STEP_M along x, y, z: one batch of 7 K pieces.
-        eye = np.eye(3) * STEP_M
-        a_all = np.concatenate([a] + [a + e for e in eye] + [a] * 3)
-        b_all = np.concatenate([b] * 4 + [b + e for e in eye])
-        # Moving either end by e moves the midpoint by e / 2: the current at 3 midpoints (x, y;
-        # it does not change with depth) serves all 7.
-        mid = 0.5 * (a + b)
-        cu, cv = p.currents.velocity(
-            np.concatenate([mid[:, 0], mid[:, 0] + 0.5 * STEP_M, mid[:, 0]]),
-            np.concatenate([mid[:, 1], mid[:, 1], mid[:, 1] + 0.5 * STEP_M]),
-        )
-        pick = np.array([0, 1, 2, 0, 1, 2, 0])  # which midpoint each of the 7 batches has
-        cu, cv = cu.reshape(3, k)[pick].ravel(), cv.reshape(3, k)[pick].ravel()
-        q = pieces(p.speed_mps, a_all, b_all, cu, cv)
-        grads: dict[str, tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = {}
-        for name in ("time_s", "sway", "surge", "pitch", "yaw", "ground", "disc"):
-            v = getattr(q, name).reshape(7, k)
-            d = v[1:] - v[0]
-            if name == "yaw":
-                d = _wrap(d)
-            d = d / STEP_M
-            grads[name] = (v[0], d[:3].T, d[3:].T)  # value, d/da (K, 3), d/db (K, 3)
-        kinds: dict[str, tuple[NDArray[np.float64], list[tuple[NDArray[np.float64], int]]]] = {}
+    def to_metres_batch(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.asarray(self.low + x.reshape(len(x), self.n, 3) * self.span, dtype=np.float64)
 
-        def piecewise(name: str, sign: float, offset: float, scale: float) -> None:
-            """``(sign * q + offset) / scale >= 0`` on every piece."""
-            v, ga, gb = grads[name]
-            kinds[name] = ((sign * v + offset) / scale, [(sign * ga / scale, 0), (sign * gb / scale, 1)])
-
-        def two_sided(name: str, low: float, high: float, margin: float) -> None:
-            """``low + margin <= q <= high - margin`` as ``1 - ((q - mid) / half)^2 >= 0``."""
-            v, ga, gb = grads[name]
-            mid, half = 0.5 * (low + high), max(0.5 * (high - low) - margin, 1e-9)
-            f = 2.0 * (v - mid) / half**2
-            kinds[name] = (1.0 - ((v - mid) / half) ** 2, [(-f[:, None] * ga, 0), (-f[:, None] * gb, 1)])
-
-        two_sided("sway", lim.v_min_mps, lim.v_max_mps, m.speed_mps)
-        piecewise("surge", -1.0, lim.u_max_mps - m.speed_mps, self.speed_scale)
-        two_sided("pitch", -lim.theta_max_rad, lim.theta_max_rad, m.pitch_rad)
-        piecewise("ground", 1.0, -0.02 * p.speed_mps, self.speed_scale)
-        piecewise("disc", 1.0, -0.01 * p.speed_mps**2, p.speed_mps**2)
-        # Yaw rate between pieces k and k + 1: wrap(yaw_k+1 - yaw_k) / tau, tau = (t_k + t_k+1) / 2.
-        if k >= 2:
-            yaw, ya, yb = grads["yaw"]
-            t, ta, tb = grads["time_s"]
-            tau = np.maximum(0.5 * (t[1:] + t[:-1]), 1e-6)
-            rate = _wrap(yaw[1:] - yaw[:-1]) / tau
-            g0 = (-ya[:-1] - rate[:, None] * 0.5 * ta[:-1]) / tau[:, None]
-            g1 = (ya[1:] - yb[:-1] - rate[:, None] * 0.5 * (tb[:-1] + ta[1:])) / tau[:, None]
-            g2 = (yb[1:] - rate[:, None] * 0.5 * tb[1:]) / tau[:, None]
-            bound = lim.yaw_rate_max_rps * (1.0 - m.yaw_rate_frac)
-            f = (-2.0 * rate / bound**2)[:, None]
-            kinds["yaw_rate"] = (1.0 - (rate / bound) ** 2, [(f * g0, 0), (f * g1, 1), (f * g2, 2)])
-        inner = pts[1:-1]
-        if len(p.obstacle_radii_m) and len(inner):
-            delta = inner[:, None, :] - p.obstacle_centers_m[None]
-            d = np.maximum(np.linalg.norm(delta, axis=2), 1e-9)
-            # Between two of these samples the curve can bow towards a centre by about
-            # step^2 / (8 r) (the sagitta of a circle of radius r): kept away by that too.
-            step = float(np.sqrt(np.einsum("kd,kd->k", b - a, b - a).max()))
-            sag = step * step / (8.0 * p.obstacle_radii_m)
-            gap = d - p.obstacle_radii_m - self.half_step - m.clearance_m - sag
-            near = np.argmin(gap / p.obstacle_radii_m, axis=1)
-            rows = np.arange(len(inner))
-            r = p.obstacle_radii_m[near]
-            kinds["obstacle"] = (gap[rows, near] / r, [(delta[rows, near] / (d[rows, near] * r)[:, None], 1)])
-        if self.land is not None and len(inner):
-            distance, gradient = self.land(inner)
-            kinds["land"] = (distance / 100.0, [(gradient / 100.0, 1)])
-        t, ta, tb = grads["time_s"]
-        per_sample = np.zeros((k + 1, 3))
-        per_sample[:-1] += ta
-        per_sample[1:] += tb
-        time_jac = ((self.basis.T @ per_sample) * self.span).ravel()
-        out = {"time": float(t.sum()), "time_jac": time_jac, "kinds": kinds}
-        self._cache = (key, out)
-        return out
-
-    def run(
-        self, inner_m: NDArray[np.float64], iterations: int, weights: tuple[float, ...] = PENALTY_WEIGHTS
-    ) -> NDArray[np.float64]:
-        """The polished inner control points ``(n, 3)`` from ``inner_m``: L-BFGS-B on
-        ``T / T0 + w * sum(min(g, 0)^2)`` (the constraints ``g >= 0`` of the module docstring,
-        normalised) for each of the growing weights ``w`` in turn, at most ``iterations``
-        iterations each. An exterior penalty: its small leftover violation of the tightened
-        limits is within the margins, so the path keeps the limits themselves."""
-        x = self.to_unit(inner_m)
-        t0 = max(self._evaluate(x)["time"], 1e-6)
-        self.evaluations = 0
-        for w in weights:
-
-            def fun(v: NDArray[np.float64], w: float = w) -> tuple[float, NDArray[np.float64]]:
-                self.evaluations += 1
-                e = self._evaluate(v)
-                value = e["time"] / t0
-                grad = np.zeros((self.samples, 3))  # d penalty / d sample point
-                for g, per_point in e["kinds"].values():
-                    broken = np.minimum(g, 0.0)
-                    value += w * float(broken @ broken)
-                    for gp, offset in per_point:
-                        grad[offset : offset + len(g)] += 2.0 * w * broken[:, None] * gp
-                chained = ((self.basis.T @ grad) * self.span).ravel()
-                return value, e["time_jac"] / t0 + chained
-
-            result = minimize(
-                fun,
-                x,
-                jac=True,
-                method="L-BFGS-B",
-                bounds=[(0.0, 1.0)] * len(x),
-                options={"maxiter": iterations},
-            )
-            found = np.asarray(result.x, dtype=np.float64)
-            if np.all(np.isfinite(found)):
-                x = np.clip(found, 0.0, 1.0)
-        return self.to_metres(x)
-
-
-def _land_distance(problem: PathProblem) -> Any:
-    """A signed distance to the land raster (m, positive off land), bilinear between cell
-    centres, and its gradient; less a cell and a half-diagonal, so a sample it keeps at 0 or more
-    stays out of the cells the cost counts as land."""
-    land, x0, y0 = problem.land_grid
-    cell = problem.cell_m
-    outside = distance_transform_edt(~land) * cell
-    inside = distance_transform_edt(land) * cell
-    signed = np.where(land, -inside, outside) - math.sqrt(0.5) * cell - 0.5 * cell
-    gy, gx = np.gradient(signed, cell)
-    rows, cols = land.shape
-
-    def at(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        fx = np.clip((points[:, 0] - x0) / cell - 0.5, 0.0, cols - 1.000001)
-        fy = np.clip((points[:, 1] - y0) / cell - 0.5, 0.0, rows - 1.000001)
-        c0, r0 = np.floor(fx).astype(int), np.floor(fy).astype(int)
-        c1, r1 = np.minimum(c0 + 1, cols - 1), np.minimum(r0 + 1, rows - 1)
-        tx, ty = fx - c0, fy - r0
-
-        def lerp(grid: NDArray[np.float64]) -> NDArray[np.float64]:
-            top = grid[r0, c0] * (1 - tx) + grid[r0, c1] * tx
-            bottom = grid[r1, c0] * (1 - tx) + grid[r1, c1] * tx
-            return np.asarray(top * (1 - ty) + bottom * ty, dtype=np.float64)
-
-        grad = np.stack([lerp(gx), lerp(gy), np.zeros(len(points))], axis=1)
-        return lerp(signed), grad
-
-    return at
-
-
-MEMORY = 8
-"""Correction pairs kept per start by :meth:`BatchPolisher.run` (L-BFGS)."""
-ARMIJO = 1e-4
-"""Sufficient decrease of :meth:`BatchPolisher.run`'s backtracking line search."""
-
-
-class BatchPolisher(Polisher):
-    """The polish of :class:`Polisher` for ``K`` starts at once (our addition): the penalty, its
-    gradient and the L-BFGS steps are numpy arrays over the starts, so ``K`` starts cost one
-    batch of piece evaluations per iteration instead of ``K`` scipy calls."""
-
+    # -- the penalty and its gradient ------------------------------------------------------
     def penalty(
-        self, x: NDArray[np.float64], w: float, t0: NDArray[np.float64]
+        self,
+        x: NDArray[np.float64],
+        w: float,
+        t0: NDArray[np.float64],
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Per start ``(K,)``: ``T / T0 + w sum(min(g, 0)^2)`` (the constraints ``g >= 0`` of the
-        module docstring, normalised as in :class:`Polisher`), its gradient ``(K, 3 n)`` over the
-        unit box and the time ``T`` (eq. 6-7 summed over the pieces)."""
+        module docstring, each normalised), its gradient ``(K, 3 n)`` over the unit box and the
+        time ``T`` (eq. 6-7 summed over the pieces)."""
         p, lim, m = self.problem, self.problem.limits, self.margins
         count = len(x)
         pts = self.basis @ self.to_metres_batch(x) + self.fixed  # (K, M, 3)
         k = pts.shape[1] - 1
         a, b = pts[:, :-1].reshape(-1, 3), pts[:, 1:].reshape(-1, 3)
-        eye = np.eye(3) * STEP_M
-        a_all = np.concatenate([a] + [a + e for e in eye] + [a] * 3)
-        b_all = np.concatenate([b] * 4 + [b + e for e in eye])
         mid = 0.5 * (a + b)
-        cu, cv = p.currents.velocity(
-            np.concatenate([mid[:, 0], mid[:, 0] + 0.5 * STEP_M, mid[:, 0]]),
-            np.concatenate([mid[:, 1], mid[:, 1], mid[:, 1] + 0.5 * STEP_M]),
-        )
-        pick = np.array([0, 1, 2, 0, 1, 2, 0])
-        size = count * k
-        cu, cv = cu.reshape(3, size)[pick].ravel(), cv.reshape(3, size)[pick].ravel()
-        q = pieces(p.speed_mps, a_all, b_all, cu, cv)
-        names = ("time_s", "sway", "surge", "pitch", "yaw", "ground", "disc")
-        v = np.stack([getattr(q, name) for name in names]).reshape(len(names), 7, count, k)
-        d = v[:, 1:] - v[:, :1]
-        d[4] = _wrap(d[4])
-        d = d.transpose(0, 2, 3, 1) / STEP_M  # (names, K, k, 6): d/da x, y, z, d/db x, y, z
-        grads = {name: (v[i, 0], d[i, ..., :3], d[i, ..., 3:]) for i, name in enumerate(names)}
-        t, ta, tb = grads["time_s"]
+        cu, cv, jac = p.currents.velocity_and_jacobian(mid[:, 0], mid[:, 1])  # eq. 5
+        q = pieces(p.speed_mps, a, b, cu, cv, jac)
+        v = q.value.reshape(7, count, k)
+        va, vb = q.d_a.reshape(7, count, k, 3), q.d_b.reshape(7, count, k, 3)
+        t, ta, tb = v[0], va[0], vb[0]
         time = t.sum(axis=1)
         value = time / t0
         grad = np.zeros_like(pts)  # d value / d sample point
         grad[:, :-1] += ta / t0[:, None, None]
         grad[:, 1:] += tb / t0[:, None, None]
+        # Sway, surge, pitch, ground speed, discriminant: g = c0 + c1 d + c2 d^2 (__init__).
+        rows = self.rows
+        dq = v[rows] - self.centre
+        g = self.c0 + (self.c1 + self.c2 * dq) * dq  # (5, K, k)
+        broken = np.minimum(g, 0.0)
+        if broken.any():
+            value = value + w * np.einsum("qkr,qkr->k", broken, broken)
+            f = 2.0 * w * broken * (self.c1 + 2.0 * self.c2 * dq)
+            grad[:, :-1] += np.einsum("qkr,qkrd->krd", f, va[rows])
+            grad[:, 1:] += np.einsum("qkr,qkrd->krd", f, vb[rows])
 
         def add(g: NDArray[np.float64], parts: list[tuple[NDArray[np.float64], int]]) -> None:
             nonlocal value
@@ -364,44 +274,39 @@ class BatchPolisher(Polisher):
             for gp, offset in parts:
                 grad[:, offset : offset + g.shape[1]] += 2.0 * w * broken[..., None] * gp
 
-        def piecewise(name: str, sign: float, offset: float, scale: float) -> None:
-            v, ga, gb = grads[name]
-            add((sign * v + offset) / scale, [(sign * ga / scale, 0), (sign * gb / scale, 1)])
-
-        def two_sided(name: str, low: float, high: float, margin: float) -> None:
-            v, ga, gb = grads[name]
-            centre, half = 0.5 * (low + high), max(0.5 * (high - low) - margin, 1e-9)
-            f = (2.0 * (v - centre) / half**2)[..., None]
-            add(1.0 - ((v - centre) / half) ** 2, [(-f * ga, 0), (-f * gb, 1)])
-
-        two_sided("sway", lim.v_min_mps, lim.v_max_mps, m.speed_mps)
-        piecewise("surge", -1.0, lim.u_max_mps - m.speed_mps, self.speed_scale)
-        two_sided("pitch", -lim.theta_max_rad, lim.theta_max_rad, m.pitch_rad)
-        piecewise("ground", 1.0, -0.02 * p.speed_mps, self.speed_scale)
-        piecewise("disc", 1.0, -0.01 * p.speed_mps**2, p.speed_mps**2)
+        # Yaw rate between pieces j and j + 1: wrap(yaw_j+1 - yaw_j) / tau, tau = (t_j + t_j+1) / 2.
         if k >= 2:
-            yaw, ya, yb = grads["yaw"]
+            yaw, ya, yb = v[4], va[4], vb[4]
             tau = np.maximum(0.5 * (t[:, 1:] + t[:, :-1]), 1e-6)
             rate = _wrap(yaw[:, 1:] - yaw[:, :-1]) / tau
-            r3, tau3 = rate[..., None], tau[..., None]
-            g0 = (-ya[:, :-1] - r3 * 0.5 * ta[:, :-1]) / tau3
-            g1 = (ya[:, 1:] - yb[:, :-1] - r3 * 0.5 * (tb[:, :-1] + ta[:, 1:])) / tau3
-            g2 = (yb[:, 1:] - r3 * 0.5 * tb[:, 1:]) / tau3
             bound = lim.yaw_rate_max_rps * (1.0 - m.yaw_rate_frac)
-            f = -2.0 * r3 / bound**2
-            add(1.0 - (rate / bound) ** 2, [(f * g0, 0), (f * g1, 1), (f * g2, 2)])
+            broken = np.minimum(1.0 - (rate / bound) ** 2, 0.0)
+            if broken.any():
+                value = value + w * np.einsum("kr,kr->k", broken, broken)
+                r3, tau3 = rate[..., None], tau[..., None]
+                g0 = (-ya[:, :-1] - r3 * 0.5 * ta[:, :-1]) / tau3
+                g1 = (ya[:, 1:] - yb[:, :-1] - r3 * 0.5 * (tb[:, :-1] + ta[:, 1:])) / tau3
+                g2 = (yb[:, 1:] - r3 * 0.5 * tb[:, 1:]) / tau3
+                f3 = (2.0 * w * broken * (-2.0 * rate / bound**2))[..., None]
+                grad[:, : k - 1] += f3 * g0
+                grad[:, 1:k] += f3 * g1
+                grad[:, 2 : k + 1] += f3 * g2
         inner = pts[:, 1:-1]
         if len(p.obstacle_radii_m) and inner.shape[1]:
             delta = inner[:, :, None, :] - p.obstacle_centers_m[None, None]  # (K, M-2, O, 3)
             d = np.maximum(np.sqrt(np.einsum("kmod,kmod->kmo", delta, delta)), 1e-9)
+            # Between two of these samples the curve can bow towards a centre by about
+            # step^2 / (8 r) (the sagitta of a circle of radius r): kept away by that too.
             steps = pts[:, 1:] - pts[:, :-1]
             step_sq = np.einsum("kmd,kmd->km", steps, steps).max(axis=1)  # (K,)
             sag = step_sq[:, None] / (8.0 * p.obstacle_radii_m)  # (K, O)
             gap = d - p.obstacle_radii_m - self.half_step - m.clearance_m - sag[:, None, :]
             near = np.argmin(gap / p.obstacle_radii_m, axis=2)  # (K, M-2)
-            kk, mm = np.indices(near.shape)
+            flat = np.arange(near.size) * len(p.obstacle_radii_m) + near.ravel()
             r = p.obstacle_radii_m[near]
-            g_near, d_near, delta_near = gap[kk, mm, near], d[kk, mm, near], delta[kk, mm, near]
+            g_near = gap.reshape(-1)[flat].reshape(near.shape)
+            d_near = d.reshape(-1)[flat].reshape(near.shape)
+            delta_near = delta.reshape(-1, 3)[flat].reshape(*near.shape, 3)
             add(g_near / r, [(delta_near / (d_near * r)[..., None], 1)])
         if self.land is not None and inner.shape[1]:
             distance, gradient = self.land(inner.reshape(-1, 3))
@@ -412,8 +317,21 @@ class BatchPolisher(Polisher):
         chained = (self.basis.T @ grad) * self.span  # (K, n, 3)
         return value, chained.reshape(count, -1), time
 
-    def to_metres_batch(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.asarray(self.low + x.reshape(len(x), self.n, 3) * self.span, dtype=np.float64)
+    def run(
+        self,
+        inner_m: NDArray[np.float64],
+        iterations: int,
+        weights: tuple[float, ...] = PENALTY_WEIGHTS,
+        evaluations: int = 0,
+    ) -> NDArray[np.float64]:
+        """The polished inner control points ``(n, 3)`` from ``inner_m``: L-BFGS-B on
+        ``T / T0 + w * sum(min(g, 0)^2)`` (the constraints ``g >= 0`` of the module docstring,
+        normalised) for each of the growing weights ``w`` in turn, at most ``iterations``
+        iterations (and ``evaluations``) each: :meth:`run_lockstep` with one start. An exterior
+        penalty: its small leftover violation of the tightened limits is within the margins, so
+        the path keeps the limits themselves."""
+        start = np.asarray(inner_m, dtype=float).reshape(1, self.n, 3)
+        return np.asarray(self.run_lockstep(start, iterations, weights, evaluations)[0], dtype=np.float64)
 
     def run_batch(
         self,
@@ -495,11 +413,14 @@ class BatchPolisher(Polisher):
         starts_m: NDArray[np.float64],
         iterations: int,
         weights: tuple[float, ...] = PENALTY_WEIGHTS,
+        evaluations: int = 0,
     ) -> NDArray[np.float64]:
-        """As :meth:`Polisher.run` for each start ``(K, n, 3)`` (the same L-BFGS-B, scipy's
-        reverse-communication core ``setulb`` with scipy's default settings), the ``K`` runs in
-        lock step: whenever some of them ask for the objective, all of those are evaluated in
-        one :meth:`penalty` batch."""
+        """The polished inner control points ``(K, n, 3)`` of the starts ``(K, n, 3)``: for each
+        growing weight ``w``, L-BFGS-B (scipy's reverse-communication core ``setulb`` with
+        scipy's default settings, as ``scipy.optimize.minimize``) on each start, at most
+        ``iterations`` iterations and (``evaluations > 0``) at most that many objective values,
+        when it goes back to its last iterate; the ``K`` runs in lock step: whenever some of them
+        ask for the objective, all of those are evaluated in one :meth:`penalty` batch."""
         x = np.clip((np.asarray(starts_m, float) - self.low) / self.span, 0.0, 1.0).reshape(len(starts_m), -1)
         count, dim = x.shape
         self.evaluations = 0
@@ -520,12 +441,17 @@ class BatchPolisher(Polisher):
                     "isave": np.zeros(44, dtype=np.int32),
                     "dsave": np.zeros(29),
                     "iterations": 0,
+                    "evaluations": 0,
                 }
                 for _ in range(count)
             ]
             running = list(range(count))
             while running:
-                want = [i for i in running if _advance(state[i], xs[i], f[i], g[i], bounds, iterations)]
+                want = [
+                    i
+                    for i in running
+                    if _advance(state[i], xs[i], f[i], g[i], bounds, iterations, evaluations)
+                ]
                 running = want
                 if want:
                     values, grads, _ = self.penalty(np.stack([xs[i] for i in want]), w, t0[want])
@@ -551,10 +477,15 @@ def _advance(
     g: NDArray[np.float64],
     bounds: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int32]],
     iterations: int,
+    evaluations: int = 0,
 ) -> bool:
     """One L-BFGS-B run (scipy's ``setulb``, reverse communication) on until it wants the
-    objective at ``x`` (true) or stops: converged, failed, or ``iterations`` iterations done."""
+    objective at ``x`` (true) or stops: converged, failed, ``iterations`` iterations done, or
+    (``evaluations > 0``) that many objective values asked for, when ``x`` is set back to the last
+    iterate."""
     low, high, nbd = bounds
+    if "accepted" not in st:
+        st["accepted"] = x.copy()
     while True:
         _lbfgsb.setulb(
             LBFGSB["memory"], x, low, high, nbd, f, g, LBFGSB["factr"], LBFGSB["pgtol"], st["wa"],
@@ -562,9 +493,44 @@ def _advance(
         )  # fmt: skip
         code = int(st["task"][0])
         if code == 3:  # wants f and g at x
+            st["evaluations"] += 1
+            if 0 < evaluations < st["evaluations"]:
+                x[:] = st["accepted"]
+                return False
             return True
         if code != 1:  # converged, or stopped
             return False
         st["iterations"] += 1  # a new iterate
+        st["accepted"] = x.copy()
         if st["iterations"] >= iterations:
             return False
+
+
+def _land_distance(problem: PathProblem) -> Any:
+    """A signed distance to the land raster (m, positive off land), bilinear between cell
+    centres, and its gradient; less a cell and a half-diagonal, so a sample it keeps at 0 or more
+    stays out of the cells the cost counts as land."""
+    land, x0, y0 = problem.land_grid
+    cell = problem.cell_m
+    outside = distance_transform_edt(~land) * cell
+    inside = distance_transform_edt(land) * cell
+    signed = np.where(land, -inside, outside) - math.sqrt(0.5) * cell - 0.5 * cell
+    gy, gx = np.gradient(signed, cell)
+    rows, cols = land.shape
+
+    def at(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        fx = np.clip((points[:, 0] - x0) / cell - 0.5, 0.0, cols - 1.000001)
+        fy = np.clip((points[:, 1] - y0) / cell - 0.5, 0.0, rows - 1.000001)
+        c0, r0 = np.floor(fx).astype(int), np.floor(fy).astype(int)
+        c1, r1 = np.minimum(c0 + 1, cols - 1), np.minimum(r0 + 1, rows - 1)
+        tx, ty = fx - c0, fy - r0
+
+        def lerp(grid: NDArray[np.float64]) -> NDArray[np.float64]:
+            top = grid[r0, c0] * (1 - tx) + grid[r0, c1] * tx
+            bottom = grid[r1, c0] * (1 - tx) + grid[r1, c1] * tx
+            return np.asarray(top * (1 - ty) + bottom * ty, dtype=np.float64)
+
+        grad = np.stack([lerp(gx), lerp(gy), np.zeros(len(points))], axis=1)
+        return lerp(signed), grad
+
+    return at

@@ -18,7 +18,7 @@ from auv_mission.services.path_planner.cost import PathEvaluator
 from auv_mission.services.path_planner.grid import corridor_paths
 from auv_mission.services.path_planner.limits import check
 from auv_mission.services.path_planner.planner import MAX_SPACING_M, _distinct, fine_samples, plan_path
-from auv_mission.services.path_planner.polish import BatchPolisher
+from auv_mission.services.path_planner.polish import Polisher, pieces
 
 BASE: dict[str, Any] = {
     "start": [200.0, 200.0, 10.0],
@@ -67,7 +67,7 @@ def test_corridor_paths_pass_an_obstacle_on_both_sides() -> None:
 
 def test_the_batched_penalty_is_the_one_start_penalty_with_its_gradient() -> None:
     problem = problem_with_obstacle()
-    polisher = BatchPolisher(problem, 9, 60, MAX_SPACING_M)
+    polisher = Polisher(problem, 9, 60, MAX_SPACING_M)
     starts = np.stack([fit_inner(p, 9) for p in corridor_paths(problem, 50.0, 2)])
     x = np.stack([polisher.to_unit(s) for s in starts])
     t0 = np.array([1500.0, 1600.0])
@@ -86,7 +86,7 @@ def test_the_batched_penalty_is_the_one_start_penalty_with_its_gradient() -> Non
 
 def test_lockstep_polishes_each_start_as_if_alone() -> None:
     problem = problem_with_obstacle()
-    polisher = BatchPolisher(problem, 9, 60, MAX_SPACING_M)
+    polisher = Polisher(problem, 9, 60, MAX_SPACING_M)
     starts = np.stack([fit_inner(p, 9) for p in corridor_paths(problem, 50.0, 2)])
     together = polisher.run_lockstep(starts, 15)
     for k in range(len(starts)):
@@ -96,7 +96,7 @@ def test_lockstep_polishes_each_start_as_if_alone() -> None:
 
 def test_the_polish_keeps_the_limits_from_grid_starts() -> None:
     problem = problem_with_obstacle()
-    polisher = BatchPolisher(problem, 9, 100, MAX_SPACING_M)
+    polisher = Polisher(problem, 9, 100, MAX_SPACING_M)
     starts = np.stack([fit_inner(p, 9) for p in corridor_paths(problem, 50.0, 2)])
     evaluator = PathEvaluator(problem)
     for method in (polisher.run_lockstep, polisher.run_batch):
@@ -131,3 +131,59 @@ def test_each_setting_gives_an_honest_plan(settings: dict[str, Any]) -> None:
     judged = check(result.points, PathEvaluator(problem))
     assert judged.feasible == result.feasible
     assert result.safe
+
+
+def test_the_current_and_its_jacobian_in_one_pass() -> None:
+    """eq. 5 and its closed-form derivatives: the same current as ``velocity``, the derivatives
+    as central differences, divergence-free, finite at a vortex centre."""
+    problem = problem_with_obstacle()
+    rng = np.random.default_rng(5)
+    field = replace(
+        problem.currents,
+        centers_m=rng.uniform(0.0, 3500.0, (12, 2)),
+        radii_m=rng.uniform(150.0, 500.0, 12),
+        strengths_m2ps=rng.uniform(-3000.0, 3000.0, 12),
+    )
+    x, y = rng.uniform(0.0, 3500.0, 500), rng.uniform(0.0, 3500.0, 500)
+    x[0], y[0] = field.centers_m[0]
+    x[1], y[1] = field.centers_m[1] + 1e-3
+    u, v, jac = field.velocity_and_jacobian(x, y)
+    u0, v0 = field.velocity(x, y)
+    np.testing.assert_allclose(u, u0, atol=1e-14)
+    np.testing.assert_allclose(v, v0, atol=1e-14)
+    assert np.all(np.isfinite(jac))
+    h = 1e-3
+    dx = (np.array(field.velocity(x + h, y)) - np.array(field.velocity(x - h, y))) / (2 * h)
+    dy = (np.array(field.velocity(x, y + h)) - np.array(field.velocity(x, y - h))) / (2 * h)
+    scale = np.abs(jac).max()
+    np.testing.assert_allclose(jac[:, 0], dx, atol=1e-6 * scale)
+    np.testing.assert_allclose(jac[:, 1], dy, atol=1e-6 * scale)
+    np.testing.assert_allclose(jac[0, 0] + jac[1, 1], 0.0, atol=1e-12 * scale)
+
+
+def test_the_piece_derivatives_are_exact() -> None:
+    """The forward-mode derivatives of eq. 6-11 per piece against central differences."""
+    problem = problem_with_obstacle()
+    rng = np.random.default_rng(2)
+    a = rng.uniform([1000.0, 1000.0, 0.0], [2000.0, 2000.0, 100.0], (40, 3))
+    b = a + rng.normal(0.0, 30.0, (40, 3)) * np.array([1.0, 1.0, 0.2])
+    field, speed = problem.currents, problem.speed_mps
+
+    def at(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        mid = 0.5 * (a + b)
+        u, v, jac = field.velocity_and_jacobian(mid[:, 0], mid[:, 1])
+        return pieces(speed, a, b, u, v, jac).value
+
+    mid = 0.5 * (a + b)
+    q = pieces(speed, a, b, *field.velocity_and_jacobian(mid[:, 0], mid[:, 1]))
+    h = 1e-4
+    for axis in range(3):
+        e = np.zeros(3)
+        e[axis] = h
+        for end, exact in ((0, q.d_a), (1, q.d_b)):
+            up = at(a + e, b) if end == 0 else at(a, b + e)
+            down = at(a - e, b) if end == 0 else at(a, b - e)
+            numeric = (up - down) / (2 * h)
+            numeric[4] = ((up[4] - down[4] + np.pi) % (2 * np.pi) - np.pi) / (2 * h)  # yaw wraps
+            scale = np.abs(numeric).max(axis=1, keepdims=True) + 1e-12
+            np.testing.assert_allclose(exact[..., axis] / scale, numeric / scale, atol=1e-5)
