@@ -76,11 +76,13 @@ def run_mission(
     show_progress: bool = True,
     figure: bool = True,
     commands: dict[str, list[str]] | None = None,
+    replicas: dict[str, int] | None = None,
 ) -> dict[str, Any]:
     """Fly one mission (module docstring); returns the summary written to ``summary.json``.
 
-    ``commands``: processes to run in some services' place (:attr:`Supervisor.commands`), only
-    when this call starts the supervisor itself.
+    ``commands``: processes to run in some services' place (:attr:`Supervisor.commands`), and
+    ``replicas``: how many processes serve a service (:attr:`Supervisor.replicas`), only when this
+    call starts the supervisor itself.
     """
     scenario = load_scenario(scenario_file, seed)  # bad input stops here, before anything starts
     text = scenario_file.read_text() if scenario_file is not None else ""
@@ -88,7 +90,7 @@ def run_mission(
     recorder_args = ["--out", str(out / "mission.mcap"), "--mission", mission, "--seed", str(scenario.seed)]
     if scenario_file is not None:
         recorder_args += ["--scenario", str(scenario_file)]
-    own = _own_supervisor(endpoint, out, recorder_args, commands or {})  # refusals before any change
+    own = _own_supervisor(endpoint, out, recorder_args, commands or {}, replicas or {})  # refusals first
     _fresh(out)
     started = time.perf_counter()
     extra: Child | None = None
@@ -133,7 +135,11 @@ def run_mission(
 
 
 def _own_supervisor(
-    endpoint: str, out: Path, recorder_args: list[str], commands: dict[str, list[str]]
+    endpoint: str,
+    out: Path,
+    recorder_args: list[str],
+    commands: dict[str, list[str]],
+    replicas: dict[str, int],
 ) -> Supervisor | None:
     """The supervisor this run starts (with the recorder), or ``None`` to use the services that
     ``up`` (or a deployment's router) serves at ``endpoint``; refused while another ``run``'s
@@ -146,9 +152,18 @@ def _own_supervisor(
         raise InputError("--endpoint", endpoint, problem)
     if state is None and not endpoint_reachable(endpoint):
         logs = out / "logs"
-        return Supervisor(endpoint, log_dir=logs, recorder_args=recorder_args, commands=commands, kind="run")
+        return Supervisor(
+            endpoint,
+            log_dir=logs,
+            recorder_args=recorder_args,
+            commands=commands,
+            replicas=replicas,
+            kind="run",
+        )
     if commands:
         raise InputError("--replace", sorted(commands)[0], f"a supervisor already serves {endpoint}")
+    if replicas:
+        raise InputError("--replicas", sorted(replicas)[0], f"a supervisor already serves {endpoint}")
     return None
 
 

@@ -32,6 +32,8 @@ from auv_mission.common.bus import SERVICES, Bus, BusOptions
 from auv_mission.common.validation import InputError
 
 GRACE_S = 5.0
+STATEFUL = ("world", "vehicle")
+"""Services that hold state: one process each on a bus (they refuse a second)."""
 THREAD_DEFAULTS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 """Each child's numeric libraries run on one thread unless the environment says otherwise: a
 service answers one request at a time and scales by processes (replicas), and idle BLAS threads
@@ -118,6 +120,7 @@ class Backoff:
 @dataclass
 class Child:
     name: str
+    """The service's name, with ``.N`` after it for its N-th replica (N >= 2)."""
     command: list[str]
     log: Path
     process: subprocess.Popen[bytes] | None = None
@@ -191,6 +194,9 @@ class Supervisor:
     commands: dict[str, list[str]] = field(default_factory=dict)
     """A command to run in a service's place (any process that answers its keys and announces
     itself under its name); ``{endpoint}`` in an argument is replaced by the router's endpoint."""
+    replicas: dict[str, int] = field(default_factory=dict)
+    """How many processes serve a service (default 1): they share its queries (each answered by
+    one of them, the least loaded: :mod:`auv_mission.common.replicas`)."""
     on_restart: Callable[[str, int, float], None] = lambda name, code, delay_s: None
     """Called with the child's name, its exit code and the delay before it starts again."""
     kind: str = ""
@@ -208,6 +214,7 @@ class Supervisor:
         unknown = sorted(set(self.commands) - set(self.services))
         if unknown:
             raise InputError("--replace", unknown[0], f"is not a service ({', '.join(self.services)})")
+        check_replicas(self.replicas, self.services)
         self.bus = Bus(BusOptions(mode="router", connect=(), listen=(self.endpoint,)))
         log_dir = self.log_dir if self.log_dir is not None else default_log_dir(self.endpoint)
         names = list(self.services)
@@ -219,9 +226,11 @@ class Supervisor:
             else:
                 extra = (self.recorder_args or []) if name == "recorder" else []
                 command = serve_command(name, self.endpoint, extra)
-            child = Child(name, command, log_dir / f"{name}.log")
-            child.start()
-            self.children.append(child)
+            for n in range(1, self.replicas.get(name, 1) + 1):
+                child_name = name if n == 1 else f"{name}.{n}"
+                child = Child(child_name, command, log_dir / f"{child_name}.log")
+                child.start()
+                self.children.append(child)
         self._write_state()
         self._watcher = threading.Thread(target=self._watch, name="supervisor-watch")
         self._watcher.start()
@@ -248,10 +257,15 @@ class Supervisor:
         return sorted(self.bus.alive()) if self.bus is not None else []
 
     def wait_ready(self, timeout_s: float = 60.0) -> None:
-        """Block until every child announced itself; raises ``TimeoutError`` naming the missing ones."""
+        """Block until every child announced itself (each replica); raises ``TimeoutError`` naming
+        the missing ones."""
         if self.bus is None:
             raise RuntimeError("the supervisor is not started")
-        self.bus.wait_for({c.name for c in self.children}, timeout_s)
+        wanted: dict[str, int] = {}
+        for c in self.children:
+            service = c.name.partition(".")[0]
+            wanted[service] = wanted.get(service, 0) + 1
+        self.bus.wait_for(wanted, timeout_s)
         self.ready = True
         self._write_state()
 
@@ -289,6 +303,30 @@ class Supervisor:
                 for c in self.children
             },
         }
+
+
+def check_replicas(replicas: dict[str, int], services: tuple[str, ...] = SERVICES) -> None:
+    """:class:`InputError` for a replica count of an unknown or stateful service, or below 1."""
+    for name, count in replicas.items():
+        if name not in services:
+            raise InputError("--replicas", name, f"is not a service ({', '.join(services)})")
+        if count < 1:
+            raise InputError("--replicas", f"{name}={count}", "must be at least 1")
+        if name in STATEFUL and count > 1:
+            raise InputError("--replicas", f"{name}={count}", f"{name} holds state: one process only")
+
+
+def parse_replicas(values: list[str] | None) -> dict[str, int]:
+    """``--replicas NAME=N`` options (repeatable, or comma-separated) as ``{name: N}``."""
+    out: dict[str, int] = {}
+    for value in values or []:
+        for item in value.split(","):
+            name, sep, count = item.partition("=")
+            if not sep or not count.strip().isdigit():
+                raise InputError("--replicas", item, "must be NAME=N, e.g. path_planner=2")
+            out[name.strip()] = int(count)
+    check_replicas(out)
+    return out
 
 
 def read_state(endpoint: str) -> tuple[dict[str, Any] | None, bool]:

@@ -25,8 +25,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib.metadata
 import json
 import os
+import queue
+import socket
 import sys
 import threading
 import time
@@ -42,11 +45,14 @@ from auv_mission.common.messages import (
     Body,
     Message,
     MessageError,
+    ServiceLoad,
+    ServiceStatus,
     decode,
     encode,
     error_reply,
     message,
 )
+from auv_mission.common.replicas import Balancer, instance_name, own_key, shared_key
 from auv_mission.common.validation import InputError
 
 PREFIX = "auv"
@@ -87,6 +93,16 @@ def key(vehicle: str, service: str, topic: str) -> str:
 def alive_key(service: str, instance: str = "*") -> str:
     """The liveliness token of a running service process."""
     return f"{PREFIX}/@alive/{service}/{instance}"
+
+
+def load_key(service: str, instance: str = "*") -> str:
+    """Where a service instance puts its load (:class:`ServiceLoad`, :mod:`replicas`)."""
+    return f"{PREFIX}/@load/{service}/{instance}"
+
+
+def status_key(service: str = "*", instance: str = "*") -> str:
+    """Where a service instance answers what it is and how it fares (:class:`ServiceStatus`)."""
+    return f"{PREFIX}/@status/{service}/{instance}"
 
 
 class BusError(RuntimeError):
@@ -157,6 +173,64 @@ DRAIN_S = 10.0
 
 
 @dataclass
+class ServiceStats:
+    """What a service instance has served (its :class:`ServiceStatus`)."""
+
+    service: str
+    instance: str
+    config: dict[str, Any]
+    started: float = field(default_factory=time.monotonic)
+    requests: int = 0
+    errors: int = 0
+    cpu_s: float = 0.0
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def count(self, answer: Message, cpu_s: float) -> None:
+        with self.lock:
+            self.requests += 1
+            self.errors += answer.type == "error"
+            self.cpu_s += cpu_s
+
+    def status(self, in_flight: int) -> ServiceStatus:
+        with self.lock:
+            return ServiceStatus(
+                service=self.service,
+                instance=self.instance,
+                version=importlib.metadata.version("auv-mission"),
+                host=socket.gethostname(),
+                pid=os.getpid(),
+                uptime_s=time.monotonic() - self.started,
+                requests=self.requests,
+                errors=self.errors,
+                in_flight=in_flight,
+                cpu_s_mean=self.cpu_s / self.requests if self.requests else 0.0,
+                config=self.config,
+            )
+
+
+class Serving:
+    """The queryables of one key (the shared key and, given an instance, its own) and the thread
+    that answers what they receive, in order: leaving it undeclares them; the thread answers what
+    was queued, then ends."""
+
+    def __init__(self, queryables: list[Any], work: queue.SimpleQueue[Any]) -> None:
+        self.queryables, self.work = queryables, work
+
+    def __enter__(self) -> Serving:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.undeclare()
+
+    def undeclare(self) -> None:
+        for queryable in self.queryables:
+            with contextlib.suppress(Exception):  # the session may be closing already
+                queryable.undeclare()
+        self.queryables = []
+        self.work.put(None)
+
+
+@dataclass
 class Bus:
     """A Zenoh session with the project's conventions (module docstring); close it with ``with``."""
 
@@ -166,6 +240,12 @@ class Bus:
     _lock: threading.Lock = field(default_factory=threading.Lock)
     _in_flight: int = 0
     _idle: threading.Condition = field(default_factory=threading.Condition)
+    _stats: ServiceStats | None = None
+    """The service this session serves (:meth:`declared`), if any."""
+    _balancer: Balancer = field(default_factory=Balancer)
+    _watchers: list[Any] = field(default_factory=list)
+    _watch_lock: threading.Lock = field(default_factory=threading.Lock)
+    """The liveliness and load subscribers behind :attr:`_balancer` (declared at the first query)."""
 
     def __post_init__(self) -> None:
         if self.session is None:
@@ -181,7 +261,8 @@ class Bus:
         """Undeclare the publishers and close the session (idempotent)."""
         with self._lock:
             publishers, self._publishers = list(self._publishers.values()), {}
-        for publisher in publishers:
+            watchers, self._watchers = self._watchers, []
+        for publisher in [*publishers, *watchers]:
             with contextlib.suppress(Exception):  # the session may be closing already
                 publisher.undeclare()
         if self.session is not None and not self.session.is_closed():
@@ -189,10 +270,17 @@ class Bus:
 
     @contextlib.contextmanager
     def declared(
-        self, service: str, handlers: Handlers, drain_s: float = DRAIN_S, exclusive: bool = False
+        self,
+        service: str,
+        handlers: Handlers,
+        drain_s: float = DRAIN_S,
+        exclusive: bool = False,
+        config: dict[str, Any] | None = None,
     ) -> Iterator[None]:
         """A service's active phase (module docstring): ``auv/*/<service>/<topic>`` served by each
-        handler and the service announced; undeclared and drained on exit.
+        handler, on the shared key and on this instance's own (:mod:`replicas`), its load put
+        whenever it changes, its status answered, and the service announced; undeclared and
+        drained on exit. ``config``: what the status shows of its configuration.
 
         ``exclusive``: a service that holds state (the world, the vehicle) refuses to start, with a
         :class:`BusError` naming the other, while another process of it is announced on the bus:
@@ -200,10 +288,14 @@ class Bus:
         """
         if exclusive and (others := sorted(n for n in self.instances() if n.partition("/")[0] == service)):
             raise BusError(f"{service}: another process serves this bus already ({', '.join(others)})")
+        instance = instance_name(service)
+        shown = {"bus": {"mode": self.options.mode, "connect": list(self.options.connect)}, **(config or {})}
+        self._stats = ServiceStats(service, instance, shown)
         with contextlib.ExitStack() as active:
             for topic, (handler, expect) in handlers.items():
-                active.enter_context(self.serve(key("*", service, topic), handler, expect))
-            active.enter_context(self.announce(service))
+                active.enter_context(self.serve(key("*", service, topic), handler, expect, instance))
+            active.enter_context(self.session.declare_queryable(status_key(service, instance), self._status))
+            active.enter_context(self.announce(service, instance))
             yield
         if not self.drain(drain_s):
             print(f"{service}: answers still under way after {drain_s:g} s; closing", file=sys.stderr)
@@ -253,10 +345,10 @@ class Bus:
 
         return self.session.declare_subscriber(key_expr, on_sample)
 
-    def announce(self, service: str) -> Any:
+    def announce(self, service: str, instance: str | None = None) -> Any:
         """Declare this process alive: a liveliness token the supervisor watches, returned (a
         context manager: leaving it undeclares the token)."""
-        return self.session.liveliness().declare_token(alive_key(service, f"{service}-{os.getpid()}"))
+        return self.session.liveliness().declare_token(alive_key(service, instance or instance_name(service)))
 
     def alive(self, timeout_s: float = 1.0) -> set[str]:
         """The services (and the recorder) that have a live process: their liveliness tokens."""
@@ -267,39 +359,102 @@ class Bus:
         replies = self.session.liveliness().get(alive_key("*"), timeout=timeout_s)
         return {"/".join(str(r.ok.key_expr).split("/")[2:4]) for r in replies if r.ok is not None}
 
-    def wait_for(self, names: set[str], timeout_s: float = 60.0) -> None:
-        """Block until each of ``names`` is alive; ``TimeoutError`` names the missing ones."""
+    def statuses(self, timeout_s: float = 2.0) -> list[ServiceStatus]:
+        """Every live service instance's status (:class:`ServiceStatus`), by service and instance;
+        an instance that answers nothing decodable is left out."""
+        out = []
+        replies = self.session.get(
+            status_key(),
+            target=zenoh.QueryTarget.ALL,
+            consolidation=zenoh.ConsolidationMode.NONE,
+            timeout=timeout_s,
+        )
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            with contextlib.suppress(MessageError):
+                out.append(decode(reply.ok.payload.to_bytes(), (ServiceStatus.TYPE,)).of(ServiceStatus))
+        return sorted(out, key=lambda s: (s.service, s.instance))
+
+    def wait_for(self, names: set[str] | dict[str, int], timeout_s: float = 60.0) -> None:
+        """Block until each of ``names`` is alive (a dict: with at least that many instances);
+        ``TimeoutError`` names the missing ones."""
+        wanted = names if isinstance(names, dict) else dict.fromkeys(names, 1)
         deadline = time.monotonic() + timeout_s
-        while missing := names - self.alive():
+        while True:
+            counts: dict[str, int] = {}
+            for name in self.instances():
+                service = name.partition("/")[0]
+                counts[service] = counts.get(service, 0) + 1
+            missing = sorted(n for n, k in wanted.items() if counts.get(n, 0) < k)
+            if not missing:
+                return
             if time.monotonic() > deadline:
-                raise TimeoutError(f"services not up after {timeout_s:g} s: {', '.join(sorted(missing))}")
+                raise TimeoutError(f"services not up after {timeout_s:g} s: {', '.join(missing)}")
             time.sleep(0.1)
 
-    def serve(self, key_expr: str, handler: Handler, expect: tuple[str, ...] = ()) -> Any:
-        """Answer queries on ``key_expr`` with ``handler`` (module docstring); returns the
-        queryable (a context manager: leaving it undeclares it)."""
+    def serve(
+        self, key_expr: str, handler: Handler, expect: tuple[str, ...] = (), instance: str | None = None
+    ) -> Serving:
+        """Answer queries on ``key_expr`` (and, given ``instance``, on its own key) with
+        ``handler`` (module docstring), one after another in the order they came; returns the
+        :class:`Serving` (a context manager: leaving it undeclares the queryables)."""
+        work: queue.SimpleQueue[Any] = queue.SimpleQueue()
 
         def on_query(query: zenoh.Query) -> None:
             with self._idle:
                 self._in_flight += 1
-            try:
-                self._answer_query(query, handler, expect)
-            finally:
-                with self._idle:
-                    self._in_flight -= 1
-                    self._idle.notify_all()
+            self._put_load()
+            work.put(query)
 
-        return self.session.declare_queryable(key_expr, on_query)
+        def answer_in_turn() -> None:
+            while (query := work.get()) is not None:
+                try:
+                    self._answer_query(query, handler, expect)
+                finally:
+                    with contextlib.suppress(Exception):
+                        query.drop()  # the query is final: its client stops waiting
+                    with self._idle:
+                        self._in_flight -= 1
+                        self._idle.notify_all()
+                    self._put_load()
+
+        threading.Thread(target=answer_in_turn, name=f"serve {key_expr}", daemon=True).start()
+        keys = [key_expr] if instance is None else [key_expr, own_key(key_expr, instance)]
+        return Serving([self.session.declare_queryable(k, on_query) for k in keys], work)
+
+    def _put_load(self) -> None:
+        if self._stats is None:
+            return
+        with self._idle:
+            requests = self._in_flight
+        try:
+            where = load_key(self._stats.service, self._stats.instance)
+            self.publish(where, message(ServiceLoad(requests=requests)))
+        except Exception:
+            traceback.print_exc(file=sys.stderr)
+
+    def _status(self, query: zenoh.Query) -> None:
+        if self._stats is None:
+            return
+        with self._idle:
+            in_flight = self._in_flight
+        with contextlib.suppress(Exception):
+            query.reply(query.key_expr, encode(message(self._stats.status(in_flight))))
 
     def _answer_query(self, query: zenoh.Query, handler: Handler, expect: tuple[str, ...]) -> None:
         """Answer one query; each step's failure is logged and the next still runs."""
         request = query.payload.to_bytes() if query.payload is not None else b""
-        concrete = str(query.key_expr)
+        concrete = shared_key(str(query.key_expr))  # where the recorder sees it
         try:
             self.publish_bytes(f"{concrete}/request", request)
         except Exception:
             traceback.print_exc(file=sys.stderr)
-        payload = encode(self.answer(request, handler, expect, concrete))
+        cpu_started = time.thread_time()
+        answer = self.answer(request, handler, expect, concrete)
+        if self._stats is not None:
+            self._stats.count(answer, time.thread_time() - cpu_started)
+        payload = encode(answer)
         try:
             query.reply(query.key_expr, payload)
         except Exception:
@@ -332,29 +487,75 @@ class Bus:
     ) -> Message:
         """Send ``message`` to ``key_expr`` and return the decoded reply (module docstring).
 
-        ``timeout_s`` is the one deadline of the whole query. While nobody answers (no service
-        declared yet, or one being restarted: Zenoh then returns at once with no reply) the request
-        is sent again after a pause that grows from 0.1 s to 1 s; each attempt waits only for
-        what is left of the deadline. :class:`BusError` when it passes without an answer.
+        ``timeout_s`` is the one deadline of the whole query. A service's query goes to one of
+        its live instances, the least loaded (:mod:`replicas`); one that gives no answer before
+        the deadline (it died mid-request) is passed over and the query goes to the next at once.
+        While nobody answers (no service declared yet, or one being restarted: Zenoh then returns
+        at once with no reply) the request is sent again after a pause that grows from 0.1 s to
+        1 s; each attempt waits only for what is left of the deadline. :class:`BusError` when it
+        passes without an answer.
         """
         payload = encode(message)
         deadline = time.monotonic() + timeout_s
+        parts = key_expr.split("/")
+        service = parts[2] if len(parts) == 4 and parts[0] == PREFIX and parts[2] in SERVICES else None
+        if service is not None:
+            self._watch()
         last, attempts, pause = "no service answered", 0, RETRY_PAUSE_S
         while (left := deadline - time.monotonic()) > 0.0:
             attempts += 1
-            for reply in self.session.get(key_expr, payload=payload, timeout=left):
-                if reply.ok is None:
-                    last = f"error reply: {reply.err.payload.to_string()}"
-                    continue
-                answer = decode(reply.ok.payload.to_bytes())
-                if answer.type == "error":
-                    raise RemoteError(key_expr, answer.body)
-                if expect and answer.type not in expect:
-                    raise BusError(f"{key_expr}: expected {' or '.join(expect)}, got {answer.type}")
-                return answer
+            instance = self._balancer.choose(service) if service is not None else None
+            answered = False
+            try:
+                target = own_key(key_expr, instance) if instance is not None else key_expr
+                for reply in self.session.get(target, payload=payload, timeout=left):
+                    if reply.ok is None:
+                        last = f"error reply: {reply.err.payload.to_string()}"
+                        continue
+                    answered = True
+                    answer = decode(reply.ok.payload.to_bytes())
+                    if answer.type == "error":
+                        raise RemoteError(key_expr, answer.body)
+                    if expect and answer.type not in expect:
+                        raise BusError(f"{key_expr}: expected {' or '.join(expect)}, got {answer.type}")
+                    return answer
+            finally:
+                if instance is not None:
+                    timed_out = time.monotonic() >= deadline - 1e-3
+                    self._balancer.done(instance, answered or timed_out)
+            if instance is not None:
+                last = f"{instance} gave no answer"
+                continue  # passed over: the next instance, or the shared key, at once
             time.sleep(max(min(pause, deadline - time.monotonic()), 0.0))
             pause = min(2.0 * pause, MAX_RETRY_PAUSE_S)
         raise BusError(f"{key_expr}: {last} within {timeout_s:g} s ({attempts} attempts)")
+
+    def _watch(self) -> None:
+        """Follow the services' instances and loads for :attr:`_balancer` (once per session):
+        the live instances asked once, then kept up to date by liveliness and load samples."""
+        with self._watch_lock:  # the first query seeds it; those beside it wait for that
+            if self._watchers:
+                return
+
+            def on_alive(sample: zenoh.Sample) -> None:
+                parts = str(sample.key_expr).split("/")
+                if len(parts) == 4:
+                    self._balancer.alive(parts[2], parts[3], sample.kind == zenoh.SampleKind.PUT)
+
+            def on_load(sample: zenoh.Sample) -> None:
+                with contextlib.suppress(Exception):  # a bad sample is no load
+                    load = decode(sample.payload.to_bytes(), (ServiceLoad.TYPE,)).of(ServiceLoad)
+                    self._balancer.loaded(str(sample.key_expr).split("/")[3], load.requests)
+
+            watchers = [
+                self.session.liveliness().declare_subscriber(alive_key("*"), on_alive),
+                self.session.declare_subscriber(load_key("*"), on_load),
+            ]
+            for name in self.instances():
+                service, _, instance = name.partition("/")
+                self._balancer.alive(service, instance, True)
+            with self._lock:
+                self._watchers = watchers
 
     def ask(
         self,

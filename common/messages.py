@@ -332,6 +332,39 @@ class MissionSummary(Body):
     summary: dict[str, Any]
 
 
+class ServiceLoad(Body):
+    """How many requests a service instance holds, queued and under way (put on
+    ``auv/@load/<service>/<instance>`` whenever it changes; :mod:`auv_mission.common.replicas`)."""
+
+    TYPE = "service.load"
+    VERSION = 1
+    requests: Annotated[int, msgspec.Meta(ge=0)]
+
+
+class ServiceStatus(Body):
+    """One service instance (``auv/@status/<service>/<instance>``; ``auv-mission status``): what
+    it is, since when it runs, what it has served, and its configuration (its bus options and,
+    for a planner, its default settings)."""
+
+    TYPE = "service.status"
+    VERSION = 1
+    service: str
+    instance: str
+    version: str
+    host: str
+    pid: int
+    uptime_s: float
+    requests: int
+    """Requests answered (error replies included)."""
+    errors: int
+    """Of them, answered with an ``error`` reply."""
+    in_flight: int
+    """Held now: queued and under way."""
+    cpu_s_mean: float
+    """Mean CPU time per answered request (the answering thread's, seconds)."""
+    config: dict[str, Any]
+
+
 B = TypeVar("B", bound=Body)
 
 TYPES: dict[str, type[Body]] = {
@@ -356,6 +389,8 @@ TYPES: dict[str, type[Body]] = {
         VehicleState,
         MissionEvent,
         MissionSummary,
+        ServiceLoad,
+        ServiceStatus,
     )
 }
 """Every message type by name."""

@@ -9,7 +9,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from auv_mission.commands.options import PROG, replace_option, replacements, scenario_options, sigterm_unwinds
+from auv_mission.commands.options import (
+    PROG,
+    replace_option,
+    replacements,
+    replicas_option,
+    scenario_options,
+    sigterm_unwinds,
+)
 from auv_mission.common.bus import DEFAULT_ROUTER, SERVICES, add_bus_arguments
 from auv_mission.common.validation import InputError
 
@@ -22,6 +29,7 @@ def register(commands: Any) -> None:
     run.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"the router (default {DEFAULT_ROUTER})")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     replace_option(run)
+    replicas_option(run)
     run.set_defaults(func=cmd_run)
 
     up = commands.add_parser("up", help="start the supervisor: router and the four services")
@@ -32,6 +40,7 @@ def register(commands: Any) -> None:
         help="each service's output goes to LOG_DIR/<name>.log (default: under $XDG_STATE_HOME/auv-mission)",
     )
     replace_option(up)
+    replicas_option(up)
     up.add_argument(
         "--detach", action="store_true", help="run in the background (stop with auv-mission down)"
     )
@@ -53,6 +62,7 @@ def register(commands: Any) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from auv_mission.run import run_mission
+    from auv_mission.supervisor import parse_replicas
 
     if args.seed is not None and args.seed < 0:
         raise InputError("--seed", args.seed, "must be >= 0")
@@ -64,6 +74,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             args.endpoint,
             show_progress=not args.quiet,
             commands=replacements(args.replace),
+            replicas=parse_replicas(args.replicas),
         )
     calls = summary.get("planner_calls", [])
     print(
@@ -92,12 +103,14 @@ def cmd_up(args: argparse.Namespace) -> int:
         Supervisor,
         default_log_dir,
         endpoint_reachable,
+        parse_replicas,
         pid_file,
         read_pid_file,
         until_signalled,
     )
 
     commands = replacements(args.replace)
+    replicas = parse_replicas(args.replicas)
     unknown = sorted(set(commands) - set(SERVICES))
     if unknown:  # said here, not only by a detached child whose output nobody reads
         raise InputError("--replace", unknown[0], f"is not a service ({', '.join(SERVICES)})")
@@ -109,6 +122,8 @@ def cmd_up(args: argparse.Namespace) -> int:
         command += ["--log-dir", str(log_dir)]
         for name, argv in commands.items():
             command += ["--replace", f"{name}={shlex.join(argv)}"]
+        for name, count in replicas.items():
+            command += ["--replicas", f"{name}={count}"]
         subprocess.Popen(
             command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
         )
@@ -126,7 +141,7 @@ def cmd_up(args: argparse.Namespace) -> int:
         print(f"{PROG}: {name} exited ({code}), restarting in {delay_s:g} s", file=sys.stderr)
 
     supervisor = Supervisor(
-        args.endpoint, log_dir=log_dir, commands=commands, on_restart=restarting, kind="up"
+        args.endpoint, log_dir=log_dir, commands=commands, replicas=replicas, on_restart=restarting, kind="up"
     )
     try:
         supervisor.start()

@@ -47,6 +47,16 @@ def replace_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def replicas_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--replicas",
+        action="append",
+        metavar="NAME=N",
+        help="run N processes of service NAME, sharing its queries (repeatable or comma-separated, "
+        "e.g. path_planner=2,route_planner=2; not world or vehicle, which hold state)",
+    )
+
+
 def replacements(values: list[str] | None) -> dict[str, list[str]]:
     """``--replace NAME=COMMAND`` options as ``{name: argv}`` (the supervisor runs argv in NAME's place)."""
     import shlex

@@ -9,6 +9,7 @@ reply naming it under ``body.`` (a start on land: ``body.problem.start``).
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 
 import numpy as np
@@ -61,6 +62,7 @@ def handlers(service: PathPlannerService | None = None) -> Handlers:
 def main(options: BusOptions, stop: threading.Event) -> int:
     """The service's life (docs/architecture.md): declare ``auv/*/path_planner/plan`` and announce,
     serve until ``stop``, then undeclare, drain and close."""
-    with Bus(options) as bus, bus.declared(SERVICE, handlers(PathPlannerService())):
+    defaults = {"defaults": dataclasses.asdict(PathPlannerConfig())}  # what its status shows
+    with Bus(options) as bus, bus.declared(SERVICE, handlers(PathPlannerService()), config=defaults):
         stop.wait()
     return 0

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 import threading
 import time
 from collections.abc import Iterator
 
 import pytest
 
-from auv_mission.common.bus import Bus, BusError, BusOptions, RemoteError, key
+from auv_mission.common.bus import Bus, BusError, BusOptions, Handler, Handlers, RemoteError, key
 from auv_mission.common.messages import Message
 from auv_mission.supervisor import free_endpoint
 
@@ -45,3 +47,69 @@ def test_a_query_answered_late_still_gets_its_reply(client: Bus) -> None:
     threading.Thread(target=late_service).start()
     with pytest.raises(RemoteError, match="only a test"):
         client.query(key("auv1", "route_planner", "plan"), Message("route.request", {"problem": {}}), 5.0)
+
+
+def replica_handler(served: list[str], name: str, pause_s: float) -> Handler:
+    def plan(request: Message, key_expr: str) -> Message:
+        time.sleep(pause_s)
+        served.append(name)
+        return request.reply("error", {"error": f"served by {name}"})
+
+    return plan
+
+
+def test_replicas_share_the_queries_each_computed_once() -> None:
+    """Two instances of the route planner on one router: 20 queries from 4 threads are answered
+    20 times in all, each instance some of them (least outstanding first)."""
+    endpoint = free_endpoint()
+    served: list[str] = []
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(Bus(BusOptions(mode="router", connect=(), listen=(endpoint,))))
+        for name in ("a", "b"):
+            replica = stack.enter_context(Bus(BusOptions(connect=(endpoint,))))
+            handlers: Handlers = {"plan": (replica_handler(served, name, 0.05), ())}
+            stack.enter_context(replica.declared("route_planner", handlers))
+        client = stack.enter_context(Bus(BusOptions(connect=(endpoint,))))
+        client.wait_for({"route_planner"})
+        while len(client.instances()) < 2:
+            time.sleep(0.05)
+        answers: list[str] = []
+
+        def ask() -> None:
+            for _ in range(5):
+                with pytest.raises(RemoteError) as caught:
+                    client.query(
+                        key("auv1", "route_planner", "plan"), Message("route.request", {"problem": {}}), 10.0
+                    )
+                answers.append(str(caught.value))
+
+        threads = [threading.Thread(target=ask) for _ in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    assert len(answers) == 20
+    assert len(served) == 20
+    assert served.count("a") >= 5
+    assert served.count("b") >= 5
+
+
+def test_a_service_instance_tells_its_status() -> None:
+    endpoint = free_endpoint()
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(Bus(BusOptions(mode="router", connect=(), listen=(endpoint,))))
+        replica = stack.enter_context(Bus(BusOptions(connect=(endpoint,))))
+        stack.enter_context(
+            replica.declared("path_planner", {"plan": (replica_handler([], "a", 0.0), ())}, config={"x": 1})
+        )
+        client = stack.enter_context(Bus(BusOptions(connect=(endpoint,))))
+        client.wait_for({"path_planner"})
+        with pytest.raises(RemoteError):
+            client.query(key("auv1", "path_planner", "plan"), Message("path.request", {"problem": {}}), 5.0)
+        (status,) = client.statuses()
+    assert status.service == "path_planner"
+    assert status.instance.startswith("path_planner-")
+    assert status.instance.endswith(f"-{os.getpid()}")
+    assert (status.requests, status.errors, status.in_flight) == (1, 1, 0)
+    assert status.config["x"] == 1
+    assert status.uptime_s > 0.0
