@@ -38,7 +38,7 @@ services:
     <<: *auv-mission
     command: ["serve", "path_planner", "--connect", "tcp/router:7447"]
     deploy:
-      replicas: 2  # both serve auv/*/path_planner/plan; today each computes every query (the first reply wins)
+      replicas: 2  # the two share the queries: each is computed by one, the least loaded (docs/architecture.md#replicas)
   vehicle:
     <<: *auv-mission
     command: ["serve", "vehicle", "--connect", "tcp/router:7447"]
