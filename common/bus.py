@@ -40,6 +40,7 @@ from typing import Any
 
 import zenoh
 
+from auv_mission.common import deadlines
 from auv_mission.common.messages import (
     B,
     Body,
@@ -140,6 +141,14 @@ class BusOptions:
         if self.listen:
             cfg.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         return cfg
+
+
+def _decoded_or_none(payload: bytes) -> Message | None:
+    """The request, to answer it by its id, or ``None`` if it does not decode."""
+    try:
+        return decode(payload)
+    except MessageError:
+        return None
 
 
 def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
@@ -405,12 +414,15 @@ class Bus:
             with self._idle:
                 self._in_flight += 1
             self._put_load()
-            work.put(query)
+            arrived = time.monotonic()
+            work.put((query, deadlines.deadline_from(arrived, query.parameters.get(deadlines.PARAMETER))))
 
         def answer_in_turn() -> None:
-            while (query := work.get()) is not None:
+            while (item := work.get()) is not None:
+                query, deadline = item
                 try:
-                    self._answer_query(query, handler, expect)
+                    with deadlines.answering(deadline):
+                        self._answer_query(query, handler, expect)
                 finally:
                     with contextlib.suppress(Exception):
                         query.drop()  # the query is final: its client stops waiting
@@ -443,7 +455,8 @@ class Bus:
             query.reply(query.key_expr, encode(message(self._stats.status(in_flight))))
 
     def _answer_query(self, query: zenoh.Query, handler: Handler, expect: tuple[str, ...]) -> None:
-        """Answer one query; each step's failure is logged and the next still runs."""
+        """Answer one query; each step's failure is logged and the next still runs. A query
+        whose deadline passed while it waited is answered with an error, without work."""
         request = query.payload.to_bytes() if query.payload is not None else b""
         concrete = shared_key(str(query.key_expr))  # where the recorder sees it
         try:
@@ -451,7 +464,14 @@ class Bus:
         except Exception:
             traceback.print_exc(file=sys.stderr)
         cpu_started = time.thread_time()
-        answer = self.answer(request, handler, expect, concrete)
+        left = deadlines.remaining_s()
+        if left is not None and left <= 0.0:
+            problem = f"the deadline passed {-left:.2f} s before the request could be started (it queued)"
+            answer = error_reply(
+                _decoded_or_none(request), problem, "timeout_s", query.parameters.get("timeout_s")
+            )
+        else:
+            answer = self.answer(request, handler, expect, concrete)
         if self._stats is not None:
             self._stats.count(answer, time.thread_time() - cpu_started)
         payload = encode(answer)
@@ -508,7 +528,8 @@ class Bus:
             answered = False
             try:
                 target = own_key(key_expr, instance) if instance is not None else key_expr
-                for reply in self.session.get(target, payload=payload, timeout=left):
+                selector = f"{target}?{deadlines.PARAMETER}={left:.3f}"  # the deadline it has
+                for reply in self.session.get(selector, payload=payload, timeout=left):
                     if reply.ok is None:
                         last = f"error reply: {reply.err.payload.to_string()}"
                         continue

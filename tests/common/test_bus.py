@@ -10,6 +10,7 @@ from collections.abc import Iterator
 
 import pytest
 
+from auv_mission.common import deadlines
 from auv_mission.common.bus import Bus, BusError, BusOptions, Handler, Handlers, RemoteError, key
 from auv_mission.common.messages import Message
 from auv_mission.supervisor import free_endpoint
@@ -113,3 +114,38 @@ def test_a_service_instance_tells_its_status() -> None:
     assert (status.requests, status.errors, status.in_flight) == (1, 1, 0)
     assert status.config["x"] == 1
     assert status.uptime_s > 0.0
+
+
+def test_a_handler_sees_its_querys_deadline_and_a_request_queued_past_it_gets_an_error(client: Bus) -> None:
+    seen: list[float | None] = []
+
+    def slow(request: Message, key_expr: str) -> Message:
+        seen.append(deadlines.remaining_s())
+        time.sleep(0.6)
+        return request.reply("error", {"error": "slept"})
+
+    client.serve(key("*", "route_planner", "plan"), slow)
+    outcomes: dict[float, str] = {}
+
+    def query(timeout_s: float) -> None:
+        try:
+            client.query(
+                key("auv1", "route_planner", "plan"), Message("route.request", {"problem": {}}), timeout_s
+            )
+        except (RemoteError, BusError) as exc:
+            outcomes[timeout_s] = str(exc)
+
+    threads = [threading.Thread(target=query, args=(t,)) for t in (5.0, 0.7)]
+    for t in threads:
+        t.start()
+        time.sleep(0.05)
+    for t in threads:
+        t.join()
+    # The first starts at once with its 5 s less the reply's margin; the second's deadline
+    # (0.7 s less the margin) passes while it waits behind the first: an error, no work.
+    assert len(seen) == 1
+    assert seen[0] is not None
+    assert 4.5 < seen[0] <= 5.0 - deadlines.REPLY_MARGIN_S
+    assert "slept" in outcomes[5.0]
+    assert "before the request could be started" in outcomes[0.7]
+    assert deadlines.remaining_s() is None  # outside a query
