@@ -35,22 +35,30 @@ from auv_mission.services.route_planner.planner import RouteResult, plan_route
 from auv_mission.services.world.model import build_world
 
 PAPER = RoutePlannerConfig(
-    greed=0.0, lookahead=False, budget_aware=False, polish=False, kicks=0, patience=10**6, restarts=0
+    greed=0.0,
+    lookahead=False,
+    budget_aware=False,
+    polish=False,
+    polish_top=1,
+    kicks=0,
+    patience=10**6,
+    restarts=0,
+    generations=200,
 )
 _BIASED = replace(PAPER, budget_aware=True, greed=1.0)
 VARIANTS = [
     ("paper DE (keys only, no budget check, 200 generations)", PAPER),
     ("+ budget-aware decoder", replace(PAPER, budget_aware=True)),
     ("+ greedy bias (greed 1)", _BIASED),
-    ("+ lookahead in the greedy bias", replace(_BIASED, lookahead=True)),
-    ("+ local search on the best", replace(_BIASED, lookahead=True, polish=True, polish_top=1)),
-    (
-        "+ 60 kicks (iterated local search)",
-        replace(_BIASED, lookahead=True, polish=True, polish_top=1, kicks=60),
-    ),
-    ("+ early stop (patience 10)", replace(RoutePlannerConfig(), restarts=0)),
-    ("+ 2 restarts on stagnation = default", RoutePlannerConfig()),
-    ("default, population 200", replace(RoutePlannerConfig(), population=200)),
+    ("+ lookahead in the greedy bias (always)", replace(_BIASED, lookahead=True)),
+    ("+ lookahead only on dense graphs (auto: here never)", replace(_BIASED, lookahead="auto")),
+    ("+ local search on the best", replace(_BIASED, lookahead="auto", polish=True)),
+    ("+ 60 kicks (iterated local search)", replace(_BIASED, lookahead="auto", polish=True, kicks=60)),
+    ("+ early stop (patience 10, 100 generations)", replace(RoutePlannerConfig(), restarts=0, polish_top=1)),
+    ("+ local search on the 3 best", replace(RoutePlannerConfig(), restarts=0)),
+    ("+ 4 restarts, each epoch's best polished = default", RoutePlannerConfig()),
+    ("the default with lookahead always", replace(RoutePlannerConfig(), lookahead=True)),
+    ("the default with population 200", replace(RoutePlannerConfig(), population=200)),
 ]
 ORIENTEERING = Path(__file__).parent / "data" / "orienteering"
 
@@ -195,7 +203,8 @@ def tsiligirides(seed: int = 0) -> None:
     every = [v for r in ratios.values() for v in r]
     print(
         f"  all {len(every)}: median {statistics.median(every):.3f}  worst {min(every):.3f}; "
-        f"CPU s median {statistics.median(cpu):.3f}  max {max(cpu):.3f}"
+        f"CPU s median {statistics.median(cpu):.3f}  max {max(cpu):.3f}, "
+        f"{sum(c > 1.0 for c in cpu)} over 1 s"
     )
 
 

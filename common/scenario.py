@@ -456,9 +456,10 @@ class RoutePlannerConfig(Declared):
     the decoder chooses the next node (0: keys alone, as in the paper); ``budget_aware`` only
     offers steps from which the goal is still reachable in time; ``polish`` runs local search on
     the ``polish_top`` best final routes (``kicks`` times more after random cuts: iterated local
-    search); ``lookahead`` lets the greedy bias count the best step after each step; after
-    ``patience`` generations without improvement the population is drawn anew but for its best,
-    up to ``restarts`` times, then the search stops.
+    search); ``lookahead`` lets the greedy bias count the best step after each step (``"auto"``:
+    on dense graphs only); after ``patience`` generations without improvement the population is
+    drawn wholly anew (each such epoch's best route is kept for the polish), up to ``restarts``
+    times, then the search stops.
     """
 
     population: Annotated[int, about("routes per generation", ge=4, le=100_000)] = 100
@@ -470,14 +471,19 @@ class RoutePlannerConfig(Declared):
     crossover_rate: Annotated[float, about("CR", ge=0.0, le=1.0)] = 0.2
     generations: Annotated[
         int, about("at most this many generations in all (the paper gives no limit)", ge=1, le=100_000)
-    ] = 200
+    ] = 100
     patience: Annotated[
         int, about("after this many generations without improvement: restart, or stop", ge=1, le=100_000)
     ] = 10
     restarts: Annotated[
         int,
-        about("restarts on stagnation: a new random population but for the best individual", ge=0, le=1000),
-    ] = 2
+        about(
+            "restarts on stagnation: a wholly new random population (the best route of each epoch is"
+            " polished)",
+            ge=0,
+            le=1000,
+        ),
+    ] = 4
     greed: Annotated[
         float,
         about(
@@ -487,19 +493,20 @@ class RoutePlannerConfig(Declared):
         ),
     ] = 1.0
     lookahead: Annotated[
-        bool,
+        bool | Literal["auto"],
         about(
             "the greedy bias looks one step further: a step also counts the best step after it, and"
-            " each node's best step gets 1"
+            ' each node\'s best step gets 1; `"auto"`: only on dense graphs (more than half of all'
+            " node pairs joined, e.g. orienteering's complete graphs)"
         ),
-    ] = True
+    ] = "auto"
     budget_aware: Annotated[
         bool, about("the decoder offers only steps from which the goal can still be reached in time")
     ] = True
     polish: Annotated[bool, about("local search on the best final routes")] = True
     polish_top: Annotated[
         int, about("how many of the best distinct final routes are polished", ge=1, le=1000)
-    ] = 1
+    ] = 3
     kicks: Annotated[
         int,
         about(

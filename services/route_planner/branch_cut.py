@@ -20,10 +20,10 @@ added to it, and a known route is handed to it as a start. Three things on top:
 
 ``rounds`` counts every relaxation solved (linear and MIP).
 
-Two programs share this search: :class:`ArcModel` (the directed one above, the default, and the
-only one for times that differ by direction) and :class:`EdgeModel` (undirected: a ``z_e`` per
-edge and an ``x_v`` per node, cuts ``z(delta(S)) >= 2 x_k``), which measured slower on the
-100-waypoint problems (``exact.UNDIRECTED``; benchmarks/exact.py).
+The program is :class:`ArcModel` (directed: one variable per direction of each edge, so times
+may differ by direction). An undirected program (a ``z_e`` per edge and an ``x_v`` per node, cuts
+``z(delta(S)) >= 2 x_k``) was measured slower on the 100-waypoint problems and removed
+(docs/route_planner.md).
 """
 
 from __future__ import annotations
@@ -36,15 +36,13 @@ from typing import Any
 import highspy
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import csr_matrix, hstack, vstack
+from scipy.sparse import csr_matrix, vstack
 
 from auv_mission.services.route_planner.cuts import (
     Cut,
     cut_row,
     split_arcs,
-    split_edges,
     violated_cuts,
-    violated_edge_cuts,
 )
 
 INF = highspy.kHighsInf
@@ -154,112 +152,6 @@ class ArcModel:
         return y
 
 
-@dataclass
-class EdgeModel:
-    """The undirected program: ``z_e`` per usable edge, then ``x_v`` per node (visited).
-
-    Degrees: ``z(delta(v)) = 2 x_v``, 1 at the start and at the goal (``x = 1`` there); ``z_e
-    <= x_v`` for both ends; the budget. Cuts (:mod:`cuts`, undirected): ``z(delta(S)) >= 2 x_k
-    - [goal in S]`` for ``S`` without the start. Only for equal times both ways.
-    """
-
-    u: NDArray[np.int64]
-    v: NDArray[np.int64]
-    times: NDArray[np.float64]
-    edge_cost: NDArray[np.float64]
-    start: int
-    goal: int
-    n: int
-    reachable: NDArray[np.bool_]
-    """Nodes that a route within the budget may visit."""
-    known: set[tuple[int, bytes]] = field(default_factory=set)
-
-    @property
-    def edges(self) -> int:
-        return len(self.u)
-
-    @property
-    def m(self) -> int:
-        return self.edges + self.n
-
-    @property
-    def cost(self) -> NDArray[np.float64]:
-        return np.concatenate([self.edge_cost, np.zeros(self.n)])
-
-    def upper(self) -> NDArray[np.float64]:
-        return np.concatenate([np.ones(self.edges), self.reachable.astype(float)])
-
-    def lower(self) -> NDArray[np.float64]:
-        lower = np.zeros(self.m)
-        lower[self.edges + np.array([self.start, self.goal])] = 1.0
-        return lower
-
-    def base_rows(self, budget_s: float) -> tuple[csr_matrix, NDArray[np.float64], NDArray[np.float64]]:
-        n, e = self.n, self.edges
-        ends = np.concatenate([self.u, self.v])
-        cols = np.concatenate([np.arange(e)] * 2)
-        degree = csr_matrix((np.ones(2 * e), (ends, cols)), shape=(n, e))
-        terminal = np.zeros(n, dtype=bool)
-        terminal[[self.start, self.goal]] = True
-        inner = np.flatnonzero(~terminal)
-        nodes = csr_matrix((np.full(len(inner), -2.0), (inner, inner)), shape=(n, n))
-        rhs = terminal.astype(float)
-        # z_e - x_end <= 0 for the ends that are not the start or the goal.
-        keep = ~terminal[ends]
-        rows = np.arange(int(keep.sum()))
-        pairs_z = csr_matrix((np.ones(len(rows)), (rows, cols[keep])), shape=(len(rows), e))
-        pairs_x = csr_matrix((-np.ones(len(rows)), (rows, ends[keep])), shape=(len(rows), n))
-        budget = csr_matrix(np.concatenate([self.times, np.zeros(n)])[np.newaxis, :])
-        matrix = vstack([hstack([degree, nodes]), hstack([pairs_z, pairs_x]), budget])
-        lower = np.concatenate([rhs, np.full(len(rows), -INF), [-INF]])
-        upper = np.concatenate([rhs, np.zeros(len(rows)), [budget_s]])
-        return matrix.tocsr(), lower, upper
-
-    def separate(self, y: NDArray[np.float64]) -> list[Cut]:
-        z, x = y[: self.edges], y[self.edges :]
-        return violated_edge_cuts(self.u, self.v, z, x, self.start, self.goal, self.n)
-
-    def split(self, y: NDArray[np.float64]) -> tuple[list[int], list[Cut]]:
-        path, cycles = split_edges(
-            np.flatnonzero(y[: self.edges] > 0.5), self.u, self.v, self.start, self.goal
-        )
-        return path, cycle_cuts(cycles, self.n)
-
-    def new_rows(self, cuts: list[Cut]) -> tuple[csr_matrix, NDArray[np.float64]] | None:
-        """Rows ``2 x_k - z(delta(S)) <= [goal in S]`` of the cuts not added before."""
-        indptr, indices, values, rhs = [0], [], [], []
-        for inside, k in cuts:
-            key = (k, np.packbits(inside).tobytes())
-            if key in self.known:
-                continue
-            self.known.add(key)
-            crossing = np.flatnonzero(inside[self.u] != inside[self.v])
-            indices.append(np.concatenate([crossing, [self.edges + k]]))
-            values.append(np.concatenate([-np.ones(len(crossing)), [2.0]]))
-            indptr.append(indptr[-1] + len(crossing) + 1)
-            rhs.append(1.0 if inside[self.goal] else 0.0)
-        if len(indptr) == 1:
-            return None
-        matrix = csr_matrix(
-            (np.concatenate(values), np.concatenate(indices), np.array(indptr)),
-            shape=(len(indptr) - 1, self.m),
-        )
-        return matrix, np.array(rhs)
-
-    def route_vector(self, route: list[int]) -> NDArray[np.float64] | None:
-        index = {}
-        for i, (a, b) in enumerate(zip(self.u, self.v, strict=True)):
-            index[(int(a), int(b))] = index[(int(b), int(a))] = i
-        y = np.zeros(self.m)
-        for a, b in itertools.pairwise(route):
-            edge = index.get((int(a), int(b)))
-            if edge is None:
-                return None
-            y[edge] = 1.0
-        y[self.edges + np.asarray(route)] = 1.0
-        return y
-
-
 def cycle_cuts(cycles: list[list[int]], n: int) -> list[Cut]:
     cuts: list[Cut] = []
     for cycle in cycles:
@@ -269,10 +161,7 @@ def cycle_cuts(cycles: list[list[int]], n: int) -> list[Cut]:
     return cuts
 
 
-Model = ArcModel | EdgeModel
-
-
-def _highs(model: Model, budget_s: float) -> highspy.Highs:
+def _highs(model: ArcModel, budget_s: float) -> highspy.Highs:
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     matrix, row_lower, row_upper = model.base_rows(budget_s)
@@ -332,7 +221,7 @@ class _Search:
 
     def __init__(
         self,
-        model: Model,
+        model: ArcModel,
         budget_s: float,
         time_limit_s: float,
         max_rounds: int,
@@ -444,7 +333,7 @@ STOPPED = "stopped at the time or round limit: best route so far"
 
 
 def solve(
-    model: Model,
+    model: ArcModel,
     budget_s: float,
     time_limit_s: float,
     max_rounds: int,

@@ -16,8 +16,19 @@ the budget-aware decoder (``budget_aware``), a decoder that leans towards edges 
 per second (``greed``; ``lookahead``: counting the best step after each step too), local
 improvement of the final best routes (``polish``, :mod:`local_search`) and then iterated local
 search on the best (``kicks``: random stretches cut out, the route polished again, kept if not
-worse by eq. 17's order), and after ``patience`` generations without improvement a restart that
-keeps only the best individual (``restarts`` times), then a stop.
+worse by eq. 17's order, until :data:`KICK_PATIENCE` kicks in a row bring nothing better), and
+after ``patience`` generations without improvement of the best so far a restart: a wholly new
+population (``restarts`` times), then a stop. Each run between restarts (an epoch) leaves its
+best route; the local search polishes each epoch's best too, so the epochs are independent
+starts that need not fall into the basin of the first. As the best so far carries over, an
+epoch that cannot beat it within ``patience`` generations is a cheap probe; one that beats it
+runs on.
+
+``lookahead = "auto"`` (the default) uses the lookahead bias only on dense graphs (more than
+:data:`LOOKAHEAD_DENSITY` of all node pairs joined, e.g. the complete graphs of orienteering
+problems), where a plain step onto a node that opens a task edge carries no weight of its own and
+needs the lookahead to be taken; on sparse graphs (the paper's, about ``6 / N``) every node's best
+step scaled to 1 overrides the keys and leads into poor regions (docs/route_planner.md).
 """
 
 from __future__ import annotations
@@ -39,6 +50,26 @@ from auv_mission.services.route_planner.routes import (
     scores,
     strictly_better,
 )
+
+LOOKAHEAD_DENSITY = 0.5
+"""``lookahead = "auto"``: with lookahead where the usable edges join more than this share of all
+node pairs (a Delaunay graph of ``N`` nodes joins at most ``6 / N``; a complete graph all)."""
+
+KICK_PATIENCE = 10
+"""The kicks stop after this many in a row without a strictly better route (eq. 17's order)."""
+
+
+def edge_density(graph: RouteGraph) -> float:
+    """Usable edges over node pairs, ``|E| / (N (N - 1) / 2)`` (0 for fewer than 2 nodes)."""
+    n = graph.n
+    return float((graph.edge_of >= 0).sum()) / (n * (n - 1)) if n > 1 else 0.0
+
+
+def uses_lookahead(graph: RouteGraph, options: RoutePlannerConfig) -> bool:
+    """Whether the decoder's greedy bias looks one step further (module docstring)."""
+    if options.lookahead == "auto":
+        return edge_density(graph) > LOOKAHEAD_DENSITY
+    return bool(options.lookahead)
 
 
 @dataclass(frozen=True)
@@ -72,6 +103,11 @@ class DifferentialEvolution:
         self.graph = graph
         self.options = options
         self.rng = rng
+        self.lookahead = uses_lookahead(graph, options)
+        self.epoch_best: list[list[int]] = []
+        """The best feasible route of each finished epoch (module docstring)."""
+        self.best_so_far = (-np.inf, -np.inf)
+        """The best ``(primary, secondary)`` scores of any generation so far."""
         self.keys = rng.random((options.population, graph.n))
         self.decoded = self._decode(self.keys)
         self.primary, self.secondary = self._score(self.decoded)
@@ -80,7 +116,7 @@ class DifferentialEvolution:
 
     def _decode(self, keys: NDArray[np.float64]) -> Decoded:
         o = self.options
-        return decode(keys, self.graph, o.budget_aware, o.greed, o.lookahead)
+        return decode(keys, self.graph, o.budget_aware, o.greed, self.lookahead)
 
     def _score(self, decoded: Decoded) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         return scores(decoded, self.graph, self.options.objective, self.options.phi)
@@ -121,10 +157,11 @@ class DifferentialEvolution:
             self.decoded = self.decoded.where(win, decoded)
             self.evaluations += len(candidate)
         best = self.best_index()
-        self.history.append(float(self.primary[best]))
-        return Generation(
-            len(self.history), float(self.primary[best]), float(self.secondary[best]), self.evaluations
-        )
+        now = (float(self.primary[best]), float(self.secondary[best]))
+        if strictly_better(now, self.best_so_far):  # over all epochs: a restart keeps none
+            self.best_so_far = now
+        self.history.append(self.best_so_far[0])
+        return Generation(len(self.history), *self.best_so_far, self.evaluations)
 
     def best_index(self) -> int:
         order = np.lexsort((self.secondary, self.primary))
@@ -132,7 +169,9 @@ class DifferentialEvolution:
 
     def __iter__(self) -> Iterator[Generation]:
         """Generations until the limit, or until ``patience`` generations pass without improvement
-        and no restart is left."""
+        of the best so far and no restart is left. The best so far carries over restarts: a new
+        epoch that cannot beat it within ``patience`` generations ends there (a cheap probe of
+        another region), one that does runs on as long as it improves."""
         stale = 0
         restarts_left = self.options.restarts
         best = (-np.inf, -np.inf)
@@ -150,28 +189,35 @@ class DifferentialEvolution:
                 stale = 0
                 self._restart()
 
+    def _end_epoch(self) -> None:
+        """Keep the epoch's best route (if feasible and not kept already) for the polish."""
+        best = self.best_index()
+        if feasible(self.decoded.rows(slice(best, best + 1)), self.graph)[0]:
+            route = self.decoded.routes[best, : self.decoded.length[best]].tolist()
+            if route not in self.epoch_best:
+                self.epoch_best.append(route)
+
     def _restart(self) -> None:
-        """Draw a new population but for the best individual (kept: elitism)."""
-        keep = self.best_index()
+        """End the epoch (its best is kept aside) and draw a wholly new population."""
+        self._end_epoch()
         fresh = self.rng.random(self.keys.shape)
-        fresh[keep] = self.keys[keep]
-        decoded = self._decode(fresh)
         self.keys = fresh
-        self.decoded = decoded
-        self.primary, self.secondary = self._score(decoded)
-        self.evaluations += len(fresh) - 1
+        self.decoded = self._decode(fresh)
+        self.primary, self.secondary = self._score(self.decoded)
+        self.evaluations += len(fresh)
 
     def solve(self) -> DEResult:
         generations = sum(1 for _ in self)
         ok = feasible(self.decoded, self.graph)
-        if not ok.any():
+        if not ok.any() and not self.epoch_best:
             return DEResult([], generations, self.evaluations, 0, self.history, "no feasible route found")
         route, moves = self._polished(ok)
         stopped = "early stop" if generations < self.options.generations else "generation limit"
         return DEResult(route, generations, self.evaluations, moves, self.history, stopped)
 
-    def _polished(self, ok: NDArray[np.bool_]) -> tuple[list[int], int]:
-        """The best route after local improvement of the ``polish_top`` best distinct routes."""
+    def _candidates(self, ok: NDArray[np.bool_]) -> list[list[int]]:
+        """The ``polish_top`` best distinct feasible routes of the last epoch (1 without
+        ``polish``), then the best of each earlier epoch not among them."""
         order = np.lexsort((self.secondary, self.primary))[::-1]
         candidates: list[list[int]] = []
         for i in order[ok[order]]:
@@ -180,28 +226,51 @@ class DifferentialEvolution:
                 candidates.append(route)
             if len(candidates) >= (self.options.polish_top if self.options.polish else 1):
                 break
-        if not self.options.polish:
-            return candidates[0], 0
+        return candidates + [r for r in self.epoch_best if r not in candidates]
+
+    def _polished(self, ok: NDArray[np.bool_]) -> tuple[list[int], int]:
+        """The best candidate (:meth:`_candidates`) after local improvement and the kicks
+        (without ``polish``: the best candidate as it is); also the moves applied."""
+        o = self.options
+        candidates = self._candidates(ok)
         best_route, best_value, total_moves = candidates[0], (-np.inf, -np.inf), 0
+        # Each candidate without deep exchanges (the costly part), then the best one with them.
         for route in candidates:
-            polished, moves = improve(route, self.graph, self.options.objective, self.options.phi)
-            total_moves += moves
-            value = _evaluate(polished, self.graph, self.options)
-            if strictly_better(value, best_value):
-                best_route, best_value = polished, value
-        for _ in range(self.options.kicks):
-            tried, moves = improve(
-                kick(best_route, self.graph, self.rng),
-                self.graph,
-                self.options.objective,
-                self.options.phi,
-                deep=False,
+            polished, moves = (
+                improve(route, self.graph, o.objective, o.phi, deep=len(candidates) == 1)
+                if o.polish
+                else (route, 0)
             )
             total_moves += moves
-            value = _evaluate(tried, self.graph, self.options)
-            if not strictly_better(best_value, value):
-                best_route, best_value = tried, value
-        return best_route, total_moves
+            value = _evaluate(polished, self.graph, o)
+            if strictly_better(value, best_value):
+                best_route, best_value = polished, value
+        if not o.polish:
+            return best_route, 0
+        if len(candidates) > 1:
+            best_route, moves = improve(best_route, self.graph, o.objective, o.phi)
+            total_moves += moves
+            best_value = _evaluate(best_route, self.graph, o)
+        route, moves = self._kicked(best_route, best_value)
+        return route, total_moves + moves
+
+    def _kicked(self, route: list[int], value: tuple[float, float]) -> tuple[list[int], int]:
+        """Iterated local search from ``route`` (of scores ``value``): up to ``kicks`` kicks, each
+        polished again and kept if not worse (eq. 17's order), stopping after
+        :data:`KICK_PATIENCE` in a row without a strictly better route."""
+        o = self.options
+        stale = total_moves = 0
+        for _ in range(o.kicks):
+            if stale >= KICK_PATIENCE:
+                break
+            kicked = kick(route, self.graph, self.rng)
+            tried, moves = improve(kicked, self.graph, o.objective, o.phi, deep=False)
+            total_moves += moves
+            tried_value = _evaluate(tried, self.graph, o)
+            stale = 0 if strictly_better(tried_value, value) else stale + 1
+            if not strictly_better(value, tried_value):
+                route, value = tried, tried_value
+        return route, total_moves
 
 
 def _evaluate(route: list[int], graph: RouteGraph, options: RoutePlannerConfig) -> tuple[float, float]:

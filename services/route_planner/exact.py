@@ -44,8 +44,6 @@ from auv_mission.services.route_planner import branch_cut
 from auv_mission.services.route_planner.cuts import split_arcs
 from auv_mission.services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph
 
-UNDIRECTED = False
-"""Solve problems with the same time both ways by the undirected program (``EdgeModel``)."""
 TIE_BREAK = 1e-4
 """Weight the whole budget is worth in the objective: breaks ties towards using more of it."""
 MIP_REL_GAP = 1e-7
@@ -212,27 +210,10 @@ def solve_exact(
     if time_limit_s <= 0.0 or max_rounds < 1:
         return ExactResult([], False, 0, 0, "stopped at the time or round limit: no route")
     cost = -(p.weights[edge] + (TIE_BREAK / p.time_budget_s) * arc_times)
-    model: branch_cut.Model
-    half = len(tail) // 2
-    if UNDIRECTED and np.array_equal(arc_times[:half], arc_times[half:]):
-        limit = p.time_budget_s + TIME_TOLERANCE_S
-        model = branch_cut.EdgeModel(
-            u=tail[:half],
-            v=head[:half],
-            times=arc_times[:half],
-            edge_cost=cost[:half],
-            start=p.start,
-            goal=p.goal,
-            n=p.node_count,
-            reachable=graph.from_start_s + graph.to_goal_s <= limit,
-        )
-    else:
-        model = branch_cut.ArcModel(tail, head, arc_times, cost, p.start, p.goal, p.node_count)
+    model = branch_cut.ArcModel(tail, head, arc_times, cost, p.start, p.goal, p.node_count)
     start_route = _warm_route(graph) if warm_start else None
     if start_route:
-        y = branch_cut.ArcModel(tail, head, arc_times, cost, p.start, p.goal, p.node_count).route_vector(
-            start_route
-        )
+        y = model.route_vector(start_route)
         if y is None or arc_times @ y > p.time_budget_s + TIME_TOLERANCE_S:
             start_route = None  # over the directed times (or the pruned arcs): not a start
     left = time_limit_s - (time.monotonic() - started)

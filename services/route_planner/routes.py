@@ -205,7 +205,6 @@ def decode(
     bias = greed * (graph.lookahead_rate if lookahead else graph.rate) if greed != 0.0 else None
     time_s = np.zeros(pop)
     weight_sum = np.zeros(pop)
-    length = np.ones(pop, dtype=np.int64)
     idx = np.flatnonzero(np.full(pop, start != goal))
     # A step c -> v must exist and (budget-aware) leave time to reach the goal:
     # time + t(c, v) + shortest_time(v, goal) <= budget.
@@ -218,15 +217,16 @@ def decode(
         preference = open_keys[idx] if bias is None else open_keys[idx] + bias[c]
         preference = np.where(through[c] <= (room - time_s[idx])[:, np.newaxis], preference, -np.inf)
         choice = np.argmax(preference, axis=1)
-        moves = np.isfinite(preference[np.arange(idx.size), choice])
-        idx, c, choice = idx[moves], c[moves], choice[moves]  # the others: a dead end, short of the goal
+        moves = preference[np.arange(idx.size), choice] > -np.inf
+        if not moves.all():  # the others: a dead end, short of the goal
+            idx, c, choice = idx[moves], c[moves], choice[moves]
         time_s[idx] += graph.time_s[c, choice]
         weight_sum[idx] += graph.weight[c, choice]
         cur[idx] = choice
         open_keys[idx, choice] = -np.inf
         routes[idx, step] = choice
-        length[idx] += 1
         idx = idx[choice != goal]
+    length = (routes >= 0).sum(axis=1)
     reached = cur == goal
     return Decoded(routes, length, reached, weight_sum, time_s)
 

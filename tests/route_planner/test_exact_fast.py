@@ -16,13 +16,11 @@ from test_routes import assert_simple_usable_path
 
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.scenario import GraphConfig, Scenario
-from auv_mission.services.route_planner import exact
 from auv_mission.services.route_planner.cuts import (
     component_cuts,
     cut_row,
     min_cut_cuts,
     violated_cuts,
-    violated_edge_cuts,
     visits,
 )
 from auv_mission.services.route_planner.exact import _arcs, solve_exact, solve_exact_reference
@@ -56,26 +54,6 @@ def test_optimum_equals_brute_force(seed: int, nodes: int, extra: int, factor: f
     assert weight_of(result.route, graph) == pytest.approx(best_w, abs=1e-6)
     r = np.asarray(result.route)
     assert graph.time_s[r[:-1], r[1:]].sum() <= problem.time_budget_s + 1e-6
-
-
-@settings(max_examples=30, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), nodes=st.integers(3, 9), extra=st.integers(0, 14))
-def test_the_undirected_program_has_the_same_optimum(seed: int, nodes: int, extra: int) -> None:
-    """The undirected program (measured, not the default) against brute force."""
-    problem = random_problem(seed, nodes, extra, tasks=min(3, nodes - 1), budget_factor=1.8)
-    graph = RouteGraph.from_problem(problem)
-    best_w, _ = brute_force_best(problem)
-    saved, exact.UNDIRECTED = exact.UNDIRECTED, True
-    try:
-        result = solve_exact(graph, 30.0, warm_start=seed % 2 == 0)
-    finally:
-        exact.UNDIRECTED = saved
-    assert result.optimal
-    if not np.isfinite(best_w):
-        assert result.route == []
-        return
-    assert_simple_usable_path(result.route, problem)
-    assert weight_of(result.route, graph) == pytest.approx(best_w, abs=1e-6)
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -168,32 +146,6 @@ def test_separated_cuts_are_violated_and_no_route_violates_them(seed: int, nodes
         assert coefs @ y[cols] == pytest.approx(x[k] - y[entering].sum())
         for path in paths:
             assert coefs @ path[cols] <= 1e-9
-
-
-@settings(max_examples=30, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), nodes=st.integers(4, 10), extra=st.integers(2, 14))
-def test_undirected_cuts_are_violated_and_no_route_violates_them(seed: int, nodes: int, extra: int) -> None:
-    problem = random_problem(seed, nodes, extra, tasks=2, budget_factor=10.0)
-    u, v = problem.edges[:, 0], problem.edges[:, 1]
-    rng = np.random.default_rng(seed)
-    z = rng.uniform(0, 1, len(u)) * (rng.uniform(0, 1, len(u)) < 0.6)
-    x = np.minimum(1.0, np.bincount(np.concatenate([u, v]), np.concatenate([z, z]), problem.node_count) / 2)
-    x[[problem.start, problem.goal]] = 1.0
-    g = nx.Graph()
-    g.add_edges_from((int(a), int(b)) for a, b in problem.edges)
-    paths = list(itertools.islice(nx.all_simple_paths(g, problem.start, problem.goal), 400))
-    for inside, k in violated_edge_cuts(u, v, z, x, problem.start, problem.goal, problem.node_count):
-        assert inside[k]
-        assert not inside[problem.start]
-        crossing = inside[u] != inside[v]
-        rhs = float(inside[problem.goal])
-        assert 2 * x[k] - z[crossing].sum() > rhs  # violated
-        for path in paths:
-            on = np.zeros(problem.node_count, dtype=bool)
-            on[path] = True
-            steps = {frozenset(s) for s in itertools.pairwise(path)}
-            z_path = np.array([frozenset((int(a), int(b))) in steps for a, b in problem.edges], dtype=float)
-            assert 2 * float(on[k]) - z_path[crossing].sum() <= rhs + 1e-9
 
 
 def test_a_cycle_apart_from_the_path_is_cut_at_each_of_its_nodes() -> None:

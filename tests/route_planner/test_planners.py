@@ -13,10 +13,17 @@ from test_routes import assert_simple_usable_path
 
 from auv_mission.common.route_problem import route_problem_from_dict
 from auv_mission.common.scenario import RoutePlannerConfig
-from auv_mission.services.route_planner.de import DifferentialEvolution
+from auv_mission.services.route_planner.de import (
+    LOOKAHEAD_DENSITY,
+    DifferentialEvolution,
+    _evaluate,
+    edge_density,
+    uses_lookahead,
+)
 from auv_mission.services.route_planner.exact import solve_exact
+from auv_mission.services.route_planner.orienteering import Orienteering, orienteering_route_problem
 from auv_mission.services.route_planner.planner import RoutePlannerError, plan_route, route_result
-from auv_mission.services.route_planner.routes import RouteGraph
+from auv_mission.services.route_planner.routes import RouteGraph, strictly_better
 
 
 @settings(max_examples=30, deadline=None)
@@ -168,3 +175,34 @@ def test_a_route_that_is_no_simple_path_is_a_planner_error_not_an_assertion() ->
     for route in ([0, 1, 0, 1, 2], [0, 2], [0, 1], [1, 2]):  # a node twice, excluded, short, wrong start
         with pytest.raises(RoutePlannerError, match=r"planner de returned a route that is not a simple"):
             route_result(route, problem, graph, "de", 0.0, optimal=False)
+
+
+def test_lookahead_auto_follows_the_graph_density() -> None:
+    sparse = RouteGraph.from_problem(random_problem(4, nodes=30, extra_edges=10, tasks=6))
+    instance = Orienteering(np.random.default_rng(0).uniform(0, 10, (8, 2)), np.arange(8.0), 20.0)
+    dense = RouteGraph.from_problem(orienteering_route_problem(instance))
+    auto = RoutePlannerConfig()
+    assert auto.lookahead == "auto"
+    assert edge_density(dense) == pytest.approx(1.0)
+    assert edge_density(sparse) < LOOKAHEAD_DENSITY
+    assert uses_lookahead(dense, auto)
+    assert not uses_lookahead(sparse, auto)
+    assert uses_lookahead(sparse, replace(auto, lookahead=True))
+    assert not uses_lookahead(dense, replace(auto, lookahead=False))
+
+
+def test_restarts_draw_a_wholly_new_population_and_keep_each_epochs_best() -> None:
+    problem = random_problem(9, nodes=25, extra_edges=30, tasks=6)
+    config = replace(RoutePlannerConfig(), generations=400, patience=5, restarts=3)
+    solver = DifferentialEvolution(RouteGraph.from_problem(problem), config, np.random.default_rng(3))
+    for _ in range(3):
+        solver.step()
+    keys = solver.keys.copy()
+    solver._restart()
+    assert len(solver.epoch_best) == 1
+    assert not (solver.keys == keys).all(axis=1).any()  # no individual kept
+    result = solver.solve()
+    assert result.route
+    value = _evaluate(result.route, solver.graph, config)
+    for route in solver.epoch_best:  # the polish starts from each epoch's best: never worse
+        assert not strictly_better(_evaluate(route, solver.graph, config), value)
