@@ -3,7 +3,9 @@
 Each mission is the scenario (default: the paper's, whose defaults are section 5's protocol:
 30-50 waypoints, a random topology, 15 tasks, 7200 s, the real map, a static current, random
 uncertain obstacles) with seed ``S + i``. ``J`` jobs run side by side, each with its own
-supervisor (router and the four services) on a port of its own; each mission is flown by
+supervisor (router and the four services) on a port of its own, or, given an endpoint, all
+through the services already serving there (started by ``up``, by compose, or on other machines
+behind linked routers), each mission under its own vehicle name ``mc-<seed>``; each mission is flown by
 :func:`auv_mission.run.run_mission` (recorded to ``DIR/missions/seed-N/mission.mcap``), so what is
 measured is the system over the bus. For each mission the study also solves the *offline
 optimum*: the exact route planner (HiGHS MILP) on the same graph with perfect knowledge of the
@@ -34,6 +36,7 @@ import numpy as np
 
 from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import load_scenario
+from auv_mission.common.validation import InputError
 from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, free_endpoint
 
@@ -216,10 +219,12 @@ def run_study(
     on_mission: Callable[[dict[str, Any]], None] = lambda row: None,
     commands: dict[str, list[str]] | None = None,
     stop: threading.Event | None = None,
+    endpoint: str | None = None,
 ) -> list[dict[str, Any]]:
     """Fly the study (module docstring); returns every row of ``runs.csv`` (old and new).
 
-    ``stop`` set: each job ends after the mission it flies (a resumed study flies the rest)."""
+    ``stop`` set: each job ends after the mission it flies (a resumed study flies the rest).
+    ``endpoint``: fly through the services serving there instead of a supervisor per job."""
     base = load_scenario(scenario_file)  # bad input stops here
     out.mkdir(parents=True, exist_ok=True)
     runs_csv, edges_csv = out / "runs.csv", out / "edges.csv"
@@ -230,12 +235,16 @@ def run_study(
     queue_lock = threading.Lock()
 
     def worker(_: int) -> None:
-        endpoint = free_endpoint()
-        logs = out / "logs" / endpoint.rsplit(":", 1)[-1]
-        supervisor = Supervisor(endpoint, log_dir=logs, commands=commands or {})
-        supervisor.start()
+        own = endpoint is None
+        where = free_endpoint() if endpoint is None else endpoint
+        supervisor = None
+        if own:
+            logs = out / "logs" / where.rsplit(":", 1)[-1]
+            supervisor = Supervisor(where, log_dir=logs, commands=commands or {})
+            supervisor.start()
         try:
-            supervisor.wait_ready()
+            if supervisor is not None:
+                supervisor.wait_ready()
             while stop is None or not stop.is_set():
                 with queue_lock:
                     if not queue:
@@ -245,7 +254,8 @@ def run_study(
                     scenario_file,
                     mission_seed,
                     out / "missions" / f"seed-{mission_seed}",
-                    endpoint,
+                    where,
+                    vehicle="auv1" if own else f"mc-{mission_seed}",
                     show_progress=False,
                     figure=False,
                 )
@@ -256,8 +266,11 @@ def run_study(
                 edges_appender.add(edge_rows(mission_seed, summary))
                 on_mission(row)
         finally:
-            supervisor.stop()
+            if supervisor is not None:
+                supervisor.stop()
 
+    if commands and endpoint is not None:
+        raise InputError("--replace", sorted(commands)[0], f"the services at {endpoint} are not this study's")
     if todo:
         workers = max(1, min(jobs, len(todo)))
         with ThreadPoolExecutor(max_workers=workers) as pool:

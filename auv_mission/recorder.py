@@ -59,8 +59,10 @@ def main(
     scenario_file: Path | None = None,
     seed: int | None = None,
     mission: str = "",
+    only_vehicle: bool = False,
 ) -> int:
-    """Record ``auv/**`` into ``out`` until ``stop`` is set: the file is opened first and finished
+    """Record ``auv/**`` (with ``only_vehicle``: ``auv/<options.vehicle>/**``, one mission among
+    several on the bus) into ``out`` until ``stop`` is set: the file is opened first and finished
     last, after the session is closed, so no message arrives once it is finished.
 
     A recorder its supervisor started again (``AUV_MISSION_RESTARTS`` > 0) writes the next piece,
@@ -85,9 +87,8 @@ def main(
     }
     attachments = [("scenario.toml", "application/toml", scenario_text)]
     with McapRecorder(out, metadata, attachments, flush_interval_s=FLUSH_S) as recorder, Bus(options) as bus:
-        record = bus.subscribe(
-            f"{PREFIX}/**", lambda key, payload: recorder.write(key, payload, time.time_ns())
-        )
+        keys = f"{PREFIX}/{options.vehicle}/**" if only_vehicle else f"{PREFIX}/**"
+        record = bus.subscribe(keys, lambda key, payload: recorder.write(key, payload, time.time_ns()))
         with record, bus.announce("recorder"):
             stop.wait()
     return 0

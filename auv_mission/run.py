@@ -88,6 +88,7 @@ def run_mission(
     text = scenario_file.read_text() if scenario_file is not None else ""
     mission = f"{scenario.name}-{scenario.seed}-{time.strftime('%Y%m%dT%H%M%S')}"
     recorder_args = ["--out", str(out / "mission.mcap"), "--mission", mission, "--seed", str(scenario.seed)]
+    recorder_args += ["--vehicle", vehicle, "--only-vehicle"]  # other vehicles' missions are not this one's
     if scenario_file is not None:
         recorder_args += ["--scenario", str(scenario_file)]
     own = _own_supervisor(endpoint, out, recorder_args, commands or {}, replicas or {})  # refusals first

@@ -57,6 +57,11 @@ def register(commands: Any) -> None:
     serve.add_argument("--scenario", type=Path, help="recorder: the scenario file to attach")
     serve.add_argument("--seed", type=int, help="recorder: the seed to note")
     serve.add_argument("--mission", default="", help="recorder: the mission id to note")
+    serve.add_argument(
+        "--only-vehicle",
+        action="store_true",
+        help="recorder: record only the keys of --vehicle (auv/<vehicle>/**), not every vehicle's",
+    )
     serve.set_defaults(func=cmd_serve)
 
 
@@ -203,7 +208,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
         if args.name == "recorder":
             from auv_mission import recorder
 
-            return recorder.main(options, stop, args.out, args.scenario, args.seed, args.mission)
+            return recorder.main(
+                options, stop, args.out, args.scenario, args.seed, args.mission, args.only_vehicle
+            )
         if args.name == "world":
             from auv_mission.services.world.service import main
         elif args.name == "route_planner":

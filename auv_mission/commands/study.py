@@ -22,6 +22,11 @@ def register(commands: Any) -> None:
     mc.add_argument("--jobs", type=int, default=2, help="missions flown at a time (default 2)")
     mc.add_argument("--scenario", type=Path, help="scenario of every mission (default: the paper's)")
     mc.add_argument("--out", type=Path, default=Path("out/montecarlo"), help="output folder")
+    mc.add_argument(
+        "--endpoint",
+        help="fly every mission through the services already serving at this router (up, compose, "
+        "other machines), each under its own vehicle name; default: a supervisor of its own per job",
+    )
     replace_option(mc)
     mc.set_defaults(func=cmd_montecarlo)
 
@@ -49,7 +54,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"seed {row['seed']}: {row['outcome']}, {row['remaining_s']:.0f} s left")
 
         commands = replacements(args.replace)
-        rows = run_study(args.runs, args.seed, args.jobs, args.out, args.scenario, progress, commands, stop)
+        rows = run_study(
+            args.runs, args.seed, args.jobs, args.out, args.scenario, progress, commands, stop, args.endpoint
+        )
     if stop.is_set():
         print(f"{PROG}: stopped after {len(rows)} missions; the same command flies the rest", file=sys.stderr)
         return 128 + signal.SIGTERM
@@ -59,6 +66,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     words = ["auv-mission", "montecarlo", "--runs", str(args.runs), "--seed", str(args.seed)]
     words += ["--jobs", str(args.jobs)] + (["--scenario", str(args.scenario)] if args.scenario else [])
+    words += ["--endpoint", args.endpoint] if args.endpoint else []
     command = shlex.join([*words, "--out", str(args.out)])
     for path in write_all(rows, edges, args.out, wall, command, load_scenario(args.scenario).name):
         print(f"wrote {path}")

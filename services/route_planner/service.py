@@ -9,6 +9,7 @@ reply naming it under ``body.``.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 
 import numpy as np
@@ -62,6 +63,7 @@ def handlers(service: RoutePlannerService | None = None) -> Handlers:
 def main(options: BusOptions, stop: threading.Event) -> int:
     """The service's life (docs/architecture.md): declare ``auv/*/route_planner/plan`` and announce,
     serve until ``stop``, then undeclare, drain and close."""
-    with Bus(options) as bus, bus.declared(SERVICE, handlers(RoutePlannerService())):
+    defaults = {"defaults": dataclasses.asdict(RoutePlannerConfig())}  # what its status shows
+    with Bus(options) as bus, bus.declared(SERVICE, handlers(RoutePlannerService()), config=defaults):
         stop.wait()
     return 0

@@ -10,7 +10,10 @@ from pathlib import Path
 import pytest
 
 from auv_mission.cli import main
+from auv_mission.common.bus import Bus, BusOptions
 from auv_mission.montecarlo import EDGE_COLUMNS, RUN_COLUMNS
+from auv_mission.recording import read_recording
+from auv_mission.supervisor import Supervisor, free_endpoint
 
 pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
 
@@ -100,3 +103,29 @@ def test_bad_numbers_exit_2_naming_the_option(args: list[str], tmp_path: Path) -
     assert args[0] in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "runs.csv").exists()
+
+
+def test_a_study_flies_through_services_already_serving_each_mission_its_own_vehicle(
+    study: Path, tmp_path: Path
+) -> None:
+    """``--endpoint``: the 3 missions through one set of services (2 path planners), 2 at a time."""
+    shared = Supervisor(free_endpoint(), log_dir=tmp_path / "logs", replicas={"path_planner": 2})
+    out = tmp_path / "study"
+    try:
+        shared.start()
+        shared.wait_ready(60.0)
+        argv = ["montecarlo", "--runs", "3", "--seed", "1", "--jobs", "2", "--endpoint", shared.endpoint]
+        assert main([*argv, "--scenario", str(ROOT / "scenarios/small.toml"), "--out", str(out)]) == 0
+        with Bus(BusOptions(connect=(shared.endpoint,))) as bus:
+            served = [s.requests for s in bus.statuses() if s.service == "path_planner"]
+    finally:
+        shared.stop()
+    mine = {r["seed"]: r for r in rows(out / "runs.csv")}
+    theirs = {r["seed"]: r for r in rows(study / "runs.csv")}
+    assert {s: r["outcome"] for s, r in mine.items()} == {s: r["outcome"] for s, r in theirs.items()}
+    assert len(served) == 2
+    assert min(served) > 0  # both replicas planned
+    for seed in mine:  # each mission's recording holds its own vehicle's keys alone
+        keys = {m.key for m in read_recording(out / "missions" / f"seed-{seed}" / "mission.mcap").messages}
+        assert keys
+        assert all(k.startswith(f"auv/mc-{seed}/") for k in keys)
