@@ -9,6 +9,14 @@ polygons. A problem may also carry ``"cell_m"`` (the land raster's cell, default
 ``"map"``: a raster of cells the path must keep out of (the world's land *and* uncertain coastal
 band, what the vehicle's simulator treats as a collision), as ``{"origin_m": [x, y], "cell_m": c,
 "blocked": [[0 or 1, ...], ...]}`` with row 0 at the south.
+
+Size limits (docs/contracts.md, "Size limits"), checked as the problem is read, before any
+work: a problem over one is refused with an :class:`InputError` naming the field, the value and
+the limit. They bound what one request can cost the path planner (memory above all: the land
+raster, the grid planner and the polish grow with these counts), and are set well above the
+project's own problems (a leg of the paper's 10 km map: a box of at most 10 km x 10 km, 160 000
+raster cells of 25 m, a map window of at most 202 x 202 cells, 12 vortices, 6-8 obstacles, 42 land
+rings of 5186 vertices).
 """
 
 from __future__ import annotations
@@ -25,6 +33,31 @@ from auv_mission.common.currents import LambField
 from auv_mission.common.geometry import land_mask
 from auv_mission.common.kinematics import VehicleLimits
 from auv_mission.common.validation import Fields, InputError, check_vector
+
+MAX_BOX_CELLS = 1_048_576
+"""At most this many land-raster cells (``cell_m`` squares, 1024 x 1024) over the bounds: the
+raster, its distance transform and the cost's look-ups grow with it (a 25.6 km square at the
+default 25 m; the issue's 200 km square at 25 m would be 64 million)."""
+MAX_BOX_SIDE_M = 100_000.0
+"""At most this wide and long a box (m): the returned path is sampled every 10 m or less, so its
+length (and the reply) grows with the box."""
+MAX_OBSTACLES = 100
+"""At most this many obstacles (the grid planner tests every cell and move against each)."""
+MAX_VORTICES = 100
+"""At most this many Lamb vortices (every sample of every candidate path sums them, eq. 5)."""
+MAX_LAND_POLYGONS = 1000
+"""At most this many land polygons."""
+MAX_LAND_VERTICES = 200_000
+"""At most this many land vertices, all polygons together."""
+MAX_MAP_CELLS = 1_048_576
+"""At most this many cells (rows x columns) in the ``map`` raster."""
+MAX_ALTERNATIVES = 100
+"""A ``path.request`` asks for at most this many alternatives (it gets at most the planner's
+nine next-best paths in any case)."""
+MAX_FIREFLIES = 2000
+"""A ``path.request``'s ``[path_planner]`` config has at most this many fireflies
+(``population``, ``polish_population``): each iteration holds a few population x population
+matrices (2000: 32 MB each; the config itself allows 10 000, 800 MB each)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,18 +153,22 @@ def path_problem_from_dict(data: object) -> PathProblem:
     for axis, (lo, hi) in zip(("x_m", "y_m"), bounds[:2], strict=True):
         if not hi > lo:
             raise InputError(f"bounds.{axis}", [lo, hi], "must be [low, high] with low < high")
+    cell = root.number("cell_m", 25.0, gt=0.0)
+    _check_box(bounds, cell)
     currents = _currents(root.table("currents"))
     centers, radii = [], []
+    _check_count(root, "obstacles", MAX_OBSTACLES)
     for o in root.tables("obstacles"):
         centers.append(o.vector("center", 3))
         radii.append(o.number("radius_m", gt=0.0))
         o.done()
     land = []
-    for i, ring in enumerate(root.raw("land", [])):
+    raw_land = root.raw("land", [])
+    _check_land_size(raw_land)
+    for i, ring in enumerate(raw_land):
         if not isinstance(ring, list) or len(ring) < 3:
             raise InputError(f"land[{i}]", ring, "must be a polygon of at least 3 [x, y] points")
         land.append(np.array([check_vector(f"land[{i}][{j}]", p, 2) for j, p in enumerate(ring)]))
-    cell = root.number("cell_m", 25.0, gt=0.0)
     limits = _limits(root.table("limits"))
     blocked, origin, map_cell = _map(root)
     root.done()
@@ -152,6 +189,44 @@ def path_problem_from_dict(data: object) -> PathProblem:
     )
     _check_ends(problem)
     return problem
+
+
+def _check_box(bounds: NDArray[np.float64], cell_m: float) -> None:
+    """The box within :data:`MAX_BOX_SIDE_M` and, over ``cell_m``, :data:`MAX_BOX_CELLS`."""
+    width, height = (float(hi - lo) for lo, hi in bounds[:2])
+    cols = max(math.ceil(width / cell_m), 1)
+    rows = max(math.ceil(height / cell_m), 1)
+    if cols * rows > MAX_BOX_CELLS:
+        raise InputError(
+            "bounds",
+            {"x_m": bounds[0].tolist(), "y_m": bounds[1].tolist(), "cell_m": cell_m},
+            f"is {cols} x {rows} = {cols * rows} cells of cell_m {cell_m:g} m: at most "
+            f"{MAX_BOX_CELLS} (a smaller box or a larger cell_m)",
+        )
+    for axis, side in (("x_m", width), ("y_m", height)):
+        if side > MAX_BOX_SIDE_M:
+            raise InputError(
+                f"bounds.{axis}", bounds[0 if axis == "x_m" else 1].tolist(),
+                f"spans {side:g} m: at most {MAX_BOX_SIDE_M:g} m",
+            )  # fmt: skip
+
+
+def _check_count(t: Fields, key: str, limit: int) -> None:
+    """The list ``key`` of ``t`` (if it is one) holds at most ``limit`` items."""
+    value = t.raw(key, [])
+    if isinstance(value, list) and len(value) > limit:
+        raise InputError(t.name(key), f"{len(value)} items", f"at most {limit} are allowed")
+
+
+def _check_land_size(raw: object) -> None:
+    """At most :data:`MAX_LAND_POLYGONS` polygons of :data:`MAX_LAND_VERTICES` vertices in all."""
+    if not isinstance(raw, list):
+        raise InputError("land", raw, "must be a list of polygons")
+    if len(raw) > MAX_LAND_POLYGONS:
+        raise InputError("land", f"{len(raw)} polygons", f"at most {MAX_LAND_POLYGONS} are allowed")
+    vertices = sum(len(ring) for ring in raw if isinstance(ring, list))
+    if vertices > MAX_LAND_VERTICES:
+        raise InputError("land", f"{vertices} vertices", f"at most {MAX_LAND_VERTICES} in all are allowed")
 
 
 def _limits(t: Fields) -> VehicleLimits:
@@ -184,6 +259,12 @@ def _map(root: Fields) -> tuple[NDArray[np.bool_] | None, tuple[float, float], f
     if not (isinstance(raw, list) and raw and all(isinstance(r, list) and r for r in raw)):
         raise InputError("map.blocked", raw, "must be a non-empty list of rows of 0/1")
     width = len(raw[0])
+    if len(raw) * width > MAX_MAP_CELLS:
+        raise InputError(
+            "map.blocked",
+            f"{len(raw)} x {width} cells",
+            f"at most {MAX_MAP_CELLS} cells are allowed",
+        )
     for i, r in enumerate(raw):
         if len(r) != width:
             raise InputError(f"map.blocked[{i}]", len(r), f"has a different length than row 0 ({width})")
@@ -199,6 +280,7 @@ def currents_from_dict(data: object, name: str = "currents") -> LambField:
 
 def _currents(t: Fields) -> LambField:
     centers, radii, strengths = [], [], []
+    _check_count(t, "lamb_vortices", MAX_VORTICES)
     for v in t.tables("lamb_vortices"):
         centers.append(v.vector("center", 2))
         radii.append(v.number("radius_m", gt=0.0))

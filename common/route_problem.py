@@ -9,6 +9,13 @@ not use (those already flown). Edge weights are the problem's own: an edge's exp
 Edge times are eq. 3 too: ``length / speed + duration``, or ``travel_s + duration`` from ``u`` to
 ``v`` and ``travel_back_s + duration`` from ``v`` to ``u`` where the problem gives them (a current
 makes an edge's two directions take different times).
+
+Size limits (docs/contracts.md, "Size limits"), checked before the nodes and edges are read: a
+problem over one is refused with an :class:`InputError` naming the field, the value and the
+limit. The planners hold dense node x node matrices and population x node keys, so memory grows
+with the square of the nodes; the limits stand well above the project's problems (the paper's
+30-50 waypoints, benchmarks/exact.py's 500, the Tsiligirides sets' complete graphs of up to 66
+nodes and 2145 edges).
 """
 
 from __future__ import annotations
@@ -20,6 +27,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auv_mission.common.validation import Fields, InputError, check_vector
+
+MAX_NODES = 2000
+"""At most this many nodes (each dense node x node matrix of the planners: 32 MB)."""
+MAX_EDGES = 50_000
+"""At most this many edges (a complete graph of 316 nodes), and as many ``excluded_edges``."""
+MAX_DE_KEYS = 2_000_000
+"""A ``route.request``'s DE population times the problem's nodes is at most this (each
+population x node array: 16 MB; the paper's 100 x 50 is 5000)."""
 
 
 @dataclass(frozen=True)
@@ -150,6 +165,7 @@ def route_problem_from_dict(data: object) -> RouteProblem:
     raw_nodes = root.raw("nodes")
     if not isinstance(raw_nodes, list) or not raw_nodes:
         raise InputError("nodes", raw_nodes, "must be a non-empty list of [x, y, z]")
+    _check_sizes(root)
     nodes = np.array([check_vector(f"nodes[{i}]", p, 3) for i, p in enumerate(raw_nodes)], dtype=float)
     n = len(nodes)
     plain = root.number("plain_edge_weight", 1.0, ge=0.0)
@@ -221,6 +237,14 @@ def route_problem_from_dict(data: object) -> RouteProblem:
     )
     root.done()
     return problem
+
+
+def _check_sizes(root: Fields) -> None:
+    """At most :data:`MAX_NODES` nodes, :data:`MAX_EDGES` edges and as many excluded edges."""
+    for key, limit in (("nodes", MAX_NODES), ("edges", MAX_EDGES), ("excluded_edges", MAX_EDGES)):
+        value = root.raw(key, [])
+        if isinstance(value, list) and len(value) > limit:
+            raise InputError(key, f"{len(value)} items", f"at most {limit} are allowed")
 
 
 def _excluded(root: Fields, seen: dict[tuple[int, int], int], count: int) -> NDArray[np.bool_]:

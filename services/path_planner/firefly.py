@@ -22,6 +22,7 @@ both sides of an obstacle are tried from the first iteration.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,6 +50,9 @@ class FireflyResult:
     """The brightest firefly's cost (eq. 13-14) and weighted violation (eq. 14's penalty sum)
     before each iteration and after the last: the paper's Fig. 5-6. (``history`` is the lowest
     cost in the swarm, which with feasible-first brightness need not be the brightest's.)"""
+    stopped: bool = False
+    """The deadline passed before ``config.iterations`` iterations were done (``iterations``: how
+    many were)."""
 
 
 def _to_metres(
@@ -93,6 +97,7 @@ def optimise(
     rng: np.random.Generator,
     seeds_m: list[NDArray[np.float64]] | None = None,
     feasible_first: bool = False,
+    deadline_s: float | None = None,
 ) -> FireflyResult:
     """Run the Firefly algorithm (module docstring) on ``evaluator``'s problem.
 
@@ -101,6 +106,9 @@ def optimise(
     brightness compares fireflies that keep every limit by travel time, and puts each of them
     above every firefly that breaks one (these compare by the cost of eq. 14); without it the
     brightness is the cost of eq. 14 alone, where a small violation can buy a shorter time.
+    ``deadline_s`` (a ``time.monotonic()`` instant, ``None``: none): checked before each
+    iteration; once it has passed, the swarm as it is (the start swarm at least) is returned with
+    ``stopped`` set.
     """
     p = evaluator.problem
     low, span = p.bounds_m[:, 0], np.maximum(p.bounds_m[:, 1] - p.bounds_m[:, 0], 1e-9)
@@ -127,7 +135,11 @@ def optimise(
     kappa = rng.uniform(*config.damping)
     history = [float(costs.cost.min())]
     brightest = [_brightest(costs, key(costs))]
+    done = 0
     for t in range(config.iterations):
+        if deadline_s is not None and time.monotonic() >= deadline_s:
+            break
+        done = t + 1
         bright = key(costs)
         brighter = bright[np.newaxis, :] < bright[:, np.newaxis]  # [i, j]: j brighter than i
         sq = np.einsum("id,id->i", x, x)
@@ -149,7 +161,12 @@ def optimise(
         brightest.append(_brightest(costs, key(costs)))
     order = np.argsort(key(costs), kind="stable")
     return FireflyResult(
-        _to_metres(x[order], low, span, n), _take(costs, order), history, config.iterations, brightest
+        _to_metres(x[order], low, span, n),
+        _take(costs, order),
+        history,
+        done,
+        brightest,
+        stopped=done < config.iterations,
     )
 
 

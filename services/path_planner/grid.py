@@ -12,9 +12,19 @@ obstacle (obstacles taken as vertical cylinders of their radius plus half a cell
 in the horizontal plane, depth running linearly from start to goal). Dijkstra (scipy) gives the
 fastest chain of moves from the start's cell to the goal's; the path is that chain, from the exact
 start to the exact goal.
+
+Bounded work (docs/contracts.md, "Size limits"): a box that would hold more than
+:data:`MAX_GRID_CELLS` cells of the asked size is covered by coarser cells, the smallest that
+keep within it (:func:`grid_cell_m`: the grid is the planner's own tool, so it coarsens rather
+than refuses; the problem's land raster is the caller's and is refused when too fine). Given a
+``deadline_s`` (a ``time.monotonic()`` instant), building the grid checks it between the moves
+and raises :class:`DeadlineError` once it has passed.
 """
 
 from __future__ import annotations
+
+import math
+import time
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,23 +57,56 @@ MOVES = np.array(
 )
 
 
+MAX_GRID_CELLS = 262_144
+"""At most this many cells (512 x 512) in a grid of the grid planner, the grid seed and the
+corridors: about 1.5 kB of memory per cell while it is built (a 10 km x 10 km box at 25 m, the
+largest leg of the project's scenarios, holds 160 000 and takes about 320 MB)."""
+
+
+class DeadlineError(Exception):
+    """The deadline passed before the grid (or a planner step) was done."""
+
+
+def passed(deadline_s: float | None) -> bool:
+    """Whether the monotonic deadline ``deadline_s`` has passed (``None``: never)."""
+    return deadline_s is not None and time.monotonic() >= deadline_s
+
+
+def grid_cell_m(problem: PathProblem, cell_m: float) -> float:
+    """``cell_m``, or the smallest coarser cell (in steps of 1 %) whose grid over the problem's
+    box keeps within :data:`MAX_GRID_CELLS` cells."""
+    (x0, x1), (y0, y1) = problem.bounds_m[0], problem.bounds_m[1]
+    width, height = float(x1 - x0), float(y1 - y0)
+
+    def cells(c: float) -> int:
+        return max(int(np.floor(width / c)), 1) * max(int(np.floor(height / c)), 1)
+
+    if cells(cell_m) <= MAX_GRID_CELLS:
+        return cell_m
+    cell = max(cell_m, math.sqrt(width * height / MAX_GRID_CELLS))
+    while cells(cell) > MAX_GRID_CELLS:
+        cell *= 1.01
+    return cell
+
+
 RIDGE = 0.01
 """Two corridors of :func:`corridor_paths` are told apart by a rise of this share of the
 fastest time between them along the bisector."""
 
 
 def grid_path(
-    problem: PathProblem, cell_m: float = 25.0, keep_limits: bool = True
+    problem: PathProblem, cell_m: float = 25.0, keep_limits: bool = True, deadline_s: float | None = None
 ) -> NDArray[np.float64] | None:
     """The fastest grid path ``(M, 3)`` from start to goal, or ``None`` if there is none.
 
     ``keep_limits``: only moves within the surge and sway limits (if that leaves no path, the
-    fastest path that breaks them is returned).
+    fastest path that breaks them is returned). ``cell_m`` coarsened by :func:`grid_cell_m`;
+    :class:`DeadlineError` once ``deadline_s`` passes.
     """
-    grid = _Grid(problem, cell_m, keep_limits)
+    grid = _Grid(problem, cell_m, keep_limits, deadline_s)
     dist, pred = dijkstra(grid.graph, directed=True, indices=grid.s_cell, return_predecessors=True)
     if not np.isfinite(dist[grid.g_cell]):
-        return grid_path(problem, cell_m, keep_limits=False) if keep_limits else None
+        return grid_path(problem, cell_m, False, deadline_s) if keep_limits else None
     chain = [grid.g_cell]
     while chain[-1] != grid.s_cell:
         chain.append(int(pred[chain[-1]]))
@@ -71,7 +114,11 @@ def grid_path(
 
 
 def corridor_paths(
-    problem: PathProblem, cell_m: float = 50.0, count: int = 4, slack: float = 1.3
+    problem: PathProblem,
+    cell_m: float = 50.0,
+    count: int = 4,
+    slack: float = 1.3,
+    deadline_s: float | None = None,
 ) -> list[NDArray[np.float64]]:
     """Up to ``count`` fastest grid paths ``(M, 3)`` that pass on different sides of the vortices
     and obstacles between start and goal (our addition: homotopy-diverse starts for the polish).
@@ -81,12 +128,13 @@ def corridor_paths(
     on the bisector, the fastest path through ``c``: ``T_s(c) + T_g(c)``. Along the bisector this
     time has a local minimum in each corridor between two obstacles or strong vortices; the
     fastest path through each of the ``count`` best minima (at most ``slack`` times the fastest)
-    is returned, fastest first. The limits as in :func:`grid_path` (dropped if no path keeps them).
+    is returned, fastest first. The limits as in :func:`grid_path` (dropped if no path keeps them);
+    the cell and ``deadline_s`` too.
     """
-    grid = _Grid(problem, cell_m, keep_limits=True)
+    grid = _Grid(problem, cell_m, True, deadline_s)
     ds, ps = dijkstra(grid.graph, directed=True, indices=grid.s_cell, return_predecessors=True)
     if not np.isfinite(ds[grid.g_cell]):
-        grid = _Grid(problem, cell_m, keep_limits=False)
+        grid = _Grid(problem, cell_m, False, deadline_s)
         ds, ps = dijkstra(grid.graph, directed=True, indices=grid.s_cell, return_predecessors=True)
         if not np.isfinite(ds[grid.g_cell]):
             return []
@@ -145,8 +193,11 @@ def corridor_paths(
 class _Grid:
     """The cells, moves and move times of :func:`grid_path` (module docstring)."""
 
-    def __init__(self, problem: PathProblem, cell_m: float, keep_limits: bool) -> None:
+    def __init__(
+        self, problem: PathProblem, cell_m: float, keep_limits: bool, deadline_s: float | None = None
+    ) -> None:
         self.problem = problem
+        cell_m = grid_cell_m(problem, cell_m)
         (x0, x1), (y0, y1) = problem.bounds_m[0], problem.bounds_m[1]
         cols = max(int(np.floor((x1 - x0) / cell_m)), 1)
         rows = max(int(np.floor((y1 - y0) / cell_m)), 1)
@@ -163,6 +214,8 @@ class _Grid:
         r, c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
         tails, heads, times = [], [], []
         for dc, dr in MOVES:
+            if passed(deadline_s):
+                raise DeadlineError(f"the deadline passed while the {cell_m:g} m grid was built")
             r2, c2 = r + dr, c + dc
             ok = (r2 >= 0) & (r2 < rows) & (c2 >= 0) & (c2 < cols)
             ok[ok] &= ~blocked[r[ok], c[ok]] & ~blocked[r2[ok], c2[ok]]

@@ -28,6 +28,7 @@ every limit too; the planner checks the returned samples and says so when one is
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -162,7 +163,11 @@ class Polisher:
     """The penalty polish of the inner control points of one problem (module docstring), for
     ``K`` starts at once (our addition): the penalty, its gradient and the L-BFGS steps are numpy
     arrays over the starts, so ``K`` starts cost one batch of piece evaluations per round instead
-    of ``K`` scipy calls; :meth:`run` polishes one start (``K = 1``)."""
+    of ``K`` scipy calls; :meth:`run` polishes one start (``K = 1``).
+
+    ``deadline_s`` (a ``time.monotonic()`` instant, ``None``: none) is checked once per round
+    (each batch of objective values); once it has passed the polish stops, every start at its last
+    accepted iterate, the remaining penalty weights skipped, and :attr:`stopped` is set."""
 
     def __init__(
         self,
@@ -171,8 +176,11 @@ class Polisher:
         samples: int,
         final_spacing_m: float,
         margins: PolishMargins | None = None,
+        deadline_s: float | None = None,
     ) -> None:
         self.problem = problem
+        self.deadline_s = deadline_s
+        self.stopped = False
         self.n = inner
         self.samples = samples
         self.margins = margins or PolishMargins()
@@ -348,6 +356,8 @@ class Polisher:
         self.evaluations = 0
         t0 = np.maximum(self.penalty(x, 0.0, np.ones(count))[2], 1e-6)
         for w in weights:
+            if self._deadline_passed():
+                break
             f, g, _ = self.penalty(x, w, t0)
             self.evaluations += count
             s_mem = np.zeros((count, MEMORY, dim))
@@ -356,7 +366,7 @@ class Polisher:
             active = np.ones(count, dtype=bool)
             for _ in range(iterations):
                 idx = np.flatnonzero(active)
-                if len(idx) == 0:
+                if len(idx) == 0 or self._deadline_passed():
                     break
                 xi, gi = x[idx], g[idx]
                 free = ~(((xi <= 0.0) & (gi > 0.0)) | ((xi >= 1.0) & (gi < 0.0)))
@@ -447,6 +457,10 @@ class Polisher:
             ]
             running = list(range(count))
             while running:
+                if self._deadline_passed():  # each start back at its last accepted iterate
+                    for i in running:
+                        xs[i][:] = state[i].get("accepted", x[i])
+                    break
                 want = [
                     i
                     for i in running
@@ -463,7 +477,15 @@ class Polisher:
             for i in range(count):
                 if np.all(np.isfinite(xs[i])):
                     x[i] = np.clip(xs[i], 0.0, 1.0)
+            if self.stopped:
+                break
         return self.to_metres_batch(x)
+
+    def _deadline_passed(self) -> bool:
+        """Whether :attr:`deadline_s` has passed (then :attr:`stopped` is set)."""
+        if self.deadline_s is not None and time.monotonic() >= self.deadline_s:
+            self.stopped = True
+        return self.stopped
 
 
 LBFGSB = {"memory": 10, "factr": 1e7, "pgtol": 1e-5, "maxls": 20}

@@ -29,10 +29,16 @@ runs on.
 problems), where a plain step onto a node that opens a task edge carries no weight of its own and
 needs the lookahead to be taken; on sparse graphs (the paper's, about ``6 / N``) every node's best
 step scaled to 1 overrides the keys and leads into poor regions (docs/route_planner.md).
+
+Given a deadline (``deadline_s``, a ``time.monotonic()`` instant), the search checks it before
+each generation, each candidate's local search and each kick, and once it has passed goes on
+with what it has: the best route so far is returned and the message says "stopped at the
+deadline". The checks draw no random numbers: without a deadline nothing changes.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -57,6 +63,8 @@ node pairs (a Delaunay graph of ``N`` nodes joins at most ``6 / N``; a complete 
 
 KICK_PATIENCE = 10
 """The kicks stop after this many in a row without a strictly better route (eq. 17's order)."""
+STOPPED = "stopped at the deadline"
+"""A result's message when the deadline cut the search short."""
 
 
 def edge_density(graph: RouteGraph) -> float:
@@ -97,12 +105,21 @@ class DEResult:
 class DifferentialEvolution:
     """The solver; iterate it for per-generation progress, or call :meth:`solve`."""
 
-    def __init__(self, graph: RouteGraph, options: RoutePlannerConfig, rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        graph: RouteGraph,
+        options: RoutePlannerConfig,
+        rng: np.random.Generator,
+        deadline_s: float | None = None,
+    ) -> None:
         if options.population < 4:
             raise ValueError(f"population = {options.population}: DE needs at least 4 individuals")
         self.graph = graph
         self.options = options
         self.rng = rng
+        self.deadline_s = deadline_s
+        self.stopped = False
+        """The deadline passed before the search was done (module docstring)."""
         self.lookahead = uses_lookahead(graph, options)
         self.epoch_best: list[list[int]] = []
         """The best feasible route of each finished epoch (module docstring)."""
@@ -176,6 +193,8 @@ class DifferentialEvolution:
         restarts_left = self.options.restarts
         best = (-np.inf, -np.inf)
         for _ in range(self.options.generations):
+            if self._deadline_passed():
+                return
             generation = self.step()
             now = (generation.best_primary, generation.best_secondary)
             improved = strictly_better(now, best)
@@ -188,6 +207,12 @@ class DifferentialEvolution:
                 restarts_left -= 1
                 stale = 0
                 self._restart()
+
+    def _deadline_passed(self) -> bool:
+        """Whether the deadline has passed (then :attr:`stopped` is set)."""
+        if self.deadline_s is not None and time.monotonic() >= self.deadline_s:
+            self.stopped = True
+        return self.stopped
 
     def _end_epoch(self) -> None:
         """Keep the epoch's best route (if feasible and not kept already) for the polish."""
@@ -210,9 +235,13 @@ class DifferentialEvolution:
         generations = sum(1 for _ in self)
         ok = feasible(self.decoded, self.graph)
         if not ok.any() and not self.epoch_best:
-            return DEResult([], generations, self.evaluations, 0, self.history, "no feasible route found")
+            message = "no feasible route found" + (f" ({STOPPED})" if self.stopped else "")
+            return DEResult([], generations, self.evaluations, 0, self.history, message)
         route, moves = self._polished(ok)
-        stopped = "early stop" if generations < self.options.generations else "generation limit"
+        if self.stopped:
+            stopped = STOPPED
+        else:
+            stopped = "early stop" if generations < self.options.generations else "generation limit"
         return DEResult(route, generations, self.evaluations, moves, self.history, stopped)
 
     def _candidates(self, ok: NDArray[np.bool_]) -> list[list[int]]:
@@ -236,6 +265,11 @@ class DifferentialEvolution:
         best_route, best_value, total_moves = candidates[0], (-np.inf, -np.inf), 0
         # Each candidate without deep exchanges (the costly part), then the best one with them.
         for route in candidates:
+            if self._deadline_passed():  # the rest as they are
+                value = _evaluate(route, self.graph, o)
+                if strictly_better(value, best_value):
+                    best_route, best_value = route, value
+                continue
             polished, moves = (
                 improve(route, self.graph, o.objective, o.phi, deep=len(candidates) == 1)
                 if o.polish
@@ -245,8 +279,8 @@ class DifferentialEvolution:
             value = _evaluate(polished, self.graph, o)
             if strictly_better(value, best_value):
                 best_route, best_value = polished, value
-        if not o.polish:
-            return best_route, 0
+        if not o.polish or self._deadline_passed():
+            return best_route, total_moves
         if len(candidates) > 1:
             best_route, moves = improve(best_route, self.graph, o.objective, o.phi)
             total_moves += moves
@@ -261,7 +295,7 @@ class DifferentialEvolution:
         o = self.options
         stale = total_moves = 0
         for _ in range(o.kicks):
-            if stale >= KICK_PATIENCE:
+            if stale >= KICK_PATIENCE or self._deadline_passed():
                 break
             kicked = kick(route, self.graph, self.rng)
             tried, moves = improve(kicked, self.graph, o.objective, o.phi, deep=False)

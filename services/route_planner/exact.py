@@ -176,12 +176,14 @@ def _unsolvable(graph: RouteGraph, arcs: int) -> ExactResult | None:
     return None
 
 
-def _warm_route(graph: RouteGraph) -> list[int]:
-    """Differential Evolution's route (the default configuration, seed 0): the MIP's start."""
+def _warm_route(graph: RouteGraph, deadline_s: float | None = None) -> list[int]:
+    """Differential Evolution's route (the default configuration, seed 0): the MIP's start; its
+    best so far at ``deadline_s`` (a ``time.monotonic()`` instant)."""
     from auv_mission.common.scenario import RoutePlannerConfig
     from auv_mission.services.route_planner.de import DifferentialEvolution
 
-    return list(DifferentialEvolution(graph, RoutePlannerConfig(), np.random.default_rng(0)).solve().route)
+    solver = DifferentialEvolution(graph, RoutePlannerConfig(), np.random.default_rng(0), deadline_s)
+    return list(solver.solve().route)
 
 
 def solve_exact(
@@ -190,6 +192,7 @@ def solve_exact(
     max_rounds: int = 1000,
     directed_times_s: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
     warm_start: bool = True,
+    deadline_s: float | None = None,
 ) -> ExactResult:
     """The optimal route (module docstring), or the best found within ``time_limit_s``.
 
@@ -198,6 +201,8 @@ def solve_exact(
     ``warm_start``: start the MIP from Differential Evolution's route (only a start: the proof
     does not depend on it). ``rounds`` counts the relaxations solved, linear and MIP;
     ``max_rounds`` caps them (the best route so far is then returned, not proved).
+    ``deadline_s`` (a ``time.monotonic()`` instant, ``None``: none) also stops the warm start's
+    search (the caller caps ``time_limit_s`` by it).
     """
     started = time.monotonic()
     p = graph.problem
@@ -211,7 +216,7 @@ def solve_exact(
         return ExactResult([], False, 0, 0, "stopped at the time or round limit: no route")
     cost = -(p.weights[edge] + (TIE_BREAK / p.time_budget_s) * arc_times)
     model = branch_cut.ArcModel(tail, head, arc_times, cost, p.start, p.goal, p.node_count)
-    start_route = _warm_route(graph) if warm_start else None
+    start_route = _warm_route(graph, deadline_s) if warm_start else None
     if start_route:
         y = model.route_vector(start_route)
         if y is None or arc_times @ y > p.time_budget_s + TIME_TOLERANCE_S:

@@ -2,6 +2,12 @@
 
 This is what the command line (``auv-mission route``) and, later, the route planner service call.
 Both planners answer the same :class:`RouteResult`, so either can stand in for the other.
+
+Given a deadline (``deadline_s``, a ``time.monotonic()`` instant: the bus request's, from
+:mod:`auv_mission.common.deadlines`), DE returns its best route so far when it passes (its
+message says "stopped at the deadline") and the exact planner's time limit is capped by it; a
+plan whose deadline has passed before it starts, or an exact plan with no route by then, raises
+:class:`DeadlineError`.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ import numpy as np
 
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.scenario import RoutePlannerConfig
-from auv_mission.services.route_planner.de import DifferentialEvolution
+from auv_mission.services.route_planner.de import STOPPED, DifferentialEvolution
 from auv_mission.services.route_planner.exact import solve_exact
 from auv_mission.services.route_planner.routes import TIME_TOLERANCE_S, RouteGraph
 
@@ -23,6 +29,10 @@ PLANNERS = ("de", "exact")
 
 class RoutePlannerError(RuntimeError):
     """A planner produced a route that cannot be used (a bug in that planner, reported as such)."""
+
+
+class DeadlineError(RuntimeError):
+    """The deadline passed before the planner had a first answer."""
 
 
 @dataclass(frozen=True)
@@ -98,13 +108,19 @@ def plan_route(
     rng: np.random.Generator | None = None,
     options: RoutePlannerConfig | None = None,
     time_limit_s: float = 60.0,
+    deadline_s: float | None = None,
 ) -> RouteResult:
-    """Plan one route. ``rng`` drives DE (default: seed 0); the exact planner needs none."""
+    """Plan one route. ``rng`` drives DE (default: seed 0); the exact planner needs none.
+    ``deadline_s``: the module docstring."""
+    if planner not in PLANNERS:
+        raise ValueError(f"unknown planner {planner!r}: use one of {', '.join(PLANNERS)}")
+    if deadline_s is not None and time.monotonic() >= deadline_s:
+        raise DeadlineError("the deadline passed before the route planner could start")
     start = time.process_time()
     graph = RouteGraph.from_problem(problem)
     if planner == "de":
         solver = DifferentialEvolution(
-            graph, options or RoutePlannerConfig(), rng or np.random.default_rng(0)
+            graph, options or RoutePlannerConfig(), rng or np.random.default_rng(0), deadline_s
         )
         result = solver.solve()
         return route_result(
@@ -119,7 +135,14 @@ def plan_route(
             message=result.message,
         )
     if planner == "exact":
-        exact = solve_exact(graph, time_limit_s)
+        limit_s, capped = time_limit_s, False
+        if deadline_s is not None and deadline_s - time.monotonic() < time_limit_s:
+            limit_s, capped = max(deadline_s - time.monotonic(), 0.0), True
+        exact = solve_exact(graph, limit_s, deadline_s=deadline_s)
+        if capped and not exact.route and not exact.optimal:
+            raise DeadlineError(
+                f"the deadline passed before the exact planner found a route ({exact.message})"
+            )
         return route_result(
             exact.route,
             problem,
@@ -128,6 +151,6 @@ def plan_route(
             time.process_time() - start,
             optimal=exact.optimal,
             generations=exact.rounds,
-            message=exact.message,
+            message=exact.message + (f" ({STOPPED}: time limit capped to {limit_s:.2f} s)" if capped else ""),
         )
-    raise ValueError(f"unknown planner {planner!r}: use one of {', '.join(PLANNERS)}")
+    raise AssertionError(planner)  # checked above

@@ -14,13 +14,14 @@ import threading
 
 import numpy as np
 
+from auv_mission.common import deadlines
 from auv_mission.common.bus import QUERIES, Bus, BusOptions, Handlers
 from auv_mission.common.declared import read
 from auv_mission.common.messages import Message, RouteReply, RouteRequest
-from auv_mission.common.route_problem import route_problem_from_dict
+from auv_mission.common.route_problem import MAX_DE_KEYS, route_problem_from_dict
 from auv_mission.common.scenario import RoutePlannerConfig
-from auv_mission.common.validation import within
-from auv_mission.services.route_planner.planner import plan_route
+from auv_mission.common.validation import InputError, within
+from auv_mission.services.route_planner.planner import DeadlineError, plan_route
 
 SERVICE = "route_planner"
 DEFAULT_TIME_LIMIT_S = 60.0
@@ -35,9 +36,26 @@ class RoutePlannerService:
         body = request.of(RouteRequest)
         problem = within("body.problem", "", route_problem_from_dict, body.problem)
         config = within("body.config", "", lambda c: read(RoutePlannerConfig, c), body.config or {})
+        if config.population * problem.node_count > MAX_DE_KEYS:
+            raise InputError(
+                "body.config.population",
+                config.population,
+                f"times the problem's {problem.node_count} nodes is over {MAX_DE_KEYS} keys",
+            )
         limit_s = DEFAULT_TIME_LIMIT_S if body.time_limit_s is None else body.time_limit_s
         rng = np.random.default_rng(body.seed or 0)
-        result = plan_route(problem, body.planner or "de", rng, config, time_limit_s=limit_s)
+        try:
+            result = plan_route(
+                problem,
+                body.planner or "de",
+                rng,
+                config,
+                time_limit_s=limit_s,
+                deadline_s=deadlines.current(),
+            )
+        except DeadlineError as exc:
+            left = deadlines.remaining_s()
+            raise InputError("timeout_s", None if left is None else round(left, 3), str(exc)) from exc
         return request.answer(
             RouteReply(
                 nodes=[int(n) for n in result.nodes],
