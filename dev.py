@@ -2,7 +2,7 @@
 """The quick start: sets up ``.venv`` with the pinned dependencies on first use, then runs.
 
     python3 dev.py run    [ARGS...]   the main job: fly the default mission (ARGS go to auv-mission run)
-    python3 dev.py test   [ARGS...]   the test suite (pytest; ARGS go to pytest)
+    python3 dev.py test   [ARGS...]   the test suite (pytest, one worker per core; ARGS go to pytest)
     python3 dev.py lint               ruff (lint and format check) and mypy
     python3 dev.py golden             re-record the golden missions (tests/golden/), after changing
                                       a planner on purpose
@@ -102,7 +102,12 @@ def main(argv: list[str]) -> int:
         args = rest or ["--out", str(ROOT / "out")]
         return _run(BIN / "auv-mission", "run", *args)
     if action == "test":
-        return _run(PYTHON, "-m", "pytest", *rest)
+        # One pytest worker per core (pytest-xdist): most tests are CPU-bound planning, and the
+        # suite fits the CI's 10 minutes only spread over the machine's cores. `-n 0` runs it
+        # in one process.
+        chosen = any(a.startswith(("-n", "--numprocesses")) for a in rest)
+        workers = [] if chosen else ["-n", "auto"]
+        return _run(PYTHON, "-m", "pytest", *workers, *rest)
     if action == "golden":
         return _golden()
     if action == "docs":
