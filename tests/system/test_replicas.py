@@ -11,7 +11,7 @@ from typing import Any
 
 import pytest
 
-from auv_mission.common.bus import Bus, BusOptions, key
+from auv_mission.common.bus import Bus, BusOptions, RemoteError, key
 from auv_mission.common.messages import Message
 from auv_mission.supervisor import Supervisor, free_endpoint
 
@@ -79,3 +79,36 @@ def test_a_replica_killed_mid_stream_loses_no_request(tmp_path: Path) -> None:
     finally:
         supervisor.stop()
     assert answers == ["path.reply"] * REQUESTS
+
+
+def peak_rss_bytes(pid: int) -> int:
+    """The process's peak resident memory (``VmHWM`` of /proc)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) * 1024
+    raise AssertionError(f"no VmHWM for pid {pid}")
+
+
+def test_an_oversized_request_is_refused_at_once_and_the_planner_serves_on(tmp_path: Path) -> None:
+    """Before: a 200 km x 200 km path box grew the planner to 10 GB with no answer after 120 s."""
+    supervisor = Supervisor(free_endpoint(), services=("path_planner",), log_dir=tmp_path / "logs")
+    huge = {**PROBLEM, "bounds": {"x_m": [0.0, 200_000.0], "y_m": [0.0, 200_000.0], "z_m": [0.0, 100.0]}}
+    try:
+        supervisor.start()
+        supervisor.wait_ready(60.0)
+        process = supervisor.child("path_planner").process
+        assert process is not None
+        with Bus(BusOptions(connect=(supervisor.endpoint,))) as bus:
+            plan = key("auv1", "path_planner", "plan")
+            started = time.monotonic()
+            with pytest.raises(RemoteError, match="at most") as refused:
+                bus.query(plan, Message("path.request", {"problem": huge}), 30.0)
+            took = time.monotonic() - started
+            answer = bus.query(plan, Message("path.request", {"problem": PROBLEM, "alternatives": 0}), 60.0)
+        peak = peak_rss_bytes(process.pid)
+    finally:
+        supervisor.stop()
+    assert refused.value.body["field"] == "body.problem.bounds"
+    assert took < 1.0
+    assert peak < 2**30
+    assert answer.type == "path.reply"
