@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -69,9 +70,26 @@ def default_log_dir(endpoint: str) -> Path:
     return Path(state) / "auv-mission" / "logs" / _safe(endpoint)
 
 
+FREE_PORTS = (20000, 32000)
+"""Where :func:`free_endpoint` looks: below Linux's ephemeral range (32768-60999 by default), from
+which every outgoing connection takes its local port. A port the kernel handed out as free could
+be taken by such a connection before the router listens on it (seen with parallel tests)."""
+
+
 def free_endpoint() -> str:
-    """A ``tcp/127.0.0.1:<port>`` endpoint on a port free right now (for tests and studies)."""
-    with socket.socket() as s:
+    """A ``tcp/127.0.0.1:<port>`` endpoint on a port free right now (for tests and studies), drawn
+    at random from :data:`FREE_PORTS` so that neither outgoing connections nor another process
+    drawing at the same time are likely to take it first."""
+    draw = random.SystemRandom()
+    for _ in range(200):
+        port = draw.randrange(*FREE_PORTS)
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return f"tcp/127.0.0.1:{port}"
+    with socket.socket() as s:  # that range is full: any port the kernel gives
         s.bind(("127.0.0.1", 0))
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
