@@ -39,8 +39,8 @@ The mission ends at the goal (success if within the budget), on land or in a tru
 (failure), when no route to the goal is left, or (outcome ``"stopped"``) before the next edge
 once :attr:`Mission.stop` is set. Planner CPU time is charged to the clock when the
 vehicle waits for it: all of a route plan and of a path it must plan on the spot, the part of the
-paths planned ahead that exceeds the flight of the edge they were planned during. The paper's eq. 25 adds the
-path's CPU time always; both figures are reported per edge.
+paths planned ahead that exceeds the flight of the edge they were planned during. The paper's
+eq. 25 adds the path's CPU time always; both figures are reported per edge.
 
 Everything here is pure: the planners and the sonar come in as a :class:`Planners` object, events
 and states go out through callbacks; the service binds them to the bus, tests call the planners
@@ -425,9 +425,10 @@ class Mission:
     def _edge_path(self, u: int, v: int) -> PathReply:
         """Step 1: the edge's path, planned ahead if it is still valid, else planned now."""
         path = self._ready.pop((u, v), None)
-        usable = path is not None and within_limits(path)
-        if path is not None and usable and not self._blocked(np.asarray(path.points), self.clock_s):
-            return path
+        if path is not None and within_limits(path):
+            blocked = self._blocked(np.asarray(path.points), self.clock_s)  # by what it saw since
+            if not blocked:
+                return path
         try:
             return self._plan_path(self._node(u), self._node(v))
         except PlannerError:
