@@ -34,6 +34,7 @@ import sys
 import threading
 import time
 import traceback
+from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -253,8 +254,8 @@ class Bus:
     """The service this session serves (:meth:`declared`), if any."""
     _balancer: Balancer = field(default_factory=Balancer)
     _watchers: list[Any] = field(default_factory=list)
-    _watch_lock: threading.Lock = field(default_factory=threading.Lock)
     """The liveliness and load subscribers behind :attr:`_balancer` (declared at the first query)."""
+    _watch_lock: threading.Lock = field(default_factory=threading.Lock)
 
     def __post_init__(self) -> None:
         if self.session is None:
@@ -391,11 +392,8 @@ class Bus:
         wanted = names if isinstance(names, dict) else dict.fromkeys(names, 1)
         deadline = time.monotonic() + timeout_s
         while True:
-            counts: dict[str, int] = {}
-            for name in self.instances():
-                service = name.partition("/")[0]
-                counts[service] = counts.get(service, 0) + 1
-            missing = sorted(n for n, k in wanted.items() if counts.get(n, 0) < k)
+            counts = Counter(name.partition("/")[0] for name in self.instances())
+            missing = sorted(n for n, k in wanted.items() if counts[n] < k)
             if not missing:
                 return
             if time.monotonic() > deadline:
@@ -468,7 +466,10 @@ class Bus:
         if left is not None and left <= 0.0:
             problem = f"the deadline passed {-left:.2f} s before the request could be started (it queued)"
             answer = error_reply(
-                _decoded_or_none(request), problem, "timeout_s", query.parameters.get("timeout_s")
+                _decoded_or_none(request),
+                problem,
+                deadlines.PARAMETER,
+                query.parameters.get(deadlines.PARAMETER),
             )
         else:
             answer = self.answer(request, handler, expect, concrete)

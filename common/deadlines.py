@@ -51,6 +51,16 @@ def answering(deadline_s: float | None) -> Iterator[None]:
         _current.deadline_s = previous
 
 
+class DeadlineError(RuntimeError):
+    """The deadline passed before a planner had a first answer (the service answers with an error)."""
+
+
+def passed(deadline_s: float | None) -> bool:
+    """Whether the monotonic deadline ``deadline_s`` has passed (``None``: never). What the
+    algorithms call once per iteration."""
+    return deadline_s is not None and time.monotonic() >= deadline_s
+
+
 def current() -> float | None:
     """The monotonic deadline of the query this thread answers, ``None`` if none."""
     return getattr(_current, "deadline_s", None)

@@ -22,12 +22,12 @@ both sides of an obstacle are tried from the first iteration.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from auv_mission.common.deadlines import passed
 from auv_mission.common.scenario import PathPlannerConfig
 from auv_mission.services.path_planner.bspline import curves
 from auv_mission.services.path_planner.cost import PathCosts, PathEvaluator
@@ -137,7 +137,7 @@ def optimise(
     brightest = [_brightest(costs, key(costs))]
     done = 0
     for t in range(config.iterations):
-        if deadline_s is not None and time.monotonic() >= deadline_s:
+        if passed(deadline_s):
             break
         done = t + 1
         bright = key(costs)

@@ -24,13 +24,13 @@ and raises :class:`DeadlineError` once it has passed.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from auv_mission.common.deadlines import DeadlineError, passed
 from auv_mission.common.kinematics import along_path
 from auv_mission.common.path_problem import PathProblem
 from auv_mission.services.path_planner.cost import PathEvaluator
@@ -61,15 +61,6 @@ MAX_GRID_CELLS = 262_144
 """At most this many cells (512 x 512) in a grid of the grid planner, the grid seed and the
 corridors: about 1.5 kB of memory per cell while it is built (a 10 km x 10 km box at 25 m, the
 largest leg of the project's scenarios, holds 160 000 and takes about 320 MB)."""
-
-
-class DeadlineError(Exception):
-    """The deadline passed before the grid (or a planner step) was done."""
-
-
-def passed(deadline_s: float | None) -> bool:
-    """Whether the monotonic deadline ``deadline_s`` has passed (``None``: never)."""
-    return deadline_s is not None and time.monotonic() >= deadline_s
 
 
 def grid_cell_m(problem: PathProblem, cell_m: float) -> float:

@@ -23,18 +23,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from auv_mission.common.deadlines import DeadlineError, passed
 from auv_mission.common.path_problem import PathProblem
 from auv_mission.common.scenario import PathPlannerConfig
 from auv_mission.services.path_planner.bspline import by_arc_length, curves, fit_inner, refine_inner
 from auv_mission.services.path_planner.cost import PathEvaluator
 from auv_mission.services.path_planner.firefly import optimise
-from auv_mission.services.path_planner.grid import (
-    DeadlineError,
-    corridor_paths,
-    grid_cell_m,
-    grid_path,
-    passed,
-)
+from auv_mission.services.path_planner.grid import corridor_paths, grid_cell_m, grid_path
 from auv_mission.services.path_planner.limits import check
 from auv_mission.services.path_planner.polish import PENALTY_WEIGHTS, Polisher
 

@@ -28,7 +28,6 @@ every limit too; the planner checks the returned samples and says so when one is
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,6 +36,7 @@ from numpy.typing import NDArray
 from scipy.ndimage import distance_transform_edt
 from scipy.optimize import _lbfgsb
 
+from auv_mission.common.deadlines import passed
 from auv_mission.common.path_problem import PathProblem
 from auv_mission.services.path_planner.bspline import basis_matrix
 
@@ -483,7 +483,7 @@ class Polisher:
 
     def _deadline_passed(self) -> bool:
         """Whether :attr:`deadline_s` has passed (then :attr:`stopped` is set)."""
-        if self.deadline_s is not None and time.monotonic() >= self.deadline_s:
+        if passed(self.deadline_s):
             self.stopped = True
         return self.stopped
 

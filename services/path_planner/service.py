@@ -29,7 +29,7 @@ from auv_mission.common.messages import LimitBinding, Message, PathReply, PathRe
 from auv_mission.common.path_problem import MAX_ALTERNATIVES, MAX_FIREFLIES, path_problem_from_dict
 from auv_mission.common.scenario import PathPlannerConfig
 from auv_mission.common.validation import InputError, within
-from auv_mission.services.path_planner.planner import DEFAULT_ALTERNATIVES, DeadlineError, plan_path
+from auv_mission.services.path_planner.planner import DEFAULT_ALTERNATIVES, plan_path
 
 SERVICE = "path_planner"
 
@@ -56,7 +56,7 @@ class PathPlannerService:
         deadline = deadlines.current()
         try:
             result = plan_path(problem, rng, config, alternatives, body.planner or "firefly", deadline)
-        except DeadlineError as exc:
+        except deadlines.DeadlineError as exc:
             left = deadlines.remaining_s()
             raise InputError("timeout_s", None if left is None else round(left, 3), str(exc)) from exc
         return request.answer(

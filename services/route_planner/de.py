@@ -38,13 +38,13 @@ deadline". The checks draw no random numbers: without a deadline nothing changes
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from auv_mission.common.deadlines import passed
 from auv_mission.common.scenario import RoutePlannerConfig
 from auv_mission.services.route_planner.local_search import improve, kick
 from auv_mission.services.route_planner.routes import (
@@ -210,7 +210,7 @@ class DifferentialEvolution:
 
     def _deadline_passed(self) -> bool:
         """Whether the deadline has passed (then :attr:`stopped` is set)."""
-        if self.deadline_s is not None and time.monotonic() >= self.deadline_s:
+        if passed(self.deadline_s):
             self.stopped = True
         return self.stopped
 

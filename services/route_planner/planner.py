@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_mission.common.deadlines import DeadlineError, passed
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.scenario import RoutePlannerConfig
 from auv_mission.services.route_planner.de import STOPPED, DifferentialEvolution
@@ -29,10 +30,6 @@ PLANNERS = ("de", "exact")
 
 class RoutePlannerError(RuntimeError):
     """A planner produced a route that cannot be used (a bug in that planner, reported as such)."""
-
-
-class DeadlineError(RuntimeError):
-    """The deadline passed before the planner had a first answer."""
 
 
 @dataclass(frozen=True)
@@ -114,7 +111,7 @@ def plan_route(
     ``deadline_s``: the module docstring."""
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}: use one of {', '.join(PLANNERS)}")
-    if deadline_s is not None and time.monotonic() >= deadline_s:
+    if passed(deadline_s):
         raise DeadlineError("the deadline passed before the route planner could start")
     start = time.process_time()
     graph = RouteGraph.from_problem(problem)

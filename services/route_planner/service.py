@@ -21,7 +21,7 @@ from auv_mission.common.messages import Message, RouteReply, RouteRequest
 from auv_mission.common.route_problem import MAX_DE_KEYS, route_problem_from_dict
 from auv_mission.common.scenario import RoutePlannerConfig
 from auv_mission.common.validation import InputError, within
-from auv_mission.services.route_planner.planner import DeadlineError, plan_route
+from auv_mission.services.route_planner.planner import plan_route
 
 SERVICE = "route_planner"
 DEFAULT_TIME_LIMIT_S = 60.0
@@ -53,7 +53,7 @@ class RoutePlannerService:
                 time_limit_s=limit_s,
                 deadline_s=deadlines.current(),
             )
-        except DeadlineError as exc:
+        except deadlines.DeadlineError as exc:
             left = deadlines.remaining_s()
             raise InputError("timeout_s", None if left is None else round(left, 3), str(exc)) from exc
         return request.answer(

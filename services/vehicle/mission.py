@@ -97,10 +97,8 @@ class PlannerError(RuntimeError):
 
 @dataclass(frozen=True)
 class _Ahead:
-    """A path asked for ahead of time: edge ``(u, v)``, the reply to come, when it was asked."""
+    """A path asked for ahead of time: the reply to come, and when it was asked."""
 
-    u: int
-    v: int
     future: Future[PathReply]
     asked_s: float
 
@@ -305,12 +303,12 @@ class Mission:
         p = self.setup.problem
         graph = nx.DiGraph()
         left_out = {(min(a, b), max(a, b)) for a, b in [*self.used, *self.unflyable]}
-        for e, (a, b) in enumerate(p.edges.tolist()):
+        for a, b in p.edges.tolist():
             if (min(a, b), max(a, b)) in left_out:
                 continue
             # Tasks on the way are done too.
-            graph.add_edge(a, b, time=self._learned_s.get((a, b), float(self._times_s[0][e])))
-            graph.add_edge(b, a, time=self._learned_s.get((b, a), float(self._times_s[1][e])))
+            graph.add_edge(a, b, time=self.estimate_s(a, b))
+            graph.add_edge(b, a, time=self.estimate_s(b, a))
         try:
             return [int(n) for n in nx.shortest_path(graph, node, p.goal, weight="time")]
         except (nx.NetworkXNoPath, nx.NodeNotFound):
@@ -325,6 +323,10 @@ class Mission:
     def estimate_s(self, u: int, v: int) -> float:
         """What the vehicle now expects the edge to take: its planned path's time, else ``T_exp``."""
         return self._learned_s.get((u, v), self.expected_s(u, v))
+
+    def _t_path_s(self, u: int, v: int, path: PathReply) -> float:
+        """Step 2's ``T_path`` of edge ``(u, v)`` flown on ``path``: its time plus the task's."""
+        return path.time_s + float(self.setup.problem.duration_s[self._edge_index(u, v)])
 
     def _rest_s(self, route: list[int]) -> float:
         return sum(self.estimate_s(a, b) for a, b in itertools.pairwise(route))
@@ -441,7 +443,7 @@ class Mission:
         for u, v in itertools.pairwise(route[1 : k + 2]):
             if (u, v) not in self._asked and (u, v) not in self._ready:
                 request = self.path_request(self._node(u), self._node(v), self.clock_s)
-                self._asked[(u, v)] = _Ahead(u, v, self._ask_path(request), self.clock_s)
+                self._asked[(u, v)] = _Ahead(self._ask_path(request), self.clock_s)
 
     def _collect_ahead(self) -> None:
         """After an edge's flight: the paths asked for ahead, their times learned (step 2's
@@ -449,7 +451,6 @@ class Mission:
         the plans took beyond the flight (one planner answers them one after another)."""
         if not self._asked:
             return
-        p = self.setup.problem
         asked_s = min(a.asked_s for a in self._asked.values())
         cpu_s = 0.0
         for (u, v), ahead in self._asked.items():
@@ -460,7 +461,7 @@ class Mission:
             cpu_s += path.cpu_s
             self._ready[(u, v)] = path
             if within_limits(path):
-                self._learned_s[(u, v)] = path.time_s + float(p.duration_s[self._edge_index(u, v)])
+                self._learned_s[(u, v)] = self._t_path_s(u, v, path)
         self._asked.clear()
         self.clock_s += max(0.0, cpu_s - (self.clock_s - asked_s))
 
@@ -509,7 +510,7 @@ class Mission:
                     route = new
                     continue
             e = self._edge_index(u, v)
-            t_exp, t_path = self.expected_s(u, v), path.time_s + float(p.duration_s[e])
+            t_exp, t_path = self.expected_s(u, v), self._t_path_s(u, v, path)
             if within_limits(path):
                 self._learned_s[(u, v)] = t_path
             # 2. late against what the route expected: re-route from here (once per waypoint); a
