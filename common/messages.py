@@ -214,11 +214,25 @@ class RouteRequest(PlanRequest):
     time_limit_s: Annotated[float, msgspec.Meta(gt=0)] | None = None
 
 
+class VehicleRouteBody(msgspec.Struct, forbid_unknown_fields=True):
+    """One vehicle's route in the reply to a team problem (docs/contracts.md)."""
+
+    vehicle: str
+    nodes: list[int]
+    weight: float
+    time_s: float
+    tasks: int
+    feasible: bool
+    edge_times_s: list[float]
+
+
 class RouteReply(Body):
-    """A route (the route result of docs/contracts.md) and the expected time of each of its edges."""
+    """A route (the route result of docs/contracts.md) and the expected time of each of its edges;
+    for a team problem (``vehicles``) the team's totals and one route per vehicle in ``routes``
+    (version 3: ``routes`` is new)."""
 
     TYPE = "route.reply"
-    VERSION = 2
+    VERSION = 3
     nodes: list[int]
     weight: float
     time_s: float
@@ -229,6 +243,7 @@ class RouteReply(Body):
     planner: str
     message: str
     edge_times_s: list[float]
+    routes: list[VehicleRouteBody] = []
 
 
 class PathRequest(PlanRequest):

@@ -33,8 +33,34 @@ MAX_NODES = 2000
 MAX_EDGES = 50_000
 """At most this many edges (a complete graph of 316 nodes), and as many ``excluded_edges``."""
 MAX_DE_KEYS = 2_000_000
-"""A ``route.request``'s DE population times the problem's nodes is at most this (each
-population x node array: 16 MB; the paper's 100 x 50 is 5000)."""
+"""A ``route.request``'s DE population times the problem's nodes (times its vehicles) is at most
+this (each population x node array: 16 MB; the paper's 100 x 50 is 5000)."""
+MAX_VEHICLES = 64
+"""At most this many ``vehicles`` in a team problem."""
+
+
+@dataclass(frozen=True, eq=False)
+class FleetVehicle:
+    """One vehicle of a team problem (the team orienteering problem): its name, its start and goal
+    waypoints, its time budget, and the edges it may not use on top of the problem's
+    ``excluded`` (those it has flown itself)."""
+
+    name: str
+    start: int
+    goal: int
+    time_budget_s: float
+    excluded: NDArray[np.bool_] | None = None
+
+    def to_dict(self, edges: NDArray[np.int64]) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "name": self.name,
+            "start": self.start,
+            "goal": self.goal,
+            "time_budget_s": self.time_budget_s,
+        }
+        if self.excluded is not None and self.excluded.any():
+            out["excluded_edges"] = [[int(u), int(v)] for u, v in edges[self.excluded]]
+        return out
 
 
 @dataclass(frozen=True)
@@ -74,6 +100,9 @@ class RouteProblem:
     travel_back_s: NDArray[np.float64] | None = None
     """Optional travel time of each edge from ``v`` to ``u`` (with ``travel_s``: from ``u`` to ``v``);
     default: the same as ``travel_s`` (an undirected time)."""
+    vehicles: tuple[FleetVehicle, ...] = ()
+    """A team problem's vehicles (none: one vehicle, ``start``/``goal``/``time_budget_s``). With
+    vehicles, ``start``, ``goal`` and ``time_budget_s`` are the first vehicle's."""
 
     def __post_init__(self) -> None:
         if self.excluded.size == 0:  # the default: nothing excluded
@@ -119,6 +148,20 @@ class RouteProblem:
         e = int(np.flatnonzero(self.edge_mask([(u, v)]))[0])
         return float((self.times_s if int(self.edges[e, 0]) == u else self.times_back_s)[e])
 
+    @property
+    def team(self) -> bool:
+        """Whether this is a team problem (a ``vehicles`` list: routes for all at once)."""
+        return bool(self.vehicles)
+
+    def for_vehicle(self, k: int) -> RouteProblem:
+        """Vehicle ``k``'s own one-vehicle problem: its start, goal and budget, the problem's
+        excluded edges and its own."""
+        v = self.vehicles[k]
+        excluded = self.excluded if v.excluded is None else self.excluded | v.excluded
+        return replace(
+            self, start=v.start, goal=v.goal, time_budget_s=v.time_budget_s, excluded=excluded, vehicles=()
+        )
+
     def rerouted(self, start: int, used_edges: list[tuple[int, int]], time_left_s: float) -> RouteProblem:
         """The problem from ``start`` with ``used_edges`` excluded and ``time_left_s`` to go (4.3)."""
         excluded = self.excluded | self.edge_mask(used_edges)
@@ -148,12 +191,12 @@ class RouteProblem:
         out: dict[str, Any] = {
             "nodes": [[round(float(c), 3) for c in p] for p in self.nodes_m],
             "edges": edges,
-            "start": self.start,
-            "goal": self.goal,
-            "time_budget_s": self.time_budget_s,
-            "speed_mps": self.speed_mps,
-            "plain_edge_weight": self.plain_edge_weight,
         }
+        if self.team:
+            out["vehicles"] = [v.to_dict(self.edges) for v in self.vehicles]
+        else:
+            out |= {"start": self.start, "goal": self.goal, "time_budget_s": self.time_budget_s}
+        out |= {"speed_mps": self.speed_mps, "plain_edge_weight": self.plain_edge_weight}
         if self.excluded.any():
             out["excluded_edges"] = [[int(u), int(v)] for u, v in self.edges[self.excluded]]
         return out
@@ -215,9 +258,9 @@ def route_problem_from_dict(data: object) -> RouteProblem:
         if given.any() and not given.all():
             missing = int(np.flatnonzero(~given)[0])
             raise InputError(f"edges[{missing}].{name}", None, f"give {name} on every edge or on none")
-    start = _node_index(root, "start", n)
-    goal = _node_index(root, "goal", n)
     excluded = _excluded(root, seen, len(edges))
+    vehicles = _vehicles(root, seen, n, len(edges))
+    start, goal, budget = _start_goal_budget(root, vehicles, n)
     problem = RouteProblem(
         nodes_m=nodes,
         edges=edges,
@@ -228,12 +271,13 @@ def route_problem_from_dict(data: object) -> RouteProblem:
         duration_s=duration,
         start=start,
         goal=goal,
-        time_budget_s=root.number("time_budget_s", gt=0.0),
+        time_budget_s=budget,
         speed_mps=root.number("speed_mps", gt=0.0),
         plain_edge_weight=plain,
         excluded=excluded,
         travel_s=travel if explicit_travel.any() else None,
         travel_back_s=back if explicit_back.any() else None,
+        vehicles=vehicles,
     )
     root.done()
     return problem
@@ -247,14 +291,48 @@ def _check_sizes(root: Fields) -> None:
             raise InputError(key, f"{len(value)} items", f"at most {limit} are allowed")
 
 
+def _start_goal_budget(root: Fields, vehicles: tuple[FleetVehicle, ...], n: int) -> tuple[int, int, float]:
+    """The top-level start, goal and budget; a team problem's first vehicle's."""
+    if vehicles:
+        return vehicles[0].start, vehicles[0].goal, vehicles[0].time_budget_s
+    return _node_index(root, "start", n), _node_index(root, "goal", n), root.number("time_budget_s", gt=0.0)
+
+
+def _vehicles(root: Fields, seen: dict[tuple[int, int], int], n: int, count: int) -> tuple[FleetVehicle, ...]:
+    """The optional ``vehicles`` of a team problem (then no top-level start, goal or budget)."""
+    if root.raw("vehicles", None) is None:
+        return ()
+    tables = root.tables("vehicles")
+    if not tables:
+        raise InputError("vehicles", [], "must list at least one vehicle (or be left out)")
+    if len(tables) > MAX_VEHICLES:
+        raise InputError("vehicles", f"{len(tables)} items", f"at most {MAX_VEHICLES} are allowed")
+    for key in ("start", "goal", "time_budget_s"):
+        if root.raw(key, None) is not None:
+            raise InputError(key, root.raw(key), "give it per vehicle: the problem has a vehicles list")
+    vehicles: list[FleetVehicle] = []
+    for i, item in enumerate(tables):
+        name = item.raw("name", f"vehicle{i + 1}")
+        if not isinstance(name, str) or not name or any(c in name for c in "/*?$#@ "):
+            raise InputError(item.name("name"), name, "must be a plain name (no '/', wildcard, '@' or space)")
+        if any(v.name == name for v in vehicles):
+            raise InputError(item.name("name"), name, "is the name of another vehicle")
+        start, goal = _node_index(item, "start", n), _node_index(item, "goal", n)
+        budget = item.number("time_budget_s", gt=0.0)
+        own = _excluded(item, seen, count)
+        item.done()
+        vehicles.append(FleetVehicle(name, start, goal, budget, own if own.any() else None))
+    return tuple(vehicles)
+
+
 def _excluded(root: Fields, seen: dict[tuple[int, int], int], count: int) -> NDArray[np.bool_]:
     """The optional ``excluded_edges`` (the edges already flown, for re-routing) as a mask."""
     excluded = np.zeros(count, dtype=bool)
     raw_excluded = root.raw("excluded_edges", [])
     if not isinstance(raw_excluded, list):
-        raise InputError("excluded_edges", raw_excluded, "must be a list of [u, v] pairs")
+        raise InputError(root.name("excluded_edges"), raw_excluded, "must be a list of [u, v] pairs")
     for i, pair in enumerate(raw_excluded):
-        name = f"excluded_edges[{i}]"
+        name = root.name(f"excluded_edges[{i}]")
         if not (isinstance(pair, list) and len(pair) == 2 and all(type(p) is int for p in pair)):
             raise InputError(name, pair, "must be a pair of node indices [u, v]")
         found = seen.get((min(pair), max(pair)))

@@ -139,25 +139,11 @@ class DifferentialEvolution:
         return scores(decoded, self.graph, self.options.objective, self.options.phi)
 
     def _others(self) -> NDArray[np.int64]:
-        """``(P, 3)`` distinct indices per row, none equal to the row (eq. 18)."""
-        pop = self.options.population
-        noise = self.rng.random((pop, pop))
-        np.fill_diagonal(noise, np.inf)
-        return np.argpartition(noise, 3, axis=1)[:, :3]
+        return partners(self.options.population, self.rng)
 
     def _offspring(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Mutants (eq. 18-19) and trials (eq. 20) of the whole population."""
-        pop, n = self.keys.shape
-        x = self.keys
-        r = self._others()
-        lam = self.rng.random((pop, 3))
-        lam /= lam.sum(axis=1, keepdims=True)
-        donor = np.einsum("pk,pkn->pn", lam, x[r])
-        f = self.rng.uniform(*self.options.scale_factor, (pop, 1))
-        mutant = donor + f * (x[r[:, 0]] - x[r[:, 1]])
-        take = self.rng.random((pop, n)) <= self.options.crossover_rate
-        take[np.arange(pop), self.rng.integers(0, n, pop)] = True
-        return mutant, np.where(take, mutant, x)
+        return offspring(self.keys, self._others(), self.rng, self.options)
 
     def step(self) -> Generation:
         """One generation (mutation, crossover, selection)."""
@@ -305,6 +291,29 @@ class DifferentialEvolution:
             if not strictly_better(value, tried_value):
                 route, value = tried, tried_value
         return route, total_moves
+
+
+def partners(pop: int, rng: np.random.Generator) -> NDArray[np.int64]:
+    """``(P, 3)`` distinct indices per row, none equal to the row (eq. 18)."""
+    noise = rng.random((pop, pop))
+    np.fill_diagonal(noise, np.inf)
+    return np.argpartition(noise, 3, axis=1)[:, :3]
+
+
+def offspring(
+    x: NDArray[np.float64], r: NDArray[np.int64], rng: np.random.Generator, options: RoutePlannerConfig
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Mutants (eq. 18-19) and trials (eq. 20) of the keys ``x`` ``(P, D)``, row ``p``'s donors
+    being ``x[r[p]]`` (:func:`partners`)."""
+    pop, n = x.shape
+    lam = rng.random((pop, 3))
+    lam /= lam.sum(axis=1, keepdims=True)
+    donor = np.einsum("pk,pkn->pn", lam, x[r])
+    f = rng.uniform(*options.scale_factor, (pop, 1))
+    mutant = donor + f * (x[r[:, 0]] - x[r[:, 1]])
+    take = rng.random((pop, n)) <= options.crossover_rate
+    take[np.arange(pop), rng.integers(0, n, pop)] = True
+    return mutant, np.where(take, mutant, x)
 
 
 def _evaluate(route: list[int], graph: RouteGraph, options: RoutePlannerConfig) -> tuple[float, float]:

@@ -182,6 +182,7 @@ def decode(
     budget_aware: bool = True,
     greed: float = 0.0,
     lookahead: bool = False,
+    closed: NDArray[np.bool_] | None = None,
 ) -> Decoded:
     """Random keys ``(P, N)`` to routes, the whole population at once (section 4.1 i).
 
@@ -192,7 +193,8 @@ def decode(
     route may overrun the budget and is then infeasible. A route that runs into a dead end (no
     neighbour left) does not reach the goal and is infeasible. ``greed`` adds that much of each
     edge's scaled weight per second (:attr:`RouteGraph.rate`, or with ``lookahead``
-    :attr:`RouteGraph.lookahead_rate`) to the keys when choosing.
+    :attr:`RouteGraph.lookahead_rate`) to the keys when choosing. ``closed`` ``(P, E)``: edges
+    each route may not take (a team's task edges another vehicle of the row has taken already).
     """
     pop, n = keys.shape
     start, goal, budget = graph.problem.start, graph.problem.goal, graph.budget_s
@@ -216,6 +218,10 @@ def decode(
         c = cur[idx]
         preference = open_keys[idx] if bias is None else open_keys[idx] + bias[c]
         preference = np.where(through[c] <= (room - time_s[idx])[:, np.newaxis], preference, -np.inf)
+        if closed is not None:
+            edge = graph.edge_of[c]
+            shut = closed[idx[:, np.newaxis], np.maximum(edge, 0)] & (edge >= 0)
+            preference = np.where(shut, -np.inf, preference)
         choice = np.argmax(preference, axis=1)
         moves = preference[np.arange(idx.size), choice] > -np.inf
         if not moves.all():  # the others: a dead end, short of the goal
@@ -229,6 +235,17 @@ def decode(
     length = (routes >= 0).sum(axis=1)
     reached = cur == goal
     return Decoded(routes, length, reached, weight_sum, time_s)
+
+
+def route_edges(decoded: Decoded, graph: RouteGraph) -> NDArray[np.bool_]:
+    """``(P, E)``: the edges each decoded route takes."""
+    pop = len(decoded.routes)
+    a, b = decoded.routes[:, :-1], decoded.routes[:, 1:]
+    step = (a >= 0) & (b >= 0)
+    rows = np.broadcast_to(np.arange(pop)[:, np.newaxis], a.shape)[step]
+    taken = np.zeros((pop, graph.problem.edge_count), dtype=bool)
+    taken[rows, graph.edge_of[a[step], b[step]]] = True
+    return taken
 
 
 def feasible(decoded: Decoded, graph: RouteGraph) -> NDArray[np.bool_]:

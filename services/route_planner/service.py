@@ -17,7 +17,7 @@ import numpy as np
 from auv_mission.common import deadlines
 from auv_mission.common.bus import QUERIES, Bus, BusOptions, Handlers
 from auv_mission.common.declared import read
-from auv_mission.common.messages import Message, RouteReply, RouteRequest
+from auv_mission.common.messages import Message, RouteReply, RouteRequest, VehicleRouteBody
 from auv_mission.common.route_problem import MAX_DE_KEYS, route_problem_from_dict
 from auv_mission.common.scenario import RoutePlannerConfig
 from auv_mission.common.validation import InputError, within
@@ -36,11 +36,17 @@ class RoutePlannerService:
         body = request.of(RouteRequest)
         problem = within("body.problem", "", route_problem_from_dict, body.problem)
         config = within("body.config", "", lambda c: read(RoutePlannerConfig, c), body.config or {})
-        if config.population * problem.node_count > MAX_DE_KEYS:
+        vehicles = max(len(problem.vehicles), 1)
+        if config.population * problem.node_count * vehicles > MAX_DE_KEYS:
             raise InputError(
                 "body.config.population",
                 config.population,
-                f"times the problem's {problem.node_count} nodes is over {MAX_DE_KEYS} keys",
+                f"times the problem's {problem.node_count} nodes and {vehicles} vehicles"
+                f" is over {MAX_DE_KEYS} keys",
+            )
+        if problem.team and config.objective != "weight":
+            raise InputError(
+                "body.config.objective", config.objective, "a team problem is solved for 'weight' only"
             )
         limit_s = DEFAULT_TIME_LIMIT_S if body.time_limit_s is None else body.time_limit_s
         rng = np.random.default_rng(body.seed or 0)
@@ -68,6 +74,7 @@ class RoutePlannerService:
                 planner=result.planner,
                 message=result.message,
                 edge_times_s=[float(t) for t in result.edge_times_s],
+                routes=[VehicleRouteBody(**r.to_dict()) for r in result.routes],
             )
         )
 

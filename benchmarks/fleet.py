@@ -1,0 +1,93 @@
+"""Fleet benchmark: team DE against proven team optima (the team orienteering problem).
+
+    .venv/bin/python benchmarks/fleet.py [--problems 30] [--vehicles 2 3 4] [--time-limit 120]
+
+Problems: the paper's world (section 5: the real map, waypoints U(30, 50), 15 tasks) from the
+default scenario with seeds 2000, 2001, ...; per problem and fleet size K, K vehicles with their
+own start and goal (random waypoint pairs, drawn from the seed, whose quickest way takes at most
+half the budget) and each half the paper's budget (3600 s): every vehicle has a region to work
+and the fleet cannot take every task. Each edge's weight counts once across the fleet, each task
+is done by one vehicle at most (services/route_planner/team.py).
+
+The exact team planner (services/route_planner/team_exact.py, HiGHS, started from DE's team) gives
+the optimum; problems it does not prove within ``--time-limit`` are counted and left out of the
+ratios. CPU seconds are DE's process time on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+
+import numpy as np
+from tqdm import tqdm
+
+from auv_mission.common.route_problem import FleetVehicle, RouteProblem
+from auv_mission.common.scenario import GraphConfig, RoutePlannerConfig, Scenario
+from auv_mission.services.route_planner.routes import RouteGraph
+from auv_mission.services.route_planner.team import TeamDE, TeamGraph
+from auv_mission.services.route_planner.team_exact import solve_team_exact
+from auv_mission.services.world.model import build_world
+
+BUDGET_SHARE = 0.5
+"""Each vehicle's budget as a share of the paper's 7200 s."""
+
+
+def team_problem(seed: int, vehicles: int) -> RouteProblem:
+    """The paper's problem of ``seed`` with ``vehicles`` vehicles (module docstring)."""
+    scenario = replace(Scenario(seed=seed), graph=replace(GraphConfig(), waypoints=(30, 50)))
+    problem = build_world(scenario).route_problem()
+    rng = np.random.default_rng([seed, vehicles])
+    budget = BUDGET_SHARE * problem.time_budget_s
+    fleet: list[FleetVehicle] = []
+    while len(fleet) < vehicles:
+        start, goal = (int(x) for x in rng.choice(problem.node_count, 2, replace=False))
+        graph = RouteGraph.from_problem(replace(problem, start=start, goal=goal))
+        if graph.to_goal_s[start] <= 0.5 * budget:
+            fleet.append(FleetVehicle(f"auv{len(fleet) + 1}", start, goal, budget))
+    return replace(problem, vehicles=tuple(fleet))
+
+
+def run(count: int, sizes: list[int], limit_s: float) -> None:
+    print(f"team DE against the exact team optimum, {count} problems per fleet size, limit {limit_s:.0f} s")
+    print("| vehicles | proved | median | p10 | worst | DE CPU median | DE CPU max | exact wall median |")
+    print("|---|---|---|---|---|---|---|---|")
+    everything: list[float] = []
+    for k in sizes:
+        ratios, cpus, walls, proved = [], [], [], 0
+        for seed in tqdm(range(2000, 2000 + count), desc=f"{k} vehicles", leave=False):
+            team = TeamGraph.from_problem(team_problem(seed, k))
+            started = time.process_time()
+            de = TeamDE(team, RoutePlannerConfig(), np.random.default_rng(seed)).solve()
+            cpus.append(time.process_time() - started)
+            started = time.perf_counter()
+            exact = solve_team_exact(team, limit_s, start=de.routes)
+            walls.append(time.perf_counter() - started)
+            if not exact.optimal:
+                continue
+            proved += 1
+            best, found = team.value(exact.routes)[0], team.value(de.routes)[0]
+            ratios.append(found / best if best > 0 else 1.0)
+        everything += ratios
+        r = np.array(ratios) if ratios else np.array([np.nan])
+        print(
+            f"| {k} | {proved}/{count} | {np.median(r):.4f} | {np.percentile(r, 10):.4f} | {r.min():.4f} "
+            f"| {np.median(cpus):.2f} s | {max(cpus):.2f} s | {np.median(walls):.1f} s |"
+        )
+    if everything:
+        a = np.array(everything)
+        print(f"all: {len(a)} proved, median {np.median(a):.4f}, worst {a.min():.4f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--problems", type=int, default=30)
+    parser.add_argument("--vehicles", type=int, nargs="+", default=[2, 3, 4])
+    parser.add_argument("--time-limit", type=float, default=120.0)
+    args = parser.parse_args()
+    run(args.problems, args.vehicles, args.time_limit)
+
+
+if __name__ == "__main__":
+    main()
