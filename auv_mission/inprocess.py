@@ -5,9 +5,15 @@ against) and studies that need no recording.
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
+import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any
+
+import numpy as np
 
 from auv_mission.common.bus import Handler
 from auv_mission.common.messages import (
@@ -22,8 +28,12 @@ from auv_mission.common.messages import (
     SonarPing,
     message,
 )
+from auv_mission.common.route_problem import FleetVehicle, RouteProblem, route_problem_from_dict
 from auv_mission.common.scenario import Scenario
+from auv_mission.services.fleet.coordinator import Coordinator
 from auv_mission.services.path_planner.service import PathPlannerService
+from auv_mission.services.route_planner.planner import plan_route, route_result
+from auv_mission.services.route_planner.routes import RouteGraph
 from auv_mission.services.route_planner.service import RoutePlannerService
 from auv_mission.services.vehicle.flight import Terrain
 from auv_mission.services.vehicle.mission import Mission
@@ -109,3 +119,149 @@ def fly_in_process(scenario: Scenario, emit: Any = None) -> dict[str, Any]:
     if emit is not None:
         mission.emit = emit
     return mission.run()
+
+
+class CoordinatorLink:
+    """One vehicle's link to an in-process :class:`Coordinator`: its route requests (as the route
+    planner's, :class:`~auv_mission.services.vehicle.mission.Planners`) and its waypoints, edges and
+    end (:class:`~auv_mission.services.vehicle.mission.FleetLink`), one call at a time."""
+
+    def __init__(self, coordinator: Coordinator, name: str, lock: threading.Lock) -> None:
+        self.coordinator, self.name, self.lock = coordinator, name, lock
+
+    def route(self, request: RouteRequest) -> RouteReply:
+        problem = route_problem_from_dict(request.problem)
+        started = time.process_time()
+        with self.lock:
+            nodes = self.coordinator.route_request(self.name, problem)
+        graph = RouteGraph.from_problem(problem)
+        result = route_result(nodes, problem, graph, "fleet", time.process_time() - started, optimal=False)
+        return RouteReply(
+            nodes=result.nodes,
+            weight=result.weight,
+            time_s=result.time_s,
+            tasks=result.tasks,
+            feasible=result.feasible,
+            optimal=False,
+            cpu_s=result.cpu_s,
+            planner="fleet",
+            message="the fleet coordinator's allocation",
+            edge_times_s=result.edge_times_s,
+        )
+
+    def at_waypoint(self, node: int, time_left_s: float, route: list[int]) -> list[int]:
+        with self.lock:
+            return self.coordinator.at_waypoint(self.name, node, time_left_s, route)
+
+    def flying(self, u: int, v: int, edge_time_s: float) -> bool:
+        with self.lock:
+            return self.coordinator.flying(self.name, u, v, edge_time_s)
+
+    def edge_done(self, u: int, v: int) -> None:
+        with self.lock:
+            self.coordinator.edge_done(self.name, u, v)
+
+    def finished(self) -> None:
+        with self.lock:
+            self.coordinator.finished(self.name)
+
+
+class FleetPlanners(InProcessPlanners):
+    """:class:`InProcessPlanners` of one vehicle of a fleet: its routes come from the coordinator."""
+
+    def __init__(self, world: World, link: CoordinatorLink) -> None:
+        super().__init__(world)
+        self.link = link
+
+    def route(self, request: RouteRequest, time_s: float) -> Future[RouteReply]:
+        return _done(lambda: self.link.route(request))
+
+
+def planner_for(scenario: Scenario) -> Callable[[RouteProblem], list[list[int]]]:
+    """The coordinator's planner (:data:`~auv_mission.services.fleet.coordinator.Solve`): team DE
+    for a team problem, DE for one vehicle, seeded from the scenario and a count of calls."""
+    calls = itertools.count(1)
+
+    def solve(problem: RouteProblem) -> list[list[int]]:
+        seed = np.random.SeedSequence([scenario.seed, 15, next(calls)]).generate_state(1)[0]
+        result = plan_route(problem, "de", np.random.default_rng(int(seed)), scenario.route_planner)
+        if problem.team:
+            return [r.nodes if r.feasible else [] for r in result.routes] if result.routes else []
+        return [result.nodes if result.feasible else []]
+
+    return solve
+
+
+def fleet_vehicles(scenario: Scenario, problem: RouteProblem) -> list[FleetVehicle]:
+    """The fleet of ``scenario`` on the mission's ``problem``: names, starts and goals (the
+    mission's unless given), each with the time a route may take."""
+    plannable = scenario.mission.time_budget_s * (1.0 - scenario.mission.time_reserve)
+    specs = {v.name: v for v in scenario.fleet.vehicles}
+    out = []
+    for name in scenario.fleet.names():
+        spec = specs.get(name)
+        start = problem.start if spec is None or spec.start is None else spec.start
+        goal = problem.goal if spec is None or spec.goal is None else spec.goal
+        out.append(FleetVehicle(name, start, goal, plannable))
+    return out
+
+
+def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
+    """A whole fleet mission in this process, one thread per vehicle (``[fleet]``): each vehicle's
+    summary under ``vehicles``, the ``fleet`` list of ``summary.json`` and the coordinator's
+    record of which vehicle did each task (``done_by``)."""
+    worlds = {name: build_world(scenario) for name in scenario.fleet.names()}
+    problem = next(iter(worlds.values())).route_problem()
+    fleet = fleet_vehicles(scenario, problem)
+    coordinator = Coordinator(problem, fleet, planner_for(scenario))
+    lock = threading.Lock()
+    summaries: dict[str, dict[str, Any]] = {}
+    missions: dict[str, Mission] = {}
+    for vehicle in fleet:
+        link = CoordinatorLink(coordinator, vehicle.name, lock)
+        setup = setup_of(worlds[vehicle.name])
+        setup = dataclasses.replace(
+            setup, problem=dataclasses.replace(setup.problem, start=vehicle.start, goal=vehicle.goal)
+        )
+        missions[vehicle.name] = Mission(setup, FleetPlanners(worlds[vehicle.name], link), fleet=link)
+
+    def fly(name: str) -> None:
+        summaries[name] = missions[name].run()
+
+    threads = [threading.Thread(target=fly, args=(name,), name=f"fleet-{name}") for name in missions]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    return fleet_summary(summaries, coordinator)
+
+
+def fleet_summary(summaries: dict[str, dict[str, Any]], coordinator: Coordinator) -> dict[str, Any]:
+    """``summary.json``'s ``fleet`` list (per vehicle ``vehicle``, ``success``, ``remaining_s``,
+    ``tasks``: the task edges it completed) with the vehicles' summaries and the team's totals."""
+    p = coordinator.problem
+    rows = []
+    for name, summary in summaries.items():
+        tasks = [
+            [int(p.edges[e, 0]), int(p.edges[e, 1])]
+            for e, by in sorted(coordinator.done.items())
+            if by == name
+        ]
+        rows.append(
+            {
+                "vehicle": name,
+                "success": summary["success"],
+                "remaining_s": summary["remaining_s"],
+                "tasks": tasks,
+            }
+        )
+    return {
+        "success": all(r["success"] for r in rows),
+        "tasks_done": len(coordinator.done),
+        "weight": float(p.weights[list(coordinator.done)].sum()) if coordinator.done else 0.0,
+        "allocations": coordinator.allocations,
+        "tasks_twice": [list(t) for t in coordinator.twice],
+        "fleet": rows,
+        "vehicles": summaries,
+        "done_by": {f"{p.edges[e, 0]}-{p.edges[e, 1]}": name for e, name in sorted(coordinator.done.items())},
+    }

@@ -644,6 +644,49 @@ class PathPlannerConfig(Declared):
 
 
 @dataclass(frozen=True)
+class FleetVehicleSpec(Declared):
+    """`[[fleet.vehicles]]`: one vehicle of the fleet by name, with its own start and goal."""
+
+    name: Annotated[str, about("its name: the key prefix auv/<name>/... (a plain name)")]
+    start: Annotated[
+        Annotated[int, Meta(ge=0)] | None, about("node index of its start (default: the mission's)")
+    ] = None
+    goal: Annotated[
+        Annotated[int, Meta(ge=0)] | None, about("node index of its goal (default: the mission's)")
+    ] = None
+
+
+@dataclass(frozen=True)
+class FleetConfig(Declared):
+    """`[fleet]`: several vehicles share the mission's tasks (issue 15; the paper flies one).
+
+    A fleet coordinator allocates the tasks over the vehicles (the team orienteering problem:
+    each task done once), re-allocates when one runs late or is lost, and every vehicle keeps
+    `separation_m` from the others. `vehicles` names the fleet by count (``auv1``, ``auv2``, ...)
+    unless `[[fleet.vehicles]]` tables name each one.
+    """
+
+    count: Annotated[
+        int, about("how many vehicles (when no `[[fleet.vehicles]]` names them)", ge=1, le=64)
+    ] = 1
+    vehicles: Annotated[
+        tuple[FleetVehicleSpec, ...], about("the vehicles by name, each with an optional start and goal")
+    ] = ()
+    separation_m: Annotated[
+        float, about("the least distance between two vehicles at the same time", ge=0.0)
+    ] = 50.0
+    lost_after_s: Annotated[
+        float, about("a vehicle silent this long (wall seconds, its process gone) is lost", gt=0.0)
+    ] = 10.0
+
+    def names(self) -> list[str]:
+        """The vehicles' names: the listed ones, else ``auv1`` ... ``auv<count>``."""
+        if self.vehicles:
+            return [v.name for v in self.vehicles]
+        return [f"auv{i + 1}" for i in range(self.count)]
+
+
+@dataclass(frozen=True)
 class Scenario(Declared):
     """The top level: a scenario's name, description and seed, and its sections."""
 
@@ -660,6 +703,7 @@ class Scenario(Declared):
     mission: MissionConfig = field(default_factory=MissionConfig)
     route_planner: RoutePlannerConfig = field(default_factory=RoutePlannerConfig)
     path_planner: PathPlannerConfig = field(default_factory=PathPlannerConfig)
+    fleet: FleetConfig = field(default_factory=FleetConfig)
 
     def rng(self, stream: str) -> np.random.Generator:
         """The generator of one named stream, seeded from :attr:`seed`.

@@ -14,6 +14,7 @@ from pathlib import Path
 from auv_mission.common.declared import reference
 from auv_mission.common.scenario import (
     CurrentsConfig,
+    FleetConfig,
     GraphConfig,
     MapConfig,
     MissionConfig,
@@ -38,6 +39,7 @@ SECTIONS: dict[str, type] = {
     "mission": MissionConfig,
     "route_planner": RoutePlannerConfig,
     "path_planner": PathPlannerConfig,
+    "fleet": FleetConfig,
 }
 _HEADING = re.compile(r"^## (?:Top level|`\[(\w+)\]`.*)$")
 _TABLE = re.compile(r"\n\| field \| default \| meaning \|\n(?:\|.*\|\n)*")

@@ -60,13 +60,18 @@ class TeamGraph:
 
     problem: RouteProblem
     graphs: tuple[RouteGraph, ...]
+    edge_index: NDArray[np.int64]
+    """``(N, N)``: the index of the edge joining two nodes, excluded or not (-1: none)."""
 
     @classmethod
     def from_problem(cls, problem: RouteProblem) -> TeamGraph:
         if not problem.team:
             raise ValueError("a team graph needs a problem with vehicles")
         graphs = tuple(RouteGraph.from_problem(problem.for_vehicle(k)) for k in range(len(problem.vehicles)))
-        return cls(problem, graphs)
+        index = np.full((problem.node_count, problem.node_count), -1, dtype=np.int64)
+        u, v = problem.edges[:, 0], problem.edges[:, 1]
+        index[u, v] = index[v, u] = np.arange(problem.edge_count)
+        return cls(problem, graphs, index)
 
     @property
     def k(self) -> int:
@@ -80,7 +85,7 @@ class TeamGraph:
         if len(route) < 2:
             return np.zeros(0, dtype=np.int64)
         a, b = np.asarray(route[:-1]), np.asarray(route[1:])
-        return np.asarray(self.graphs[0].edge_of[a, b], dtype=np.int64)
+        return np.asarray(self.edge_index[a, b], dtype=np.int64)
 
     def value(self, team: Team) -> tuple[float, float]:
         """The team objective ``(weight of the union of the edges, total time)``; ``(-inf, -inf)``
@@ -202,7 +207,7 @@ def polish_team(
         if team.value(tried)[0] == -np.inf:  # a kick keeps a route within its budget
             stale += 1
             continue
-        tried, more = _coordinate_search(tried, team, options, max_passes, deadline_s, first=k)
+        tried, more = _coordinate_search(tried, team, options, max_passes, deadline_s, first=(k + 1) % team.k)
         moves += more
         tried_value = team.value(tried)
         stale = 0 if strictly_better(tried_value, value) else stale + 1

@@ -82,6 +82,21 @@ class Planners(Protocol):
     def sonar(self, position_m: list[float], time_s: float) -> SonarContacts: ...
 
 
+class FleetLink(Protocol):
+    """The fleet coordinator, for a vehicle of a fleet (:mod:`auv_mission.services.fleet.coordinator`):
+    told where the vehicle is and what it flies; its answer at a waypoint is the route to fly on
+    (a re-allocation may hand out another). Its route requests go through :class:`Planners`."""
+
+    def at_waypoint(self, node: int, time_left_s: float, route: list[int]) -> list[int]: ...
+
+    def flying(self, u: int, v: int, edge_time_s: float) -> bool:
+        """Whether the vehicle does the edge's task (``False``: it flies through)."""
+
+    def edge_done(self, u: int, v: int) -> None: ...
+
+    def finished(self) -> None: ...
+
+
 Reply = TypeVar("Reply", RouteReply, PathReply)
 
 
@@ -113,6 +128,8 @@ class Mission:
     state: State = lambda t, p, e, r: None
     stop: threading.Event = field(default_factory=threading.Event)
     """Set from outside (the service stopping): the mission ends ``"stopped"`` before its next edge."""
+    fleet: FleetLink | None = None
+    """The fleet coordinator when the vehicle is one of a fleet (its routes come from it)."""
     clock_s: float = 0.0
     tracks: ObstacleTracks = field(default_factory=ObstacleTracks.empty)
     used: list[tuple[int, int]] = field(default_factory=list)
@@ -493,7 +510,7 @@ class Mission:
         self._ping(self._node(node), 0.0)
         self._next_ping_s = self.setup.scenario.mission.sonar_period_s
         self.emit("start", 0.0, {"start": p.start, "goal": p.goal, "budget_s": self.budget_s})
-        route = self.plan_route(node, "start") or self._home(node)
+        route = self._fleet_route(node, self.plan_route(node, "start") or self._home(node))
         outcome = "stranded"
         rerouted_at: set[int] = set()
         tolerance = self.setup.scenario.mission.reroute_tolerance
@@ -528,22 +545,50 @@ class Mission:
                         continue
             self._plan_ahead(route)
             self._record_edge(u, v, path, t_exp, t_path)
+            transit = self._sets_off(u, v, t_path)
             flight = self.fly_leg(u, v, path)
             self.edges[-1].update(flight.to_dict())
             if not flight.arrived:
                 outcome = flight.outcome
                 self.emit("collision", self.clock_s, {"edge": [u, v], "outcome": flight.outcome})
                 break
-            self._edge_done(u, v, e)
+            self._edge_done(u, v, e, transit)
             node, route = v, route[1:]
             if node != p.goal:
                 self._collect_ahead()
-                route = self._after_edge(node, route)
+                route = self._fleet_route(node, self._after_edge(node, route))
         if node == p.goal:
             outcome = "goal" if self.clock_s <= self.budget_s else "late"
+        return self._end(outcome)
+
+    def _end(self, outcome: str) -> dict[str, Any]:
+        """The mission is over: the coordinator told (a fleet's vehicle), the summary."""
+        if self.fleet is not None:
+            self.fleet.finished()
         summary = self.summary(outcome)
         self.emit("end", self.clock_s, {"outcome": outcome, "success": summary["success"]})
         return summary
+
+    def _fleet_route(self, node: int, route: list[int]) -> list[int]:
+        """At a waypoint of a fleet's vehicle: the route the coordinator hands out (a
+        re-allocation), else ``route`` itself (also without a fleet); one that does not fit the
+        time left as this vehicle prices it is planned again at once (the coordinator priced it
+        with the fleet's times)."""
+        if self.fleet is None or not route:
+            return route
+        given = self.fleet.at_waypoint(node, self.plannable_s, route)
+        if given == route or given[:1] != [node] or len(given) < 2:
+            return route
+        self.emit("reallocated", self.clock_s, {"nodes": given})
+        self._expect(given)
+        if self._rest_s(given) > self.plannable_s:
+            return self.plan_route(node, "behind") or self._home(node)
+        return given
+
+    def _sets_off(self, u: int, v: int, t_path_s: float) -> bool:
+        """The vehicle sets off on edge ``(u, v)``: whether it only flies through (a fleet's task
+        that another vehicle did, flies or owns; the coordinator says)."""
+        return self.fleet is not None and not self.fleet.flying(u, v, t_path_s)
 
     def _leave_out(self, u: int, v: int, path: PathReply) -> list[int]:
         """Step 1's unflyable edge: leave it out and re-route from ``u``; the new route, or
@@ -615,15 +660,20 @@ class Mission:
         quickest, slack = min(left), self._slack_s(route)
         return slack >= quickest and slack >= self._slack_seen_s + 0.1 * quickest
 
-    def _edge_done(self, u: int, v: int, e: int) -> None:
+    def _edge_done(self, u: int, v: int, e: int, transit: bool = False) -> None:
+        """After the flight of edge ``e``: its task done (not when ``transit``: a fleet's task
+        another vehicle does), the edge used."""
         p = self.setup.problem
-        self.clock_s += float(p.duration_s[e])  # the task is done on the edge
+        task = bool(p.has_task[e]) and not transit
+        self.clock_s += float(p.duration_s[e]) if task else 0.0
         record = self.edges[-1]
         record["t_flown_s"] = self.clock_s - record["start_s"]
         self.used.append((u, v))
-        self.tasks_done += int(p.has_task[e])
-        self.weight += float(p.weights[e])
-        detail = {"edge": [u, v], "t_flown_s": record["t_flown_s"], "task": bool(p.has_task[e])}
+        if self.fleet is not None:
+            self.fleet.edge_done(u, v)
+        self.tasks_done += int(task)
+        self.weight += float(p.weights[e]) if task or not p.has_task[e] else 0.0
+        detail = {"edge": [u, v], "t_flown_s": record["t_flown_s"], "task": task}
         self.emit("edge", self.clock_s, detail)
 
     def _home(self, node: int) -> list[int]:

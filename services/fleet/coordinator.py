@@ -1,0 +1,288 @@
+"""The fleet coordinator: who does which task (issue 15), pure (no bus).
+
+The coordinator owns the allocation of a fleet's tasks. Each vehicle flies its own mission
+(:mod:`auv_mission.services.vehicle.mission`) and asks the coordinator in place of the route
+planner; the coordinator answers from the fleet's state:
+
+- **Ownership.** Every task not done is owned by at most one active vehicle: the one whose route
+  (the route it reported at its last waypoint, or the route handed to it and not yet taken) holds
+  it; else it is free. A task done, or on the edge a vehicle flies now, is closed to everyone.
+- **The start.** The first route request of the fleet solves the team problem (every vehicle
+  from its start within its budget, :mod:`auv_mission.services.route_planner.team`); each vehicle's
+  first request is answered with its route of that allocation.
+- **A vehicle's own re-route** (late, behind, ahead, an unflyable edge: section 4.3) is solved
+  for it alone over its own tasks and the free ones: the others' tasks are closed to it, so no
+  re-route takes a task another vehicle will do. Tasks it drops become free.
+- **Re-allocation.** At a vehicle's waypoint (:meth:`Coordinator.at_waypoint`), when the free
+  tasks have changed since the last allocation (a vehicle dropped tasks, was lost, or came back),
+  the team problem is solved again for every active vehicle from where each will be: the waypoint
+  a vehicle is at, or the end of the edge it flies, with the time it will have left there. The
+  asking vehicle takes its new route at once; each other vehicle at its next waypoint.
+- **Lost.** A vehicle reported lost (its process gone, a fault) owns nothing from then on: its
+  tasks are free, the one on the edge it was flying too (it is not known to be done).
+
+A task is never done twice: a vehicle does the task of an edge it sets off on only when no other
+vehicle did it, flies it or owns it (else it flies through, :meth:`Coordinator.flying`); the edge
+a vehicle flies is closed to the others until done, and then for good; re-allocations fix every
+vehicle's edge in flight. A vehicle's own re-route may fly through the others' task edges (as
+plain edges of weight 0); a team problem without a team (each way of a vehicle crosses a task
+edge another's route must take) falls back to routes one vehicle after another, each flying
+through the task edges taken before it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from auv_mission.common.route_problem import FleetVehicle, RouteProblem
+
+Solve = Callable[[RouteProblem], list[list[int]]]
+"""A planner: a problem (one vehicle, or a team) to its routes (one list per vehicle, ``[]`` for
+a vehicle without a feasible route; one entry for a one-vehicle problem)."""
+
+
+@dataclass
+class VehicleState:
+    """What the coordinator knows of one vehicle."""
+
+    name: str
+    goal: int
+    node: int
+    """The waypoint it is at, or the end of the edge it flies."""
+    time_left_s: float
+    """The time it may plan from ``node``."""
+    route: list[int] = field(default_factory=list)
+    pending: list[int] | None = None
+    """A route from a re-allocation, handed out at its next waypoint."""
+    own_excluded: set[tuple[int, int]] = field(default_factory=set)
+    """Edges it may not use (flown by it, or unflyable for it)."""
+    offered: list[int] | None = None
+    """A route it asked for and may still turn down (an "ahead" route that gains nothing): its
+    tasks stay its own, with those of ``route``, until it reports its route at a waypoint."""
+    flying: tuple[int, int] | None = None
+    doing: bool = False
+    """Whether it does the task of the edge it flies."""
+    active: bool = True
+    started: bool = False
+
+
+def _key(u: int, v: int) -> tuple[int, int]:
+    return (min(u, v), max(u, v))
+
+
+class Coordinator:
+    """The allocation of one fleet mission (module docstring)."""
+
+    def __init__(self, problem: RouteProblem, vehicles: list[FleetVehicle], solve: Solve) -> None:
+        self.problem = problem
+        self.solve = solve
+        self.vehicles = {v.name: VehicleState(v.name, v.goal, v.start, v.time_budget_s) for v in vehicles}
+        self._edge_of = {_key(a, b): e for e, (a, b) in enumerate(problem.edges.tolist())}
+        self.done: dict[int, str] = {}
+        """Task edge -> the vehicle that did it."""
+        self.twice: list[tuple[int, int, str, str]] = []
+        """Tasks done a second time (edge, first vehicle, second): none, by the rules above."""
+        self.allocations = 0
+        self._free_seen: frozenset[int] | None = None
+        self.times: RouteProblem = problem
+        """The latest route request's problem: edge times as the fleet knows them now (the
+        vehicles' estimates through the current and the path times they learned)."""
+
+    # -- the fleet's state ------------------------------------------------------------------
+    def _tasks(self, route: list[int]) -> set[int]:
+        edges = (self._edge_of[_key(a, b)] for a, b in itertools.pairwise(route))
+        return {e for e in edges if self.problem.has_task[e]}
+
+    def owned(self, name: str) -> set[int]:
+        """The tasks ``name`` owns (module docstring)."""
+        v = self.vehicles[name]
+        if not v.active:
+            return set()
+        route = v.pending if v.pending is not None else v.route
+        offered = self._tasks(v.offered) if v.offered else set()
+        return (self._tasks(route) | offered) - set(self.done)
+
+    def closed_to(self, name: str) -> set[int]:
+        """Task edges ``name`` may not take: done, flown by another now, or owned by another."""
+        closed = set(self.done)
+        for other in self.vehicles.values():
+            if other.name != name and other.active:
+                closed |= self.owned(other.name)
+                if other.flying is not None:
+                    closed.add(self._edge_of[_key(*other.flying)])
+        return closed
+
+    def free(self) -> frozenset[int]:
+        """Tasks not done, not flown now and owned by no active vehicle."""
+        tasks = set(np.flatnonzero(self.problem.has_task & ~self.problem.excluded).tolist()) - set(self.done)
+        for v in self.vehicles.values():
+            if v.active:
+                tasks -= self.owned(v.name)
+                if v.flying is not None:
+                    tasks.discard(self._edge_of[_key(*v.flying)])
+        return frozenset(tasks)
+
+    # -- the problems ---------------------------------------------------------------------------
+    def _closed_mask(self, edges: set[int]) -> np.ndarray:
+        mask = self.problem.excluded.copy()
+        mask[list(edges)] = True
+        return mask
+
+    def _alone(self, problem: RouteProblem, transit: set[int], excluded: set[int]) -> RouteProblem:
+        """``problem`` for one vehicle with the ``transit`` task edges as plain edges of weight 0
+        and no task (it may fly through, not do them) and the ``excluded`` edges left out."""
+        t = np.zeros(problem.edge_count, dtype=bool)
+        t[list(transit)] = True
+        return dataclasses.replace(
+            problem,
+            has_task=problem.has_task & ~t,
+            weights=np.where(t, 0.0, problem.weights),
+            duration_s=np.where(t, 0.0, problem.duration_s),
+            priority=np.where(t, 0.0, problem.priority),
+            risk_pct=np.where(t, 0.0, problem.risk_pct),
+            excluded=self._closed_mask(excluded),
+        )
+
+    def _own_mask(self, v: VehicleState) -> np.ndarray | None:
+        if not v.own_excluded:
+            return None
+        mask = np.zeros(self.problem.edge_count, dtype=bool)
+        mask[[self._edge_of[e] for e in v.own_excluded]] = True
+        return mask
+
+    def team_problem(self, times_from: RouteProblem | None = None) -> tuple[RouteProblem, list[str]]:
+        """The team problem from where each active vehicle will be (module docstring), and the
+        names of its vehicles in order; edge times from ``times_from`` (a vehicle's request, with
+        the times it has learned) where given."""
+        base = times_from or self.times
+        closed = set(self.done)
+        for v in self.vehicles.values():
+            if v.active and v.flying is not None:
+                closed.add(self._edge_of[_key(*v.flying)])
+        names = [v.name for v in self.vehicles.values() if v.active and v.time_left_s > 0.0]
+        fleet = tuple(
+            FleetVehicle(
+                n,
+                self.vehicles[n].node,
+                self.vehicles[n].goal,
+                self.vehicles[n].time_left_s,
+                self._own_mask(self.vehicles[n]),
+            )
+            for n in names
+        )
+        problem = dataclasses.replace(base, excluded=self._closed_mask(closed), vehicles=fleet)
+        return problem, names
+
+    # -- what the vehicles ask --------------------------------------------------------------
+    def route_request(self, name: str, problem: RouteProblem) -> list[int]:
+        """A vehicle's route request (its one-vehicle problem from where it is, within its time
+        left, without the edges it has flown or found unflyable): its route."""
+        v = self.vehicles[name]
+        self.times = problem
+        v.node, v.time_left_s = problem.start, problem.time_budget_s
+        v.own_excluded = {_key(int(a), int(b)) for a, b in problem.edges[problem.excluded]}
+        if not v.started:
+            v.started = True
+            if self.allocations == 0:
+                self.allocate(problem)
+            if v.pending is not None:
+                route, v.pending = v.pending, None
+                v.route = route
+                return route
+        own = {self._edge_of[k] for k in v.own_excluded}
+        route = self.solve(self._alone(problem, self.closed_to(name), own))[0]
+        v.pending = None
+        v.offered = route or None
+        return route
+
+    def allocate(self, times_from: RouteProblem | None = None) -> None:
+        """Solve the team problem (module docstring) and hand each vehicle its route."""
+        problem, names = self.team_problem(times_from)
+        self.allocations += 1
+        self._free_seen = None
+        if not names:
+            return
+        routes = self.solve(problem)
+        if not routes or not all(routes):
+            routes = self._one_by_one(problem, names)
+        for n, route in zip(names, routes, strict=True):
+            self.vehicles[n].pending = route
+        self._free_seen = self.free()
+
+    def _one_by_one(self, team: RouteProblem, names: list[str]) -> list[list[int]]:
+        """When the team problem has no team (every way of a vehicle runs over a task edge
+        another's route must take, say): each vehicle's route in turn, the task edges taken
+        before it (and done, or flown now) to fly through only."""
+        routes: list[list[int]] = []
+        taken = {e for e in range(team.edge_count) if team.excluded[e] and self.problem.has_task[e]}
+        for k, _name in enumerate(names):
+            vehicle = team.vehicles[k]
+            own = set(np.flatnonzero(vehicle.excluded).tolist()) if vehicle.excluded is not None else set()
+            alone = dataclasses.replace(
+                team, start=vehicle.start, goal=vehicle.goal, time_budget_s=vehicle.time_budget_s, vehicles=()
+            )
+            alone = self._alone(dataclasses.replace(alone, excluded=self.problem.excluded), taken, own)
+            route = self.solve(alone)[0]
+            routes.append(route)
+            taken |= self._tasks(route)
+        return routes
+
+    def at_waypoint(self, name: str, node: int, time_left_s: float, route: list[int]) -> list[int]:
+        """A vehicle at ``node`` about to fly on along ``route``: the route to fly (a route handed
+        out by a re-allocation, else ``route``). Re-allocates first when the free tasks changed."""
+        v = self.vehicles[name]
+        v.node, v.time_left_s, v.flying, v.offered = node, time_left_s, None, None
+        if v.pending is None:
+            v.route = list(route)
+        if self.free() and self.free() != self._free_seen:
+            self.allocate()
+        if v.pending is not None:
+            taken, v.pending = v.pending, None
+            if taken and taken[0] == node:
+                v.route = taken
+        return v.route
+
+    def flying(self, name: str, u: int, v_node: int, edge_time_s: float) -> bool:
+        """A vehicle sets off on edge ``(u, v_node)``, expected to take ``edge_time_s``; whether
+        it does the edge's task (``False``: a plain edge, or a task another vehicle did or owns:
+        it flies through)."""
+        v = self.vehicles[name]
+        e = self._edge_of[_key(u, v_node)]
+        do = bool(self.problem.has_task[e]) and e not in self.closed_to(name)
+        v.flying, v.node, v.doing = (u, v_node), v_node, do
+        v.time_left_s -= edge_time_s
+        v.own_excluded.add(_key(u, v_node))
+        if v.route[:2] == [u, v_node]:
+            v.route = v.route[1:]
+        return do
+
+    def edge_done(self, name: str, u: int, v_node: int) -> None:
+        """A vehicle has flown edge ``(u, v_node)`` (and done its task)."""
+        e = self._edge_of[_key(u, v_node)]
+        if self.problem.has_task[e] and self.vehicles[name].doing:
+            if e in self.done and self.done[e] != name:
+                self.twice.append((u, v_node, self.done[e], name))
+            else:
+                self.done[e] = name
+        self.vehicles[name].flying = None
+
+    def lost(self, name: str) -> None:
+        """A vehicle is lost (its process gone, a fault): it owns nothing from now on."""
+        v = self.vehicles[name]
+        v.active, v.flying, v.pending = False, None, None
+
+    def finished(self, name: str) -> None:
+        """A vehicle's mission is over (at its goal, or out of time): it takes no more tasks."""
+        v = self.vehicles[name]
+        v.active, v.pending, v.flying = False, None, None
+
+    def back(self, name: str, node: int, time_left_s: float) -> None:
+        """A lost vehicle is back at ``node`` with ``time_left_s``: it takes part again."""
+        v = self.vehicles[name]
+        v.active, v.node, v.time_left_s, v.route, v.pending = True, node, time_left_s, [], None
+        self._free_seen = None
