@@ -31,6 +31,7 @@ from auv_mission.common.messages import (
 from auv_mission.common.route_problem import FleetVehicle, RouteProblem, route_problem_from_dict
 from auv_mission.common.scenario import Scenario
 from auv_mission.services.fleet.coordinator import Coordinator
+from auv_mission.services.fleet.separation import Track, separation
 from auv_mission.services.path_planner.service import PathPlannerService
 from auv_mission.services.route_planner.planner import plan_route, route_result
 from auv_mission.services.route_planner.routes import RouteGraph
@@ -217,6 +218,7 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
     lock = threading.Lock()
     summaries: dict[str, dict[str, Any]] = {}
     missions: dict[str, Mission] = {}
+    states: dict[str, list[tuple[float, list[float]]]] = {v.name: [] for v in fleet}
     for vehicle in fleet:
         link = CoordinatorLink(coordinator, vehicle.name, lock)
         setup = setup_of(worlds[vehicle.name])
@@ -224,6 +226,7 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
             setup, problem=dataclasses.replace(setup.problem, start=vehicle.start, goal=vehicle.goal)
         )
         missions[vehicle.name] = Mission(setup, FleetPlanners(worlds[vehicle.name], link), fleet=link)
+        missions[vehicle.name].state = _logger(states[vehicle.name])
 
     def fly(name: str) -> None:
         summaries[name] = missions[name].run()
@@ -233,7 +236,36 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
         thread.start()
     for thread in threads:
         thread.join()
-    return fleet_summary(summaries, coordinator)
+    ends = np.array([problem.nodes_m[n] for v in fleet for n in (v.start, v.goal)])
+    tracks = {
+        name: Track(np.array([t for t, _ in log]), np.array([p for _, p in log]))
+        for name, log in states.items()
+        if log
+    }
+    apart = separation(
+        tracks,
+        scenario.fleet.separation_m,
+        scenario.mission.state_period_s,
+        ends,
+        scenario.fleet.separation_m,
+    )
+    return fleet_summary(summaries, coordinator) | {
+        "separation": {
+            "separation_m": scenario.fleet.separation_m,
+            "min_m": apart.min_m if np.isfinite(apart.min_m) else None,
+            "losses": len(apart.losses),
+            "first_losses": [list(loss) for loss in apart.losses[:10]],
+        }
+    }
+
+
+def _logger(log: list[tuple[float, list[float]]]) -> Callable[[float, Any, Any, float], None]:
+    """A mission's ``state`` callback that keeps ``(time_s, position_m)``."""
+
+    def keep(time_s: float, position_m: Any, edge: Any, remaining_s: float) -> None:
+        log.append((time_s, [float(x) for x in position_m]))
+
+    return keep
 
 
 def fleet_summary(summaries: dict[str, dict[str, Any]], coordinator: Coordinator) -> dict[str, Any]:
