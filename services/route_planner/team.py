@@ -225,20 +225,26 @@ def _coordinate_search(
     first: int = 0,
 ) -> tuple[Team, int]:
     """Each vehicle's route improved on its :meth:`TeamGraph.view` in turn (from ``first``),
-    until a pass over the fleet improves nothing."""
+    until a pass over the fleet improves nothing. A vehicle whose view has not changed since its
+    last search (no other route changed) is skipped: the search is deterministic, it would find
+    nothing new."""
     if not options.polish:
         return routes, 0
     moves = 0
     value = team.value(routes)
     order = [(first + i) % team.k for i in range(team.k)]
+    stale = set()  # vehicles searched since the others last changed
     for _ in range(max_passes):
         gained = False
         for k in order:
+            if k in stale:
+                continue
             if passed(deadline_s):
                 return routes, moves
             better_route, applied = improve(
                 routes[k], team.view(k, routes), "weight", options.phi, deep=False
             )
+            stale.add(k)
             if not applied:
                 continue
             tried = [*routes[:k], better_route, *routes[k + 1 :]]
@@ -246,6 +252,7 @@ def _coordinate_search(
             if strictly_better(tried_value, value):
                 routes, value, gained = tried, tried_value, True
                 moves += applied
+                stale = {k}
         if not gained:
             break
     return routes, moves
