@@ -152,6 +152,14 @@ class ArcModel:
         return y
 
 
+def stalled(bounds: list[float]) -> bool:
+    """Whether the root loop's bound improved by less than :data:`ROOT_STALL` (relative) over the
+    last :data:`ROOT_STALL_ROUNDS` rounds."""
+    return len(bounds) > ROOT_STALL_ROUNDS and (
+        bounds[-1 - ROOT_STALL_ROUNDS] - bounds[-1] < ROOT_STALL * abs(bounds[-1])
+    )
+
+
 def cycle_cuts(cycles: list[list[int]], n: int) -> list[Cut]:
     cuts: list[Cut] = []
     for cycle in cycles:
@@ -272,11 +280,8 @@ class _Search:
             if status != highspy.HighsModelStatus.kOptimal:
                 return self.finish(False, STOPPED)
             bounds.append(-self.h.getInfo().objective_function_value)
-            stalled = len(bounds) > ROOT_STALL_ROUNDS and (
-                bounds[-1 - ROOT_STALL_ROUNDS] - bounds[-1] < ROOT_STALL * abs(bounds[-1])
-            )
             y = np.asarray(self.h.getSolution().col_value)
-            if stalled or not self.add(m.separate(y)):
+            if stalled(bounds) or not self.add(m.separate(y)):
                 break
         self.stats |= {"root_bound": bounds[-1] if bounds else None, "root_rounds": self.rounds}
         self.stats["root_s"] = time.monotonic() - self.started

@@ -30,14 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import block_diag, csr_matrix, hstack, vstack
 
-from auv_mission.services.route_planner.branch_cut import (
-    INF,
-    ROOT_STALL,
-    ROOT_STALL_ROUNDS,
-    ArcModel,
-    _add_rows,
-    _solution,
-)
+from auv_mission.services.route_planner.branch_cut import INF, ArcModel, _add_rows, _solution, stalled
 from auv_mission.services.route_planner.exact import MIP_REL_GAP, TIE_BREAK, _arcs, _native_stdout_silenced
 from auv_mission.services.route_planner.routes import TIME_TOLERANCE_S
 from auv_mission.services.route_planner.team import Team, TeamGraph
@@ -232,10 +225,7 @@ class _Search:
             if status != highspy.HighsModelStatus.kOptimal:
                 return self.finish(False, STOPPED)
             bounds.append(-self.h.getInfo().objective_function_value)
-            stalled = len(bounds) > ROOT_STALL_ROUNDS and (
-                bounds[-1 - ROOT_STALL_ROUNDS] - bounds[-1] < ROOT_STALL * abs(bounds[-1])
-            )
-            if stalled or not self.add(np.asarray(self.h.getSolution().col_value), integer=False):
+            if stalled(bounds) or not self.add(np.asarray(self.h.getSolution().col_value), integer=False):
                 break
         return None
 
