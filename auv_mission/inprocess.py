@@ -249,7 +249,8 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
         ends,
         scenario.fleet.separation_m,
     )
-    return fleet_summary(summaries, coordinator) | {
+    flown = {name: list(m.used) for name, m in missions.items()}
+    return fleet_summary(summaries, coordinator, flown) | {
         "separation": {
             "separation_m": scenario.fleet.separation_m,
             "min_m": apart.min_m if np.isfinite(apart.min_m) else None,
@@ -257,6 +258,13 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
             "first_losses": [list(loss) for loss in apart.losses[:10]],
         }
     }
+
+
+def _fleet_weight(coordinator: Coordinator, flown: dict[str, list[tuple[int, int]]]) -> float:
+    p = coordinator.problem
+    edges = {int(np.flatnonzero(p.edge_mask([edge]))[0]) for used in flown.values() for edge in used}
+    counted = [e for e in edges if not p.has_task[e] or e in coordinator.done]
+    return float(p.weights[counted].sum()) if counted else 0.0
 
 
 def _logger(log: list[tuple[float, list[float]]]) -> Callable[[float, Any, Any, float], None]:
@@ -268,9 +276,13 @@ def _logger(log: list[tuple[float, list[float]]]) -> Callable[[float, Any, Any, 
     return keep
 
 
-def fleet_summary(summaries: dict[str, dict[str, Any]], coordinator: Coordinator) -> dict[str, Any]:
+def fleet_summary(
+    summaries: dict[str, dict[str, Any]], coordinator: Coordinator, flown: dict[str, list[tuple[int, int]]]
+) -> dict[str, Any]:
     """``summary.json``'s ``fleet`` list (per vehicle ``vehicle``, ``success``, ``remaining_s``,
-    ``tasks``: the task edges it completed) with the vehicles' summaries and the team's totals."""
+    ``tasks``: the task edges it completed) with the vehicles' summaries and the team's totals:
+    ``weight`` is that of the edges the fleet flew, each once (the team objective: a task edge
+    counts only if its task was done)."""
     p = coordinator.problem
     rows = []
     for name, summary in summaries.items():
@@ -290,7 +302,7 @@ def fleet_summary(summaries: dict[str, dict[str, Any]], coordinator: Coordinator
     return {
         "success": all(r["success"] for r in rows),
         "tasks_done": len(coordinator.done),
-        "weight": float(p.weights[list(coordinator.done)].sum()) if coordinator.done else 0.0,
+        "weight": _fleet_weight(coordinator, flown),
         "allocations": coordinator.allocations,
         "tasks_twice": [list(t) for t in coordinator.twice],
         "fleet": rows,

@@ -1,6 +1,7 @@
 """Fleet benchmark: team DE against proven team optima (the team orienteering problem).
 
     .venv/bin/python benchmarks/fleet.py [--problems 30] [--vehicles 2 3 4] [--time-limit 120]
+    .venv/bin/python benchmarks/fleet.py --missions 1 2 4 8 [--scenario F] [--budget-s 6000]
 
 Problems: the paper's world (section 5: the real map, waypoints U(30, 50), 15 tasks) from the
 default scenario with seeds 2000, 2001, ...; per problem and fleet size K, K vehicles with their
@@ -12,6 +13,11 @@ is done by one vehicle at most (services/route_planner/team.py).
 The exact team planner (services/route_planner/team_exact.py, HiGHS, started from DE's team) gives
 the optimum; problems it does not prove within ``--time-limit`` are counted and left out of the
 ratios. CPU seconds are DE's process time on one core.
+
+``--missions``: the wall time of one whole fleet mission with each fleet size, in this process
+(a thread per vehicle, one coordinator, the planners' handlers shared: ``fly_fleet_in_process``),
+on ``scenarios/small.toml`` with a longer budget by default, and what it did: tasks, success,
+separation losses (none are prevented yet).
 """
 
 from __future__ import annotations
@@ -19,12 +25,15 @@ from __future__ import annotations
 import argparse
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from auv_mission.common.route_problem import FleetVehicle, RouteProblem
 from auv_mission.common.scenario import GraphConfig, RoutePlannerConfig, Scenario
+from auv_mission.common.scenario_reader import load_scenario
+from auv_mission.inprocess import fly_fleet_in_process
 from auv_mission.services.route_planner.routes import RouteGraph
 from auv_mission.services.route_planner.team import TeamDE, TeamGraph
 from auv_mission.services.route_planner.team_exact import solve_team_exact
@@ -80,13 +89,54 @@ def run(count: int, sizes: list[int], limit_s: float) -> None:
         print(f"all: {len(a)} proved, median {np.median(a):.4f}, worst {a.min():.4f}")
 
 
+def cpu_only(count: int, sizes: list[int]) -> None:
+    """Team DE alone on the same problems (its CPU on a quiet machine, without the exact runs)."""
+    print("| vehicles | DE CPU median | p90 | max |")
+    print("|---|---|---|---|")
+    for k in sizes:
+        cpus = []
+        for seed in range(2000, 2000 + count):
+            team = TeamGraph.from_problem(team_problem(seed, k))
+            started = time.process_time()
+            TeamDE(team, RoutePlannerConfig(), np.random.default_rng(seed)).solve()
+            cpus.append(time.process_time() - started)
+        print(f"| {k} | {np.median(cpus):.2f} s | {np.percentile(cpus, 90):.2f} s | {max(cpus):.2f} s |")
+
+
+def missions(sizes: list[int], scenario_path: Path, budget_s: float) -> None:
+    base = load_scenario(scenario_path)
+    base = replace(base, mission=replace(base.mission, time_budget_s=budget_s))
+    print(f"one fleet mission in process, {scenario_path.name}, seed {base.seed}, {budget_s:.0f} s")
+    print("| vehicles | wall s | success | tasks | weight | tasks twice | separation losses |")
+    print("|---|---|---|---|---|---|---|")
+    for k in sizes:
+        started = time.perf_counter()
+        out = fly_fleet_in_process(replace(base, fleet=replace(base.fleet, count=k)))
+        wall = time.perf_counter() - started
+        print(
+            f"| {k} | {wall:.1f} | {sum(r['success'] for r in out['fleet'])}/{k} | {out['tasks_done']} "
+            f"| {out['weight']:.2f} | {len(out['tasks_twice'])} | {out['separation']['losses']} |"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--problems", type=int, default=30)
     parser.add_argument("--vehicles", type=int, nargs="+", default=[2, 3, 4])
     parser.add_argument("--time-limit", type=float, default=120.0)
+    parser.add_argument("--missions", type=int, nargs="+", help="fleet sizes: one mission each (no DE table)")
+    parser.add_argument(
+        "--scenario", type=Path, default=Path(__file__).parents[1] / "scenarios" / "small.toml"
+    )
+    parser.add_argument("--budget-s", type=float, default=6000.0)
+    parser.add_argument("--cpu-only", action="store_true", help="team DE's CPU alone (no exact planner)")
     args = parser.parse_args()
-    run(args.problems, args.vehicles, args.time_limit)
+    if args.cpu_only:
+        cpu_only(args.problems, args.vehicles)
+    elif args.missions:
+        missions(args.missions, args.scenario, args.budget_s)
+    else:
+        run(args.problems, args.vehicles, args.time_limit)
 
 
 if __name__ == "__main__":
