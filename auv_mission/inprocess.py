@@ -262,9 +262,9 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
 
 def _fleet_weight(coordinator: Coordinator, flown: dict[str, list[tuple[int, int]]]) -> float:
     p = coordinator.problem
-    edges = {int(np.flatnonzero(p.edge_mask([edge]))[0]) for used in flown.values() for edge in used}
-    counted = [e for e in edges if not p.has_task[e] or e in coordinator.done]
-    return float(p.weights[counted].sum()) if counted else 0.0
+    counted = p.edge_mask([edge for used in flown.values() for edge in used]) & ~p.has_task
+    counted[list(coordinator.done)] = True
+    return float(p.weights[counted].sum())
 
 
 def _logger(log: list[tuple[float, list[float]]]) -> Callable[[float, Any, Any, float], None]:

@@ -109,22 +109,26 @@ class Coordinator:
 
     def closed_to(self, name: str) -> set[int]:
         """Task edges ``name`` may not take: done, flown by another now, or owned by another."""
-        closed = set(self.done)
+        closed = set(self.done) | self._in_flight(but=name)
         for other in self.vehicles.values():
-            if other.name != name and other.active:
+            if other.name != name:
                 closed |= self.owned(other.name)
-                if other.flying is not None:
-                    closed.add(self._edge_of[_key(*other.flying)])
         return closed
+
+    def _in_flight(self, but: str | None = None) -> set[int]:
+        """The edges the active vehicles (but ``but``) fly now."""
+        return {
+            self._edge_of[_key(*v.flying)]
+            for v in self.vehicles.values()
+            if v.active and v.flying is not None and v.name != but
+        }
 
     def free(self) -> frozenset[int]:
         """Tasks not done, not flown now and owned by no active vehicle."""
-        tasks = set(np.flatnonzero(self.problem.has_task & ~self.problem.excluded).tolist()) - set(self.done)
+        tasks = set(np.flatnonzero(self.problem.has_task & ~self.problem.excluded).tolist())
+        tasks -= set(self.done) | self._in_flight()
         for v in self.vehicles.values():
-            if v.active:
-                tasks -= self.owned(v.name)
-                if v.flying is not None:
-                    tasks.discard(self._edge_of[_key(*v.flying)])
+            tasks -= self.owned(v.name)
         return frozenset(tasks)
 
     # -- the problems ---------------------------------------------------------------------------
@@ -160,10 +164,7 @@ class Coordinator:
         names of its vehicles in order; edge times from ``times_from`` (a vehicle's request, with
         the times it has learned) where given."""
         base = times_from or self.times
-        closed = set(self.done)
-        for v in self.vehicles.values():
-            if v.active and v.flying is not None:
-                closed.add(self._edge_of[_key(*v.flying)])
+        closed = set(self.done) | self._in_flight()
         names = [v.name for v in self.vehicles.values() if v.active and v.time_left_s > 0.0]
         fleet = tuple(
             FleetVehicle(
@@ -209,25 +210,23 @@ class Coordinator:
             return
         routes = self.solve(problem)
         if not routes or not all(routes):
-            routes = self._one_by_one(problem, names)
+            routes = self._one_by_one(problem)
         for n, route in zip(names, routes, strict=True):
             self.vehicles[n].pending = route
         self._free_seen = self.free()
 
-    def _one_by_one(self, team: RouteProblem, names: list[str]) -> list[list[int]]:
+    def _one_by_one(self, team: RouteProblem) -> list[list[int]]:
         """When the team problem has no team (every way of a vehicle runs over a task edge
         another's route must take, say): each vehicle's route in turn, the task edges taken
         before it (and done, or flown now) to fly through only."""
         routes: list[list[int]] = []
         taken = {e for e in range(team.edge_count) if team.excluded[e] and self.problem.has_task[e]}
-        for k, _name in enumerate(names):
-            vehicle = team.vehicles[k]
+        for vehicle in team.vehicles:
             own = set(np.flatnonzero(vehicle.excluded).tolist()) if vehicle.excluded is not None else set()
-            alone = dataclasses.replace(
+            one = dataclasses.replace(
                 team, start=vehicle.start, goal=vehicle.goal, time_budget_s=vehicle.time_budget_s, vehicles=()
             )
-            alone = self._alone(dataclasses.replace(alone, excluded=self.problem.excluded), taken, own)
-            route = self.solve(alone)[0]
+            route = self.solve(self._alone(one, taken, own))[0]
             routes.append(route)
             taken |= self._tasks(route)
         return routes
@@ -239,7 +238,8 @@ class Coordinator:
         v.node, v.time_left_s, v.flying, v.offered = node, time_left_s, None, None
         if v.pending is None:
             v.route = list(route)
-        if self.free() and self.free() != self._free_seen:
+        free = self.free()
+        if free and free != self._free_seen:
             self.allocate()
         if v.pending is not None:
             taken, v.pending = v.pending, None

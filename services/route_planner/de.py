@@ -38,8 +38,9 @@ deadline". The checks draw no random numbers: without a deadline nothing changes
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -172,27 +173,8 @@ class DifferentialEvolution:
 
     def __iter__(self) -> Iterator[Generation]:
         """Generations until the limit, or until ``patience`` generations pass without improvement
-        of the best so far and no restart is left. The best so far carries over restarts: a new
-        epoch that cannot beat it within ``patience`` generations ends there (a cheap probe of
-        another region), one that does runs on as long as it improves."""
-        stale = 0
-        restarts_left = self.options.restarts
-        best = (-np.inf, -np.inf)
-        for _ in range(self.options.generations):
-            if self._deadline_passed():
-                return
-            generation = self.step()
-            now = (generation.best_primary, generation.best_secondary)
-            improved = strictly_better(now, best)
-            stale = 0 if improved else stale + 1
-            best = now if improved else best
-            yield generation
-            if stale >= self.options.patience:
-                if restarts_left == 0:
-                    return
-                restarts_left -= 1
-                stale = 0
-                self._restart()
+        and no restart is left (:func:`epochs`)."""
+        return epochs(self.options, self.step, _scores_of, self._restart, self._deadline_passed)
 
     def _deadline_passed(self) -> bool:
         """Whether the deadline has passed (then :attr:`stopped` is set)."""
@@ -291,6 +273,46 @@ class DifferentialEvolution:
             if not strictly_better(value, tried_value):
                 route, value = tried, tried_value
         return route, total_moves
+
+
+T = TypeVar("T")
+
+
+def epochs(
+    options: RoutePlannerConfig,
+    step: Callable[[], T],
+    scores_of: Callable[[T], tuple[float, float]],
+    restart: Callable[[], None],
+    stop: Callable[[], bool],
+) -> Iterator[T]:
+    """DE's generations (one ``step()`` each, yielded) until ``options.generations``, ``stop()``
+    before a generation, or ``options.patience`` generations without improvement of the best
+    ``scores_of`` so far when no restart is left; else ``restart()`` (up to ``options.restarts``
+    times). The best so far carries over restarts: a new epoch that cannot beat it within
+    ``patience`` generations ends there (a cheap probe of another region), one that does runs on
+    as long as it improves. One vehicle's DE and team DE share it."""
+    stale = 0
+    restarts_left = options.restarts
+    best = (-np.inf, -np.inf)
+    for _ in range(options.generations):
+        if stop():
+            return
+        generation = step()
+        now = scores_of(generation)
+        improved = strictly_better(now, best)
+        stale = 0 if improved else stale + 1
+        best = now if improved else best
+        yield generation
+        if stale >= options.patience:
+            if restarts_left == 0:
+                return
+            restarts_left -= 1
+            stale = 0
+            restart()
+
+
+def _scores_of(generation: Generation) -> tuple[float, float]:
+    return generation.best_primary, generation.best_secondary
 
 
 def partners(pop: int, rng: np.random.Generator) -> NDArray[np.int64]:

@@ -37,7 +37,14 @@ from numpy.typing import NDArray
 from auv_mission.common.deadlines import passed
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.scenario import RoutePlannerConfig
-from auv_mission.services.route_planner.de import KICK_PATIENCE, STOPPED, offspring, partners, uses_lookahead
+from auv_mission.services.route_planner.de import (
+    KICK_PATIENCE,
+    STOPPED,
+    epochs,
+    offspring,
+    partners,
+    uses_lookahead,
+)
 from auv_mission.services.route_planner.local_search import improve, kick
 from auv_mission.services.route_planner.routes import (
     TIME_TOLERANCE_S,
@@ -118,12 +125,12 @@ class TeamGraph:
         others = [e for j, route in enumerate(team) if j != k for e in self.edges_of(route).tolist()]
         if not others:
             return graph
-        edges = self.problem.edges[np.asarray(others, dtype=np.int64)]
-        u, v = edges[:, 0], edges[:, 1]
+        index = np.asarray(others, dtype=np.int64)
+        u, v = self.problem.edges[index, 0], self.problem.edges[index, 1]
         weight = graph.weight.copy()
         weight[u, v] = weight[v, u] = 0.0
         time_s = graph.time_s
-        task = self.problem.has_task[np.asarray(others, dtype=np.int64)]
+        task = self.problem.has_task[index]
         if task.any():
             time_s = time_s.copy()
             time_s[u[task], v[task]] = time_s[v[task], u[task]] = np.inf
@@ -293,7 +300,16 @@ class TeamDE:
         self.primary, self.secondary = self.decoded.scores()
         self.evaluations = options.population
         self.history: list[float] = []
+        """The best weight so far after each generation."""
         self.epoch_best: list[Team] = []
+        self._best_seen = (-np.inf, -np.inf)
+
+    def _best_so_far(self) -> tuple[float, float]:
+        """One generation (:meth:`step`); the best scores of any generation so far."""
+        now = self.step()
+        if strictly_better(now, self._best_seen):
+            self._best_seen = now
+        return self._best_seen
 
     def step(self) -> tuple[float, float]:
         """One generation; the best scores of the population after it."""
@@ -321,29 +337,25 @@ class TeamDE:
             if routes not in self.epoch_best:
                 self.epoch_best.append(routes)
 
+    def _restart(self) -> None:
+        """End the epoch (its best team is kept aside) and draw a wholly new population."""
+        self._end_epoch()
+        self.keys = self.rng.random(self.keys.shape)
+        self.decoded = decode_team(self.keys, self.team, self.options, self.lookahead)
+        self.primary, self.secondary = self.decoded.scores()
+        self.evaluations += len(self.keys)
+
+    def _stop(self) -> bool:
+        """Whether the deadline has passed (then :attr:`stopped` is set)."""
+        self.stopped = self.stopped or passed(self.deadline_s)
+        return self.stopped
+
     def solve(self) -> TeamDEResult:
         o = self.options
-        stale, restarts_left, generations = 0, o.restarts, 0
-        best = (-np.inf, -np.inf)
-        for _ in range(o.generations):
-            if passed(self.deadline_s):
-                self.stopped = True
-                break
-            now = self.step()
+        generations = 0
+        for best in epochs(o, self._best_so_far, lambda scores: scores, self._restart, self._stop):
             generations += 1
-            improved = strictly_better(now, best)
-            stale = 0 if improved else stale + 1
-            best = now if improved else best
             self.history.append(best[0])
-            if stale >= o.patience:
-                if restarts_left == 0:
-                    break
-                restarts_left, stale = restarts_left - 1, 0
-                self._end_epoch()
-                self.keys = self.rng.random(self.keys.shape)
-                self.decoded = decode_team(self.keys, self.team, o, self.lookahead)
-                self.primary, self.secondary = self.decoded.scores()
-                self.evaluations += len(self.keys)
         self._end_epoch()
         if not self.epoch_best:
             message = "no feasible team found" + (f" ({STOPPED})" if self.stopped else "")
@@ -351,8 +363,7 @@ class TeamDE:
         candidates = sorted(self.epoch_best, key=self.team.value, reverse=True)
         routes, value, moves = candidates[0], self.team.value(candidates[0]), 0
         for candidate in candidates[: o.polish_top]:
-            if passed(self.deadline_s):
-                self.stopped = True
+            if self._stop():
                 break
             polished, applied = polish_team(candidate, self.team, o, self.rng, self.deadline_s)
             moves += applied

@@ -88,7 +88,7 @@ def _program(team: TeamGraph) -> _Program:
         blocks.append(ArcModel(tail, head, times, cost, g.start, g.goal, g.node_count))
         arc_edges.append(edge)
     offsets = np.cumsum([0, *(b.m for b in blocks)])
-    edges = np.unique(np.concatenate(arc_edges)) if arc_edges else np.zeros(0, dtype=np.int64)
+    edges = np.unique(np.concatenate(arc_edges))  # a team has at least one vehicle
     edges = edges[p.weights[edges] > 0.0]
     return _Program(blocks, arc_edges, offsets, edges, p.weights[edges])
 
@@ -102,7 +102,7 @@ def _model(program: _Program, team: TeamGraph) -> highspy.Highs:
     ncols, nz = program.columns, len(program.edges)
     # Usage of each edge across the fleet: U[e, col] = 1 on every arc of e in every block.
     cols = np.arange(int(program.offsets[-1]))
-    arc_edge = np.concatenate(program.arc_edges) if program.arc_edges else np.zeros(0, dtype=np.int64)
+    arc_edge = np.concatenate(program.arc_edges)
     usage = csr_matrix((np.ones(len(cols)), (arc_edge, cols)), shape=(p.edge_count, int(program.offsets[-1])))
     link = hstack([-usage[program.edges], csr_matrix(np.eye(nz))], format="csr") if nz else None
     task_edges = np.flatnonzero(p.has_task & (np.asarray(usage.sum(axis=1)).ravel() > 0))

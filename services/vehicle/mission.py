@@ -665,6 +665,7 @@ class Mission:
         another vehicle does), the edge used."""
         p = self.setup.problem
         task = bool(p.has_task[e]) and not transit
+        passed_by = bool(p.has_task[e]) and transit  # another vehicle's task: no time, no weight
         self.clock_s += float(p.duration_s[e]) if task else 0.0
         record = self.edges[-1]
         record["t_flown_s"] = self.clock_s - record["start_s"]
@@ -672,7 +673,7 @@ class Mission:
         if self.fleet is not None:
             self.fleet.edge_done(u, v)
         self.tasks_done += int(task)
-        self.weight += float(p.weights[e]) if task or not p.has_task[e] else 0.0
+        self.weight += 0.0 if passed_by else float(p.weights[e])
         detail = {"edge": [u, v], "t_flown_s": record["t_flown_s"], "task": task}
         self.emit("edge", self.clock_s, detail)
 

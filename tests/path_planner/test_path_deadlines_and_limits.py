@@ -10,9 +10,10 @@ from typing import Any
 
 import numpy as np
 import pytest
+from test_path_service import BASE as OPEN_WATER
+from test_path_service import BUS, KEY
 
 from auv_mission.common import deadlines
-from auv_mission.common.bus import Bus
 from auv_mission.common.messages import Message, decode, encode
 from auv_mission.common.path_problem import (
     MAX_ALTERNATIVES,
@@ -29,15 +30,9 @@ from auv_mission.services.path_planner.grid import MAX_GRID_CELLS, grid_cell_m
 from auv_mission.services.path_planner.planner import STOPPED, DeadlineError, plan_path
 from auv_mission.services.path_planner.service import handlers
 
-BUS = Bus(session=object())  # answer() needs no session: nothing is opened
-KEY = "auv/auv1/path_planner/plan"
-BASE: dict[str, Any] = {
-    "start": [200.0, 200.0, 10.0],
-    "goal": [3200.0, 3000.0, 20.0],
-    "speed_mps": 2.0,
-    "bounds": {"x_m": [0.0, 3500.0], "y_m": [0.0, 3500.0], "z_m": [0.0, 100.0]},
+BASE: dict[str, Any] = {  # the service tests' open-water problem with a vortex
+    **OPEN_WATER,
     "currents": {"lamb_vortices": [{"center": [1500.0, 1800.0], "radius_m": 500.0, "strength": 1500.0}]},
-    "obstacles": [{"center": [1700.0, 1600.0, 15.0], "radius_m": 300.0}],
 }
 HUGE: dict[str, Any] = {  # the issue's case: 200 km x 200 km at the default 25 m cells
     **BASE,
