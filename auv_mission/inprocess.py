@@ -31,13 +31,14 @@ from auv_mission.common.messages import (
 from auv_mission.common.route_problem import FleetVehicle, RouteProblem, route_problem_from_dict
 from auv_mission.common.scenario import Scenario
 from auv_mission.services.fleet.coordinator import Coordinator
+from auv_mission.services.fleet.deconflict import Margins, Piece
 from auv_mission.services.fleet.separation import Track, separation
 from auv_mission.services.path_planner.service import PathPlannerService
 from auv_mission.services.route_planner.planner import plan_route, route_result
 from auv_mission.services.route_planner.routes import RouteGraph
 from auv_mission.services.route_planner.service import RoutePlannerService
-from auv_mission.services.vehicle.flight import Terrain
-from auv_mission.services.vehicle.mission import Mission
+from auv_mission.services.vehicle.flight import MAX_STEP_M, Terrain
+from auv_mission.services.vehicle.mission import Leg, Mission
 from auv_mission.services.vehicle.requests import MissionSetup
 from auv_mission.services.world.model import World, build_world
 from auv_mission.services.world.service import WorldService
@@ -127,7 +128,7 @@ class CoordinatorLink:
     planner's, :class:`~auv_mission.services.vehicle.mission.Planners`) and its waypoints, edges and
     end (:class:`~auv_mission.services.vehicle.mission.FleetLink`), one call at a time."""
 
-    def __init__(self, coordinator: Coordinator, name: str, lock: threading.Lock) -> None:
+    def __init__(self, coordinator: Coordinator, name: str, lock: threading.Condition) -> None:
         self.coordinator, self.name, self.lock = coordinator, name, lock
 
     def route(self, request: RouteRequest) -> RouteReply:
@@ -158,6 +159,18 @@ class CoordinatorLink:
         with self.lock:
             return self.coordinator.flying(self.name, u, v, edge_time_s)
 
+    def clearance(
+        self, u: int, v: int, ready_s: float, piece: Leg, flown: Leg | None, latest_s: float
+    ) -> tuple[float, list[str]]:
+        """Ask, then wait (the lock released) until the coordinator has decided this vehicle's
+        departure: each decision comes when some vehicle asks or leaves."""
+        with self.lock:
+            self.coordinator.request_clearance(self.name, ready_s, Piece(*piece), flown, latest_s)
+            self.lock.notify_all()
+            while (decided := self.coordinator.decision(self.name)) is None:
+                self.lock.wait()
+        return decided.depart_s, list(decided.ignored)
+
     def edge_done(self, u: int, v: int) -> None:
         with self.lock:
             self.coordinator.edge_done(self.name, u, v)
@@ -165,6 +178,7 @@ class CoordinatorLink:
     def finished(self) -> None:
         with self.lock:
             self.coordinator.finished(self.name)
+            self.lock.notify_all()
 
 
 class FleetPlanners(InProcessPlanners):
@@ -196,7 +210,7 @@ def planner_for(scenario: Scenario) -> Callable[[RouteProblem], list[list[int]]]
 def fleet_vehicles(scenario: Scenario, problem: RouteProblem) -> list[FleetVehicle]:
     """The fleet of ``scenario`` on the mission's ``problem``: names, starts and goals (the
     mission's unless given), each with the time a route may take."""
-    plannable = scenario.mission.time_budget_s * (1.0 - scenario.mission.time_reserve)
+    plannable = scenario.mission.time_budget_s * (1.0 - scenario.fleet.reserve(scenario.mission))
     specs = {v.name: v for v in scenario.fleet.vehicles}
     out = []
     for name in scenario.fleet.names():
@@ -207,6 +221,16 @@ def fleet_vehicles(scenario: Scenario, problem: RouteProblem) -> list[FleetVehic
     return out
 
 
+def fleet_margins(scenario: Scenario, problem: RouteProblem, fleet: list[FleetVehicle]) -> Margins | None:
+    """How the fleet keeps apart (``None`` without ``fleet.deconflict``): the separation plus the
+    spacing of a path's samples, the timing margins, the starts and goals exempt."""
+    f = scenario.fleet
+    if not f.deconflict:
+        return None
+    ends = np.array([problem.nodes_m[n] for v in fleet for n in (v.start, v.goal)], dtype=float)
+    return Margins(f.separation_m + MAX_STEP_M, f.timing_margin, f.timing_margin_s, ends, f.separation_m)
+
+
 def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
     """A whole fleet mission in this process, one thread per vehicle (``[fleet]``): each vehicle's
     summary under ``vehicles``, the ``fleet`` list of ``summary.json`` and the coordinator's
@@ -214,8 +238,8 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
     worlds = {name: build_world(scenario) for name in scenario.fleet.names()}
     problem = next(iter(worlds.values())).route_problem()
     fleet = fleet_vehicles(scenario, problem)
-    coordinator = Coordinator(problem, fleet, planner_for(scenario))
-    lock = threading.Lock()
+    coordinator = Coordinator(problem, fleet, planner_for(scenario), fleet_margins(scenario, problem, fleet))
+    lock = threading.Condition()
     summaries: dict[str, dict[str, Any]] = {}
     missions: dict[str, Mission] = {}
     states: dict[str, list[tuple[float, list[float]]]] = {v.name: [] for v in fleet}
@@ -229,7 +253,10 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
         missions[vehicle.name].state = _logger(states[vehicle.name])
 
     def fly(name: str) -> None:
-        summaries[name] = missions[name].run()
+        try:
+            summaries[name] = missions[name].run()
+        finally:  # a mission that raised leaves the fleet too: no one waits for it
+            CoordinatorLink(coordinator, name, lock).finished()
 
     threads = [threading.Thread(target=fly, args=(name,), name=f"fleet-{name}") for name in missions]
     for thread in threads:
@@ -250,13 +277,19 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
         scenario.fleet.separation_m,
     )
     flown = {name: list(m.used) for name, m in missions.items()}
+    held = [h for h in coordinator.holds if h.depart_s > h.ready_s]
     return fleet_summary(summaries, coordinator, flown) | {
+        "holds": {
+            "count": len(held),
+            "total_s": sum(h.depart_s - h.ready_s for h in held),
+            "unresolved": sum(1 for h in coordinator.holds if h.ignored),
+        },
         "separation": {
             "separation_m": scenario.fleet.separation_m,
             "min_m": apart.min_m if np.isfinite(apart.min_m) else None,
             "losses": len(apart.losses),
             "first_losses": [list(loss) for loss in apart.losses[:10]],
-        }
+        },
     }
 
 

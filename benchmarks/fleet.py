@@ -103,19 +103,30 @@ def cpu_only(count: int, sizes: list[int]) -> None:
         print(f"| {k} | {np.median(cpus):.2f} s | {np.percentile(cpus, 90):.2f} s | {max(cpus):.2f} s |")
 
 
-def missions(sizes: list[int], scenario_path: Path, budget_s: float) -> None:
-    base = load_scenario(scenario_path)
+def missions(
+    sizes: list[int], scenario_path: Path, budget_s: float, deconflict: bool, seed: int | None
+) -> None:
+    base = load_scenario(scenario_path, seed)
     base = replace(base, mission=replace(base.mission, time_budget_s=budget_s))
-    print(f"one fleet mission in process, {scenario_path.name}, seed {base.seed}, {budget_s:.0f} s")
-    print("| vehicles | wall s | success | tasks | weight | tasks twice | separation losses |")
-    print("|---|---|---|---|---|---|---|")
+    how = "deconflicted" if deconflict else "not deconflicted"
+    print(f"one fleet mission in process, {scenario_path.name}, seed {base.seed}, {budget_s:.0f} s, {how}")
+    print(
+        "| vehicles | wall s | success | tasks | weight | tasks twice | separation losses | least m "
+        "| holds | held s | unresolved |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for k in sizes:
         started = time.perf_counter()
-        out = fly_fleet_in_process(replace(base, fleet=replace(base.fleet, count=k)))
+        fleet = replace(base.fleet, count=k, deconflict=deconflict)
+        out = fly_fleet_in_process(replace(base, fleet=fleet))
         wall = time.perf_counter() - started
+        least = out["separation"]["min_m"]
+        holds = out["holds"]
         print(
             f"| {k} | {wall:.1f} | {sum(r['success'] for r in out['fleet'])}/{k} | {out['tasks_done']} "
-            f"| {out['weight']:.2f} | {len(out['tasks_twice'])} | {out['separation']['losses']} |"
+            f"| {out['weight']:.2f} | {len(out['tasks_twice'])} | {out['separation']['losses']} "
+            f"| {'-' if least is None else f'{least:.0f}'} | {holds['count']} | {holds['total_s']:.0f} "
+            f"| {holds['unresolved']} |"
         )
 
 
@@ -130,11 +141,13 @@ def main() -> None:
     )
     parser.add_argument("--budget-s", type=float, default=6000.0)
     parser.add_argument("--cpu-only", action="store_true", help="team DE's CPU alone (no exact planner)")
+    parser.add_argument("--no-deconflict", action="store_true", help="--missions without holds at waypoints")
+    parser.add_argument("--seed", type=int, help="--missions: the scenario's seed (default its own)")
     args = parser.parse_args()
     if args.cpu_only:
         cpu_only(args.problems, args.vehicles)
     elif args.missions:
-        missions(args.missions, args.scenario, args.budget_s)
+        missions(args.missions, args.scenario, args.budget_s, not args.no_deconflict, args.seed)
     else:
         run(args.problems, args.vehicles, args.time_limit)
 

@@ -678,6 +678,28 @@ class FleetConfig(Declared):
     lost_after_s: Annotated[
         float, about("a vehicle silent this long (wall seconds, its process gone) is lost", gt=0.0)
     ] = 10.0
+    deconflict: Annotated[
+        bool, about("vehicles hold at waypoints until their next path is clear of the others")
+    ] = True
+    timing_margin: Annotated[
+        float, about("the error allowed on a path's planned times, as a fraction of them", ge=0.0, le=1.0)
+    ] = 0.05
+    timing_margin_s: Annotated[
+        float, about("the error allowed on a path's planned times, in seconds", ge=0.0)
+    ] = 30.0
+    hold_reserve: Annotated[
+        float,
+        about(
+            "a fleet's vehicle plans for the time left less this fraction more than `mission.time_reserve`: "
+            "the time it may hold to keep apart",
+            ge=0.0,
+            lt=1.0,
+        ),
+    ] = 0.05
+
+    def reserve(self, mission: MissionConfig) -> float:
+        """The fraction of the time left a fleet's vehicle keeps out of its routes."""
+        return min(mission.time_reserve + self.hold_reserve, 0.99)
 
     def names(self) -> list[str]:
         """The vehicles' names: the listed ones, else ``auv1`` ... ``auv<count>``."""

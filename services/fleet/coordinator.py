@@ -28,6 +28,15 @@ vehicle's edge in flight. A vehicle's own re-route may fly through the others' t
 plain edges of weight 0); a team problem without a team (each way of a vehicle crosses a task
 edge another's route must take) falls back to routes one vehicle after another, each flying
 through the task edges taken before it.
+
+**Separation** (:mod:`auv_mission.services.fleet.deconflict`): before each edge a vehicle asks
+for its departure (:meth:`Coordinator.request_clearance`, then :meth:`Coordinator.decision`).
+Requests are decided one at a time in mission-time order: only when every active vehicle has
+asked (so none can still commit a move earlier than the one decided), the earliest (ties by
+name) first. A piece blocked by where another vehicle holds waits for that vehicle's own move
+(it is *deferred* behind it) unless that one waits for it in turn (then it goes first, and the
+hold it passes is reported in :attr:`Clearance.ignored`). The order of decisions, so each
+mission, does not depend on which vehicle's process asked first.
 """
 
 from __future__ import annotations
@@ -40,6 +49,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from auv_mission.common.route_problem import FleetVehicle, RouteProblem
+from auv_mission.services.fleet.deconflict import Margins, Occupancy, Piece, forbidden, least_delay
 
 Solve = Callable[[RouteProblem], list[list[int]]]
 """A planner: a problem (one vehicle, or a team) to its routes (one list per vehicle, ``[]`` for
@@ -71,6 +81,33 @@ class VehicleState:
     started: bool = False
 
 
+@dataclass(frozen=True)
+class Clearance:
+    """When a vehicle may set off (at or after the time it asked for), and the vehicles whose
+    hold it passes without waiting for them (a cycle of waits broken; module docstring)."""
+
+    depart_s: float
+    ignored: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Hold:
+    """A departure decided: when the vehicle was ready, when it may set off, whose holds it
+    passes without waiting (:attr:`Clearance.ignored`)."""
+
+    vehicle: str
+    ready_s: float
+    depart_s: float
+    ignored: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class _Asking:
+    ready_s: float
+    piece: Piece
+    latest_s: float = np.inf
+
+
 def _key(u: int, v: int) -> tuple[int, int]:
     return (min(u, v), max(u, v))
 
@@ -78,9 +115,25 @@ def _key(u: int, v: int) -> tuple[int, int]:
 class Coordinator:
     """The allocation of one fleet mission (module docstring)."""
 
-    def __init__(self, problem: RouteProblem, vehicles: list[FleetVehicle], solve: Solve) -> None:
+    def __init__(
+        self,
+        problem: RouteProblem,
+        vehicles: list[FleetVehicle],
+        solve: Solve,
+        margins: Margins | None = None,
+    ) -> None:
         self.problem = problem
         self.solve = solve
+        self.margins = margins
+        """How vehicles keep apart (``None``: they do not; every departure is cleared at once)."""
+        self.occupancy = {v.name: Occupancy.at(problem.nodes_m[v.start]) for v in vehicles}
+        self._asking: dict[str, _Asking] = {}
+        self._cleared: dict[str, Clearance] = {}
+        self._deferred: dict[str, set[str]] = {}
+        self._replanning: set[str] = set()
+        """Vehicles told their departure came too late for them: they ask again, in turn."""
+        self.holds: list[Hold] = []
+        """Every departure decided: vehicle, ready and departure time, whom it waited for."""
         self.vehicles = {v.name: VehicleState(v.name, v.goal, v.start, v.time_budget_s) for v in vehicles}
         self._edge_of = {_key(a, b): e for e, (a, b) in enumerate(problem.edges.tolist())}
         self.done: dict[int, str] = {}
@@ -275,11 +328,111 @@ class Coordinator:
         """A vehicle is lost (its process gone, a fault): it owns nothing from now on."""
         v = self.vehicles[name]
         v.active, v.flying, v.pending = False, None, None
+        self._leaves(name)
 
     def finished(self, name: str) -> None:
         """A vehicle's mission is over (at its goal, or out of time): it takes no more tasks."""
         v = self.vehicles[name]
         v.active, v.pending, v.flying = False, None, None
+        self._leaves(name)
+
+    def _leaves(self, name: str) -> None:
+        """``name`` takes no part in the separation any more: the others stop waiting for it."""
+        self.occupancy[name].gone()
+        self._asking.pop(name, None)
+        self._replanning.discard(name)
+        self._deferred.pop(name, None)
+        for waits in self._deferred.values():
+            waits.discard(name)
+        self._decide()
+
+    # -- separation -------------------------------------------------------------------------
+    def request_clearance(
+        self,
+        name: str,
+        ready_s: float,
+        piece: Piece,
+        flown: tuple[np.ndarray, np.ndarray] | None = None,
+        latest_s: float = np.inf,
+    ) -> None:
+        """``name``, holding at the first point of ``piece`` from ``ready_s``, asks when it may
+        fly it, with its track (points, times) flown since it last set off; the answer comes from
+        :meth:`decision` (module docstring). A departure after ``latest_s`` is answered but not
+        committed: the vehicle keeps its turn (no other is decided) until it asks again, with
+        another piece or the same. Asking again with the same request (a vehicle polling over
+        the bus) changes nothing."""
+        if name in self._cleared or not self.vehicles[name].active:
+            return
+        if self.margins is None:
+            self._cleared[name] = Clearance(ready_s)
+            return
+        asked = _Asking(ready_s, piece, latest_s)
+        if name in self._replanning:
+            self._replanning.discard(name)
+            self._asking[name] = asked
+            self._decide()
+        elif name not in self._asking:
+            if flown is not None:
+                self.occupancy[name].flown(*flown)
+            self._asking[name] = asked
+            self._decide()
+
+    def decision(self, name: str) -> Clearance | None:
+        """``name``'s departure once decided (then forgotten), else ``None``: ask again after
+        another vehicle has moved."""
+        return self._cleared.pop(name, None)
+
+    def _decide(self) -> None:
+        """Decide the requests whose turn it is (module docstring)."""
+        if self.margins is None:
+            return
+        while True:
+            active = [n for n, v in self.vehicles.items() if v.active]
+            if not active or self._replanning or any(n not in self._asking for n in active):
+                return  # one may still ask for an earlier departure
+            turn = sorted((self._asking[n].ready_s, n) for n in active if not self._deferred.get(n))
+            forced = not turn
+            _, name = (turn or sorted((self._asking[n].ready_s, n) for n in active))[0]
+            if not self._decide_one(name, forced):
+                continue  # deferred: the next in turn
+            return
+
+    def _decide_one(self, name: str, forced: bool) -> bool:
+        """Decide ``name``'s request: ``False`` if it is deferred behind another's move."""
+        assert self.margins is not None
+        asking = self._asking[name]
+        others = [n for n in self.vehicles if n != name]
+        bans = forbidden(asking.piece, asking.ready_s, [self.occupancy[n] for n in others], self.margins)
+        delay, ignored = least_delay(bans), set[int]()
+        if not np.isfinite(delay):
+            held = {int(k) for k in bans.owner[bans.held]}
+            movable = {
+                k for k in held if others[k] in self._asking and name not in self._deferred.get(others[k], ())
+            }
+            if movable and not forced:
+                self._deferred[name] = {others[k] for k in movable}
+                return False
+            ignored = held
+            delay = least_delay(bans.without(held))
+            if not np.isfinite(delay):
+                delay = least_delay(bans.finite())
+        depart = asking.ready_s + delay
+        if depart > asking.latest_s:
+            self._replanning.add(name)
+            self._cleared[name] = Clearance(depart, tuple(sorted(others[k] for k in ignored)))
+            return True
+        self.occupancy[name].commit(asking.piece, depart, self.margins)
+        del self._asking[name]
+        self._deferred.pop(name, None)
+        for waits in self._deferred.values():
+            waits.discard(name)
+        passed = tuple(sorted(others[k] for k in ignored))
+        self._cleared[name] = Clearance(depart, passed)
+        self.holds.append(Hold(name, asking.ready_s, depart, passed))
+        earliest = min((a.ready_s for a in self._asking.values()), default=asking.ready_s)
+        for occupancy in self.occupancy.values():
+            occupancy.forget_before(min(earliest, asking.ready_s))
+        return True
 
     def back(self, name: str, node: int, time_left_s: float) -> None:
         """A lost vehicle is back at ``node`` with ``time_left_s``: it takes part again."""

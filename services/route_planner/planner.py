@@ -233,7 +233,7 @@ def team_result(
         return RouteResult(
             [], 0.0, 0.0, 0, False, optimal, cpu_s, planner, generations=generations, message=message
         )
-    weight, total_s = team.value(routes)
+    weight, minus_s = team.value(routes)
     if weight == -np.inf:
         raise RoutePlannerError(f"planner {planner} returned a team that breaks the team problem: {routes}")
     per_vehicle, taken = [], np.zeros(p.edge_count, dtype=bool)
@@ -248,7 +248,7 @@ def team_result(
     return RouteResult(
         nodes=[],
         weight=weight,
-        time_s=total_s,
+        time_s=-minus_s,
         tasks=int((taken & p.has_task).sum()),
         feasible=all(r.feasible for r in per_vehicle),
         optimal=optimal,

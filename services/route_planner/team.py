@@ -3,9 +3,13 @@
 A team problem (:class:`auv_mission.common.route_problem.RouteProblem` with ``vehicles``) asks for
 one route per vehicle at once: each a simple path from its start to its goal within its own
 budget (eq. 15-16 per vehicle), together collecting the most weight, **each edge's weight counted
-once across the fleet** (eq. 17 over the union of the routes), ties broken by the larger total
-time (eq. 17's tie-break summed over the vehicles: the budgets are used), and **each task edge on
-at most one route** (a task is done once; plain edges may be shared for transit).
+once across the fleet** (eq. 17 over the union of the routes), ties broken by the *smaller* total
+time, and **each task edge on at most one route** (a task is done once; plain edges may be shared
+for transit). The tie-break is ours: one vehicle's eq. 17 prefers the longer of two routes of the
+same weight (its budget used), but in a team that fills each budget with edges another vehicle
+flies already (they add nothing to the union); the vehicles then trail each other along shared
+edges, where they must wait for one another to keep apart, and run late (``benchmarks/fleet.py
+--missions``: docs/route_planner.md, Teams).
 
 The paper's DE (section 4.1, :mod:`de`) extended to K routes:
 
@@ -95,8 +99,9 @@ class TeamGraph:
         return np.asarray(self.edge_index[a, b], dtype=np.int64)
 
     def value(self, team: Team) -> tuple[float, float]:
-        """The team objective ``(weight of the union of the edges, total time)``; ``(-inf, -inf)``
-        if a route is not a feasible simple path of its vehicle or two routes share a task edge."""
+        """The team objective ``(weight of the union of the edges, -total time)`` (the larger the
+        better, module docstring); ``(-inf, -inf)`` if a route is not a feasible simple path of
+        its vehicle or two routes share a task edge."""
         if len(team) != self.k:
             return -np.inf, -np.inf
         taken = np.zeros(self.problem.edge_count, dtype=bool)
@@ -116,7 +121,7 @@ class TeamGraph:
             total_s += time_s
         if (tasks > 1).any():
             return -np.inf, -np.inf
-        return float(self.problem.weights[taken].sum()), total_s
+        return float(self.problem.weights[taken].sum()), -total_s
 
     def view(self, k: int, team: Team) -> RouteGraph:
         """Vehicle ``k``'s graph with the other routes' edges at weight 0 and their task edges
@@ -148,7 +153,7 @@ class TeamDecoded:
     ok: NDArray[np.bool_]
 
     def scores(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        return np.where(self.ok, self.weight, -np.inf), np.where(self.ok, self.time_s, -np.inf)
+        return np.where(self.ok, self.weight, -np.inf), np.where(self.ok, -self.time_s, -np.inf)
 
     def rows(self, which: slice) -> TeamDecoded:
         return TeamDecoded(

@@ -62,12 +62,21 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
+from auv_mission.common.currents import LambField
 from auv_mission.common.expected_times import straight_leg_times_s, travel_through_current_s
+from auv_mission.common.kinematics import along_path
 from auv_mission.common.messages import PathReply, PathRequest, RouteReply, RouteRequest, SonarContacts
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.tracks import Contacts, ObstacleTracks
-from auv_mission.services.vehicle.flight import Flight, fly, merged, positions_at, stopped_at
+from auv_mission.services.vehicle.flight import (
+    INFEASIBLE_SPEED_FACTOR,
+    Flight,
+    fly,
+    merged,
+    positions_at,
+    stopped_at,
+)
 from auv_mission.services.vehicle.requests import MissionSetup, path_request, route_request
 
 
@@ -92,12 +101,23 @@ class FleetLink(Protocol):
     def flying(self, u: int, v: int, edge_time_s: float) -> bool:
         """Whether the vehicle does the edge's task (``False``: it flies through)."""
 
+    def clearance(
+        self, u: int, v: int, ready_s: float, piece: Leg, flown: Leg | None, latest_s: float
+    ) -> tuple[float, list[str]]:
+        """When the vehicle, ready at ``u`` at ``ready_s``, may fly ``piece`` (the path to ``v``
+        and when it is planned to pass each point after setting off) clear of the others, and
+        the vehicles whose hold it passes without waiting (a deadlock broken); ``flown``: its
+        track (points, mission times) since it last set off. May wait for the others' turns. A
+        departure after ``latest_s`` is not taken: the vehicle asks again (its turn kept)."""
+
     def edge_done(self, u: int, v: int) -> None: ...
 
     def finished(self) -> None: ...
 
 
 Reply = TypeVar("Reply", RouteReply, PathReply)
+Leg = tuple[NDArray[np.float64], NDArray[np.float64]]
+"""Points ``(N, 3)`` and times ``(N,)`` along a path."""
 
 
 Emit = Callable[[str, float, dict[str, Any]], None]
@@ -139,6 +159,8 @@ class Mission:
     track: list[list[float]] = field(default_factory=list)
     weight: float = 0.0
     tasks_done: int = 0
+    held_s: float = 0.0
+    """The time a fleet's vehicle held at waypoints to keep apart from the others."""
     unflyable: list[tuple[int, int]] = field(default_factory=list)
     """Edges with no path within the limits: left out of every route problem from then on."""
     _requests: int = 0
@@ -155,15 +177,20 @@ class Mission:
     """Paths asked for ahead while an edge is flown (step 3), collected after its flight."""
     _ready: dict[tuple[int, int], PathReply] = field(default_factory=dict)
     """Paths planned ahead and collected, flown when their edge comes (step 1)."""
+    _flown: Leg | None = None
+    """The track flown since the vehicle last set off, for the fleet's separation."""
+    _known: LambField = field(init=False)
+    """The vehicle's estimate of the current (``setup.currents_known``)."""
     _route_expects_s: dict[tuple[int, int], float] = field(default_factory=dict)
     """What the route flown expected of each of its edges when it was planned (step 2's
     ``T_exp``): the learned time where there was one, else the prior ``T_exp``."""
 
     def __post_init__(self) -> None:
         s = self.setup
+        self._known = currents_from_dict(s.currents_known)
         self._edge_of = {(min(a, b), max(a, b)): e for e, (a, b) in enumerate(s.problem.edges.tolist())}
         if s.scenario.mission.current_aware_times and s.problem.travel_s is None:
-            known = currents_from_dict(s.currents_known)
+            known = self._known
             if s.scenario.mission.directed_times:
                 there, back = straight_leg_times_s(s.problem, known)
                 problem = dataclasses.replace(s.problem, travel_s=there, travel_back_s=back)
@@ -184,8 +211,14 @@ class Mission:
 
     @property
     def plannable_s(self) -> float:
-        """The time a route may take: what is left less the reserve (``mission.time_reserve``)."""
-        return self.remaining_s * (1.0 - self.setup.scenario.mission.time_reserve)
+        """The time a route may take: what is left less the reserve (``mission.time_reserve``,
+        and for a fleet's vehicle ``fleet.hold_reserve`` more)."""
+        return self.remaining_s * (1.0 - self._reserve)
+
+    @property
+    def _reserve(self) -> float:
+        s = self.setup.scenario
+        return s.fleet.reserve(s.mission) if self.fleet is not None else s.mission.time_reserve
 
     def _seed(self) -> int:
         self._requests += 1
@@ -513,7 +546,7 @@ class Mission:
         route = self._fleet_route(node, self.plan_route(node, "start") or self._home(node))
         outcome = "stranded"
         rerouted_at: set[int] = set()
-        tolerance = self.setup.scenario.mission.reroute_tolerance
+        held_at: set[int] = set()
         while route and node != p.goal:
             if self.stop.is_set():
                 outcome = "stopped"
@@ -530,23 +563,18 @@ class Mission:
             t_exp, t_path = self.expected_s(u, v), self._t_path_s(u, v, path)
             if within_limits(path):
                 self._learned_s[(u, v)] = t_path
-            # 2. late against what the route expected: re-route from here (once per waypoint); a
-            # new first edge starts over.
-            t_expected = self._route_expects_s.get((u, v), t_exp)
-            if t_path > t_expected * (1.0 + tolerance) and node not in rerouted_at:
-                rerouted_at.add(node)
-                detail = {"edge": [u, v], "t_path_s": t_path, "t_exp_s": t_expected}
-                self.emit("late", self.clock_s, detail)
-                new = self.plan_route(node, "late") or self._quicker_home(node, route)
-                if new:
-                    changed, route = new[:2] != route[:2], new
-                    if changed:
-                        self._ready[(u, v)] = path  # for a later route that takes the edge
-                        continue
+            route, changed = self._late(route, path, t_exp, t_path, rerouted_at)
+            if not changed:
+                route, changed = self._hold(route, path, node not in held_at)
+                held_at |= {node} if changed else set()
+            if changed:  # a new first edge starts over
+                self._ready[(u, v)] = path  # for a later route that takes the edge
+                continue
             self._plan_ahead(route)
             self._record_edge(u, v, path, t_exp, t_path)
             transit = self._sets_off(u, v, t_path)
             flight = self.fly_leg(u, v, path)
+            self._flown = (flight.points_m, flight.times_s)
             self.edges[-1].update(flight.to_dict())
             if not flight.arrived:
                 outcome = flight.outcome
@@ -589,6 +617,66 @@ class Mission:
         """The vehicle sets off on edge ``(u, v)``: whether it only flies through (a fleet's task
         that another vehicle did, flies or owns; the coordinator says)."""
         return self.fleet is not None and not self.fleet.flying(u, v, t_path_s)
+
+    def _late(
+        self, route: list[int], path: PathReply, t_exp: float, t_path: float, rerouted_at: set[int]
+    ) -> tuple[list[int], bool]:
+        """Step 2: late against what the route expected, re-route from here (once per waypoint:
+        those in ``rerouted_at``, which it adds to). The route to fly on, and whether its first
+        edge changed."""
+        u, v = route[0], route[1]
+        t_expected = self._route_expects_s.get((u, v), t_exp)
+        if u in rerouted_at or t_path <= t_expected * (1.0 + self.setup.scenario.mission.reroute_tolerance):
+            return route, False
+        rerouted_at.add(u)
+        self.emit("late", self.clock_s, {"edge": [u, v], "t_path_s": t_path, "t_exp_s": t_expected})
+        new = self.plan_route(u, "late") or self._quicker_home(u, route)
+        return (new, new[:2] != route[:2]) if new else (route, False)
+
+    def _hold(self, route: list[int], path: PathReply, may_reroute: bool) -> tuple[list[int], bool]:
+        """A fleet's vehicle, about to fly ``path`` (the first edge of ``route``), waits at the
+        waypoint until the path is clear of the others (the coordinator's clearance,
+        :mod:`auv_mission.services.fleet.deconflict`), in its states. A hold that would leave
+        the rest of the route over the time left is taken only if no route planned from the
+        end of the hold begins another way (``may_reroute``, once per waypoint), to fly from
+        here at once. The route to fly on, and whether its first edge changed."""
+        if self.fleet is None:
+            return route, False
+        u, v = route[0], route[1]
+        points = np.asarray(path.points, dtype=np.float64)
+        piece = (points, planned_offsets_s(points, self._known, self.setup.scenario.vehicle.speed_mps))
+        spare_s = max(self.remaining_s - self._rest_s(route) / (1.0 - self._reserve), 0.0)
+        spare_s = spare_s if may_reroute else np.inf
+        flown, self._flown = self._flown, None
+        depart_s, ignored = self.fleet.clearance(u, v, self.clock_s, piece, flown, self.clock_s + spare_s)
+        if depart_s > self.clock_s + spare_s:  # not committed: see whether another way is better
+            ready_s = self.clock_s
+            self.emit("hold-too-long", ready_s, {"edge": [u, v], "held_s": depart_s - ready_s})
+            self.clock_s = depart_s
+            new = self.plan_route(u, "held") or self._quicker_home(u, route)
+            planning_s = self.clock_s - depart_s
+            self.clock_s = ready_s + planning_s  # it holds no longer than the others make it
+            if new and new[:2] != route[:2]:
+                return new, True  # another way, at once
+            route = new or route
+            depart_s, ignored = self.fleet.clearance(u, v, self.clock_s, piece, None, np.inf)
+        if ignored:
+            self.emit("separation-unresolved", self.clock_s, {"edge": [u, v], "vehicles": ignored})
+        if depart_s > self.clock_s:
+            self._wait_until(depart_s, points[0], (u, v))
+        return route, False
+
+    def _wait_until(self, depart_s: float, here: NDArray[np.float64], edge: tuple[int, int]) -> None:
+        """Hold at ``here`` until ``depart_s`` (states go on every period)."""
+        self.emit("hold", self.clock_s, {"edge": list(edge), "held_s": depart_s - self.clock_s})
+        self.held_s += depart_s - self.clock_s
+        period = self.setup.scenario.mission.state_period_s
+        times = np.arange(self._next_state_s, depart_s + 1e-9, period)
+        for t in times[times >= self.clock_s]:
+            self.state(float(t), here, edge, self.budget_s - float(t))
+            self.track.append([round(float(x), 2) for x in here])
+            self._next_state_s = float(t) + period
+        self.clock_s = depart_s
 
     def _leave_out(self, u: int, v: int, path: PathReply) -> list[int]:
         """Step 1's unflyable edge: leave it out and re-route from ``u``; the new route, or
@@ -722,7 +810,21 @@ class Mission:
             "edges": self.edges,
             "obstacles_seen": self.tracks.ids.tolist(),
             "track_m": self.track,
-        }
+        } | ({"held_s": self.held_s} if self.fleet is not None else {})
+
+
+def planned_offsets_s(
+    points_m: NDArray[np.float64], known: LambField, speed_mps: float
+) -> NDArray[np.float64]:
+    """When the vehicle is planned to pass each point of a path after setting off, through its
+    estimate of the current (eq. 6-11, as the path planner prices it; a piece the current makes
+    impossible at a tenth of the water speed, as the simulator flies it)."""
+    if len(points_m) < 2:
+        return np.zeros(len(points_m))
+    k = along_path(points_m, known, speed_mps)
+    slow = k.piece_length_m[0] / (INFEASIBLE_SPEED_FACTOR * speed_mps)
+    piece = np.where(np.isfinite(k.piece_time_s[0]), k.piece_time_s[0], slow)
+    return np.concatenate([[0.0], np.cumsum(piece)])
 
 
 def within_limits(path: PathReply) -> bool:
