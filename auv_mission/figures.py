@@ -1,5 +1,5 @@
 """Figures: the world as in the paper's Fig. 1 and 4 (map, currents, obstacles, task graph), the
-path of Fig. 4 and the mission flown of Fig. 12.
+path of Fig. 4 and the mission flown of Fig. 12 (by one vehicle, or by a fleet: :func:`render_fleet`).
 
 The map figures draw a :class:`Scene`: what they show, taken from a built world
 (:meth:`Scene.of_world`) or from a recording's messages (``auv_mission.replay.scene``), so a
@@ -325,22 +325,8 @@ def render_mission(
     fig = Figure(figsize=(11, 10), dpi=110)
     ax = fig.subplots()
     _draw_scene(ax, scene)
-    pos = scene.graph.nodes_m[:, :2]
-    discarded = 0
-    for nodes, dropped in routes:
-        if len(nodes) < 2:
-            continue
-        xy = pos[np.asarray(nodes, dtype=np.intp)]
-        if dropped:
-            discarded += 1
-            ax.plot(xy[:, 0], xy[:, 1], ls="--", lw=1.6, color="0.45", alpha=0.9, zorder=9)
-        else:
-            ax.plot(xy[:, 0], xy[:, 1], ls="-", lw=2.2, color="#17becf", alpha=0.95, zorder=10)
-    flown = np.asarray(flown_m, dtype=float).reshape(-1, 3)
-    if len(flown):
-        ax.plot(flown[:, 0], flown[:, 1], lw=3.2, color="#0b3d91", solid_capstyle="round", zorder=11)
-        ax.plot(*flown[0, :2], "o", ms=8, color="white", mec="#0b3d91", mew=2.0, zorder=12)
-        ax.plot(*flown[-1, :2], "X", ms=11, color="#0b3d91", mec="white", zorder=12)
+    discarded = _draw_routes(ax, scene, routes, color="#17becf", lw=2.2, alpha=0.95)
+    _draw_flown(ax, flown_m, "#0b3d91")
     if title is None:
         planned = f"{len(routes)} routes planned ({discarded} discarded)"
         title = f"{scene.name} (seed {scene.seed}): mission flown, {planned}"
@@ -353,3 +339,72 @@ def render_mission(
         Line2D([], [], marker="X", ls="", color="#0b3d91", mec="white", ms=10, label="flight end"),
     ]
     return _legend_and_save(fig, ax, [], flown_handles, out)
+
+
+def _draw_routes(
+    ax: Axes, scene: Scene, routes: list[tuple[list[int], bool]], color: str, lw: float, alpha: float
+) -> int:
+    """Each route over the graph's nodes: discarded ones dashed grey, the others solid in ``color``;
+    returns how many were discarded."""
+    pos = scene.graph.nodes_m[:, :2]
+    discarded = 0
+    for nodes, dropped in routes:
+        if len(nodes) < 2:
+            continue
+        xy = pos[np.asarray(nodes, dtype=np.intp)]
+        if dropped:
+            discarded += 1
+            ax.plot(xy[:, 0], xy[:, 1], ls="--", lw=1.6, color="0.45", alpha=0.9, zorder=9)
+        else:
+            ax.plot(xy[:, 0], xy[:, 1], ls="-", lw=lw, color=color, alpha=alpha, zorder=10)
+    return discarded
+
+
+def _draw_flown(ax: Axes, flown_m: NDArray[np.float64], color: str) -> None:
+    """The track flown ``(N, 3)`` as a thick line in ``color``, its start (o) and end (X) marked."""
+    flown = np.asarray(flown_m, dtype=float).reshape(-1, 3)
+    if len(flown):
+        ax.plot(flown[:, 0], flown[:, 1], lw=3.2, color=color, solid_capstyle="round", zorder=11)
+        ax.plot(*flown[0, :2], "o", ms=8, color="white", mec=color, mew=2.0, zorder=12)
+        ax.plot(*flown[-1, :2], "X", ms=11, color=color, mec="white", zorder=12)
+
+
+FLEET_COLORS = ("#0b3d91", "#00897b", "#8b4513", "#00bcd4", "#212121", "#827717", "#546e7a")
+"""One colour per vehicle of a fleet figure, in order (then again from the first): none of them
+the red of the start and the obstacles, the green of the goal, the blue of the water or the
+purples and oranges of the task edges' weight scale."""
+
+
+@dataclass(frozen=True, eq=False)
+class Flight:
+    """One vehicle of a fleet figure: its legend ``label`` (its name first), the track it flew
+    ``flown_m (N, 3)`` and the routes it planned (as :func:`render_mission` takes them)."""
+
+    label: str
+    flown_m: NDArray[np.float64]
+    routes: list[tuple[list[int], bool]]
+
+
+def render_fleet(scene: Scene, flights: list[Flight], out: Path, title: str | None = None) -> Path:
+    """Fig. 12 of a fleet: :func:`render_mission` with each vehicle's final route(s) and track in its
+    own colour (:data:`FLEET_COLORS`) and one legend entry per vehicle (``Flight.label``); the
+    discarded routes of every vehicle dashed grey. Written as a PNG to ``out``; returns ``out``."""
+    fig = Figure(figsize=(11, 10), dpi=110)
+    ax = fig.subplots()
+    _draw_scene(ax, scene)
+    colors = [FLEET_COLORS[i % len(FLEET_COLORS)] for i in range(len(flights))]
+    for flight, color in zip(flights, colors, strict=True):
+        _draw_routes(ax, scene, flight.routes, color=color, lw=1.8, alpha=0.6)
+        _draw_flown(ax, flight.flown_m, color)
+    ax.set_title(title if title is not None else f"{scene.name} (seed {scene.seed}): fleet of {len(flights)}")
+    handles = [
+        Line2D([], [], ls="--", lw=1.6, color="0.45", label="discarded route"),
+        Line2D([], [], lw=1.8, color="0.2", alpha=0.6, label="final route (thin, vehicle's colour)"),
+        *(
+            Line2D([], [], lw=3.2, color=color, label=flight.label)
+            for flight, color in zip(flights, colors, strict=True)
+        ),
+        Line2D([], [], marker="o", ls="", color="white", mec="0.2", mew=2.0, label="flight start"),
+        Line2D([], [], marker="X", ls="", color="0.2", mec="white", ms=10, label="flight end"),
+    ]
+    return _legend_and_save(fig, ax, [], handles, out)

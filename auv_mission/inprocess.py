@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from auv_mission.common.bus import Handler
+from auv_mission.common.fleet import fleet_vehicles, own_problem
 from auv_mission.common.messages import (
     B,
     Body,
@@ -28,16 +29,16 @@ from auv_mission.common.messages import (
     SonarPing,
     message,
 )
-from auv_mission.common.route_problem import FleetVehicle, RouteProblem, route_problem_from_dict
+from auv_mission.common.route_problem import RouteProblem, route_problem_from_dict
 from auv_mission.common.scenario import Scenario
 from auv_mission.services.fleet.coordinator import Coordinator
-from auv_mission.services.fleet.deconflict import Margins, Piece
+from auv_mission.services.fleet.deconflict import Piece, margins_for
 from auv_mission.services.fleet.separation import Track, separation
 from auv_mission.services.path_planner.service import PathPlannerService
 from auv_mission.services.route_planner.planner import plan_route, route_result
 from auv_mission.services.route_planner.routes import RouteGraph
 from auv_mission.services.route_planner.service import RoutePlannerService
-from auv_mission.services.vehicle.flight import MAX_STEP_M, Terrain
+from auv_mission.services.vehicle.flight import Terrain
 from auv_mission.services.vehicle.mission import Leg, Mission
 from auv_mission.services.vehicle.requests import MissionSetup
 from auv_mission.services.world.model import World, build_world
@@ -207,30 +208,6 @@ def planner_for(scenario: Scenario) -> Callable[[RouteProblem], list[list[int]]]
     return solve
 
 
-def fleet_vehicles(scenario: Scenario, problem: RouteProblem) -> list[FleetVehicle]:
-    """The fleet of ``scenario`` on the mission's ``problem``: names, starts and goals (the
-    mission's unless given), each with the time a route may take."""
-    plannable = scenario.mission.time_budget_s * (1.0 - scenario.fleet.reserve(scenario.mission))
-    specs = {v.name: v for v in scenario.fleet.vehicles}
-    out = []
-    for name in scenario.fleet.names():
-        spec = specs.get(name)
-        start = problem.start if spec is None or spec.start is None else spec.start
-        goal = problem.goal if spec is None or spec.goal is None else spec.goal
-        out.append(FleetVehicle(name, start, goal, plannable))
-    return out
-
-
-def fleet_margins(scenario: Scenario, problem: RouteProblem, fleet: list[FleetVehicle]) -> Margins | None:
-    """How the fleet keeps apart (``None`` without ``fleet.deconflict``): the separation plus the
-    spacing of a path's samples, the timing margins, the starts and goals exempt."""
-    f = scenario.fleet
-    if not f.deconflict:
-        return None
-    ends = np.array([problem.nodes_m[n] for v in fleet for n in (v.start, v.goal)], dtype=float)
-    return Margins(f.separation_m + MAX_STEP_M, f.timing_margin, f.timing_margin_s, ends, f.separation_m)
-
-
 def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
     """A whole fleet mission in this process, one thread per vehicle (``[fleet]``): each vehicle's
     summary under ``vehicles``, the ``fleet`` list of ``summary.json`` and the coordinator's
@@ -238,7 +215,7 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
     worlds = {name: build_world(scenario) for name in scenario.fleet.names()}
     problem = next(iter(worlds.values())).route_problem()
     fleet = fleet_vehicles(scenario, problem)
-    coordinator = Coordinator(problem, fleet, planner_for(scenario), fleet_margins(scenario, problem, fleet))
+    coordinator = Coordinator(problem, fleet, planner_for(scenario), margins_for(scenario, problem, fleet))
     lock = threading.Condition()
     summaries: dict[str, dict[str, Any]] = {}
     missions: dict[str, Mission] = {}
@@ -246,9 +223,7 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
     for vehicle in fleet:
         link = CoordinatorLink(coordinator, vehicle.name, lock)
         setup = setup_of(worlds[vehicle.name])
-        setup = dataclasses.replace(
-            setup, problem=dataclasses.replace(setup.problem, start=vehicle.start, goal=vehicle.goal)
-        )
+        setup = dataclasses.replace(setup, problem=own_problem(scenario, setup.problem, vehicle.name))
         missions[vehicle.name] = Mission(setup, FleetPlanners(worlds[vehicle.name], link), fleet=link)
         missions[vehicle.name].state = _logger(states[vehicle.name])
 
@@ -276,9 +251,8 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
         ends,
         scenario.fleet.separation_m,
     )
-    flown = {name: list(m.used) for name, m in missions.items()}
     held = [h for h in coordinator.holds if h.depart_s > h.ready_s]
-    return fleet_summary(summaries, coordinator, flown) | {
+    return fleet_summary(summaries, coordinator) | {
         "holds": {
             "count": len(held),
             "total_s": sum(h.depart_s - h.ready_s for h in held),
@@ -293,13 +267,6 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
     }
 
 
-def _fleet_weight(coordinator: Coordinator, flown: dict[str, list[tuple[int, int]]]) -> float:
-    p = coordinator.problem
-    counted = p.edge_mask([edge for used in flown.values() for edge in used]) & ~p.has_task
-    counted[list(coordinator.done)] = True
-    return float(p.weights[counted].sum())
-
-
 def _logger(log: list[tuple[float, list[float]]]) -> Callable[[float, Any, Any, float], None]:
     """A mission's ``state`` callback that keeps ``(time_s, position_m)``."""
 
@@ -309,9 +276,7 @@ def _logger(log: list[tuple[float, list[float]]]) -> Callable[[float, Any, Any, 
     return keep
 
 
-def fleet_summary(
-    summaries: dict[str, dict[str, Any]], coordinator: Coordinator, flown: dict[str, list[tuple[int, int]]]
-) -> dict[str, Any]:
+def fleet_summary(summaries: dict[str, dict[str, Any]], coordinator: Coordinator) -> dict[str, Any]:
     """``summary.json``'s ``fleet`` list (per vehicle ``vehicle``, ``success``, ``remaining_s``,
     ``tasks``: the task edges it completed) with the vehicles' summaries and the team's totals:
     ``weight`` is that of the edges the fleet flew, each once (the team objective: a task edge
@@ -335,7 +300,7 @@ def fleet_summary(
     return {
         "success": all(r["success"] for r in rows),
         "tasks_done": len(coordinator.done),
-        "weight": _fleet_weight(coordinator, flown),
+        "weight": coordinator.weight(),
         "allocations": coordinator.allocations,
         "tasks_twice": [list(t) for t in coordinator.twice],
         "fleet": rows,

@@ -1,8 +1,10 @@
 """``auv-mission replay FILE.mcap``: a recorded mission as evidence and as a test case.
 
 - :func:`mission_summary`: the mission's ``summary.json`` from the recording alone (the vehicle
-  publishes it at the end); a recording cut short has none, and gets a partial summary built
-  from the events and states it holds (``"complete": false``).
+  publishes it at the end, on ``auv/<vehicle>/vehicle/summary``); a recording cut short has none,
+  and gets a partial summary built from the events and states it holds (``"complete": false``).
+  :func:`fleet_summaries`: the same for each vehicle of a fleet's recording (the fleet service's
+  record, a ``mission.summary`` on ``auv/<vehicle>/fleet/summary/reply``, is no vehicle's).
 - :func:`check`: every recorded route and path planner request is planned again, in this
   process, with today's code, and each reply is compared with the recorded one (every field but
   the measured CPU times); the differences come back readable, first ones first.
@@ -10,11 +12,13 @@
   faster), so services and tools can consume it as if it were live.
 - :func:`figure`: the paper's Fig. 12 of the mission, drawn from the recording alone (the world's
   replies give the map, the graph, the true current and obstacles; the summary, or the states
-  and route events of a recording cut short, the routes and the track).
+  and route events of a recording cut short, the routes and the track); a fleet's recording
+  with each vehicle's track and routes in its own colour (a vehicle lost: drawn from its states).
 """
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -23,13 +27,13 @@ from typing import Any
 
 import numpy as np
 
-from auv_mission.common.bus import Bus, BusOptions
+from auv_mission.common.bus import PREFIX, Bus, BusOptions
 from auv_mission.common.messages import Body, Message, decode, encode
 from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.route_problem import route_problem_from_dict
 from auv_mission.common.scenario_reader import scenario_from_toml
 from auv_mission.common.validation import InputError
-from auv_mission.figures import Scene, render_mission
+from auv_mission.figures import Flight, Scene, render_fleet, render_mission
 from auv_mission.recording import RecordedMessage, Recording
 
 PORTABLE_ENV = {
@@ -167,16 +171,56 @@ def check(recording: Recording, limit: int = 20) -> CheckResult:
     return CheckResult(checked, differences)
 
 
+def vehicle_of(key: str, topic: str) -> str | None:
+    """``<vehicle>`` of a key ``auv/<vehicle>/vehicle/<topic>``, else ``None`` (any other key: the
+    fleet's ``auv/<vehicle>/fleet/summary/reply`` is not a vehicle's summary)."""
+    parts = key.split("/")
+    if len(parts) == 4 and parts[0] == PREFIX and parts[2] == "vehicle" and parts[3] == topic:
+        return parts[1]
+    return None
+
+
+def _natural(name: str) -> list[Any]:
+    """Sort key of vehicle names: ``auv2`` before ``auv10``."""
+    return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", name)]
+
+
+def vehicles(recording: Recording) -> list[str]:
+    """The vehicles of a recording: each ``<v>`` of a key ``auv/<v>/vehicle/summary`` or
+    ``auv/<v>/vehicle/state``, in natural order (one for a single vehicle's mission, several for a
+    fleet's)."""
+    found = {vehicle_of(m.key, "summary") or vehicle_of(m.key, "state") for m in recording.messages}
+    return sorted((v for v in found if v), key=_natural)
+
+
 def mission_summary(recording: Recording) -> dict[str, Any]:
-    """The mission's summary (module docstring)."""
-    summaries = [m.message for m in recording.messages if m.type == "mission.summary"]
+    """The mission's summary (module docstring): the last one on a ``vehicle/summary`` key."""
+    return _summary(recording, recording.messages)
+
+
+def fleet_summaries(recording: Recording) -> dict[str, dict[str, Any]]:
+    """Each vehicle's summary (:func:`vehicles`), by vehicle: the one it published on
+    ``auv/<v>/vehicle/summary``, else (a vehicle lost, or a recording cut short) the partial
+    summary of :func:`mission_summary` built from its own events and states."""
+    names = vehicles(recording)
+    mine: dict[str, list[RecordedMessage]] = {name: [] for name in names}
+    for m in recording.messages:
+        parts = m.key.split("/")
+        if len(parts) > 1 and parts[1] in mine:
+            mine[parts[1]].append(m)
+    return {name: _summary(recording, mine[name]) for name in names}
+
+
+def _summary(recording: Recording, messages: list[RecordedMessage]) -> dict[str, Any]:
+    """:func:`mission_summary` of ``messages`` (all of the recording's, or one vehicle's)."""
+    summaries = [m.message for m in messages if m.type == "mission.summary" and vehicle_of(m.key, "summary")]
     found = [s for s in summaries if s is not None]
     if found:
         return {**dict(found[-1].body["summary"]), "complete": recording.complete}
-    events = [m.message for m in recording.messages if m.type == "mission.event"]
-    states = [m.message for m in recording.messages if m.type == "vehicle.state"]
+    events = [m.message for m in messages if m.type == "mission.event"]
+    states = [m.message for m in messages if m.type == "vehicle.state"]
     done = [e.body["detail"] for e in events if e is not None and e.body["kind"] == "edge"]
-    routes = [e.body["detail"] for e in events if e is not None and e.body["kind"] == "route"]
+    routes = _announced(events)
     last = [s for s in states if s is not None]
     return {
         "complete": False,
@@ -187,11 +231,17 @@ def mission_summary(recording: Recording) -> dict[str, Any]:
         "remaining_s": last[-1].body["remaining_s"] if last else None,
         "edges_done": [d["edge"] for d in done],
         "tasks_done": sum(bool(d.get("task")) for d in done),
-        "routes": [{"nodes": r["nodes"], "reason": r["reason"]} for r in routes],
+        "routes": routes,
         "events": len(events),
         "states": len(last),
         "warning": recording.warning,
     }
+
+
+def _announced(events: list[Message | None]) -> list[dict[str, Any]]:
+    """``{"nodes", "reason"}`` of each ``route`` event, in order."""
+    routes = [e.body["detail"] for e in events if e is not None and e.body["kind"] == "route"]
+    return [{"nodes": r["nodes"], "reason": r["reason"]} for r in routes]
 
 
 def publish(recording: Recording, endpoint: str, speed: float = 1.0, on_message: Any = None) -> int:
@@ -234,9 +284,10 @@ def _last(recording: Recording, key: str) -> Message:
     return messages[-1]
 
 
-def scene(recording: Recording) -> Scene:
-    """What the mission's map figure shows, from the world's recorded replies (module docstring)."""
-    world = f"auv/{recorded_vehicle(recording)}/world"
+def scene(recording: Recording, vehicle: str | None = None) -> Scene:
+    """What the mission's map figure shows, from the world's recorded replies (module docstring):
+    those to ``vehicle`` (default: :func:`recorded_vehicle`)."""
+    world = f"auv/{vehicle or recorded_vehicle(recording)}/world"
     load = _last(recording, f"{world}/load/request").body
     loaded = _last(recording, f"{world}/load/reply").body
     world_map = _last(recording, f"{world}/map/reply").body
@@ -261,18 +312,13 @@ def scene(recording: Recording) -> Scene:
 
 
 def figure(recording: Recording, out: Path) -> Path:
-    """The paper's Fig. 12 of the recorded mission as a PNG at ``out`` (module docstring)."""
+    """The paper's Fig. 12 of the recorded mission as a PNG at ``out`` (module docstring); a
+    fleet's (several :func:`vehicles`) with every vehicle in its own colour (:func:`fleet_figure`)."""
+    names = vehicles(recording)
+    if len(names) > 1:
+        return fleet_figure(recording, names, out)
     summary = mission_summary(recording)
-    if "track_m" in summary:
-        track = np.asarray(summary["track_m"] or np.zeros((0, 3)), dtype=float).reshape(-1, 3)
-        routes = [(list(r["nodes"]), bool(r["discarded"])) for r in summary.get("routes", [])]
-    else:  # cut short: the states flown and the routes announced, all but the last one dropped
-        vehicle = recorded_vehicle(recording)
-        states = [m.message for m in recording.messages if m.key == f"auv/{vehicle}/vehicle/state"]
-        flown = [s.body["position_m"] for s in states if s is not None]
-        track = np.array(flown, dtype=float).reshape(-1, 3)
-        planned = [r["nodes"] for r in summary["routes"] if r["nodes"]]
-        routes = [(list(nodes), i < len(planned) - 1) for i, nodes in enumerate(planned)]
+    track, routes = _flight(recording, summary, recorded_vehicle(recording))
     drawn = scene(recording)
     title = (
         f"{drawn.name} seed {drawn.seed}: {summary.get('outcome', '?')}, "
@@ -280,3 +326,70 @@ def figure(recording: Recording, out: Path) -> Path:
         f"{summary.get('reroutes', 0)} re-routes"
     )
     return render_mission(drawn, track, routes, out, title=title)
+
+
+def _flight(
+    recording: Recording, summary: dict[str, Any], vehicle: str
+) -> tuple[np.ndarray, list[tuple[list[int], bool]]]:
+    """The track ``vehicle`` flew and the routes it planned (``(nodes, discarded)``): from its
+    summary, else (cut short, lost, or a summary without them) from its states and route events,
+    every route but the last one counted as discarded."""
+    if "track_m" in summary and "routes" in summary:
+        track = np.asarray(summary["track_m"] or np.zeros((0, 3)), dtype=float).reshape(-1, 3)
+        return track, [(list(r["nodes"]), bool(r["discarded"])) for r in summary["routes"]]
+    states = [m.message for m in recording.messages if m.key == f"auv/{vehicle}/vehicle/state"]
+    flown = [s.body["position_m"] for s in states if s is not None]
+    track = np.array(flown, dtype=float).reshape(-1, 3)
+    events = [m.message for m in recording.messages if m.key == f"auv/{vehicle}/vehicle/events"]
+    planned = [r["nodes"] for r in _announced(events) if r["nodes"]]
+    return track, [(list(nodes), i < len(planned) - 1) for i, nodes in enumerate(planned)]
+
+
+def fleet_figure(recording: Recording, names: list[str], out: Path) -> Path:
+    """Fig. 12 of a fleet's recording: each vehicle of ``names`` with its track and routes in its own
+    colour, labelled with its outcome ("lost" when it published no summary: drawn from its states),
+    the title giving the fleet's size and how many reached the goal in time."""
+    summaries = fleet_summaries(recording)
+    flights = []
+    for name in names:
+        summary = summaries[name]
+        track, routes = _flight(recording, summary, name)
+        flights.append(Flight(_fleet_label(name, summary), track, routes))
+    reached = sum(bool(s.get("success")) for s in summaries.values())
+    lost = sum(_lost(s) for s in summaries.values())
+    tasks = sum(int(s.get("tasks_done") or 0) for s in summaries.values())
+    drawn = _fleet_scene(recording, names)
+    title = (
+        f"{drawn.name} seed {drawn.seed}: fleet of {len(names)}, {reached} reached the goal in time, "
+        f"{tasks} tasks" + (f", {lost} lost" if lost else "")
+    )
+    return render_fleet(drawn, flights, out, title=title)
+
+
+def _lost(summary: dict[str, Any]) -> bool:
+    """Whether a vehicle's summary (:func:`fleet_summaries`) is the partial one: it published none."""
+    return summary.get("outcome") == "incomplete"  # no vehicle's own summary has this outcome
+
+
+def _fleet_label(name: str, summary: dict[str, Any]) -> str:
+    """A vehicle's legend entry: its name, outcome, tasks and time left, or that it was lost."""
+    tasks = int(summary.get("tasks_done") or 0)
+    if _lost(summary):
+        return f"{name}: lost ({tasks} tasks, {summary.get('states', 0)} states recorded)"
+    left = summary.get("remaining_s")
+    time_left = f", {left:.0f} s left" if isinstance(left, (int, float)) else ""
+    return f"{name}: {summary.get('outcome', '?')}, {tasks} tasks{time_left}"
+
+
+def _fleet_scene(recording: Recording, names: list[str]) -> Scene:
+    """The scene from the world replies of the recorded vehicle, else of the first vehicle that
+    has them (the fleet flies one world); the first one's error if none has."""
+    first = recorded_vehicle(recording)
+    problem: InputError | None = None
+    for name in [first, *(n for n in names if n != first)]:
+        try:
+            return scene(recording, name)
+        except InputError as exc:
+            problem = problem or exc
+    assert problem is not None
+    raise problem

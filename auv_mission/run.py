@@ -21,10 +21,12 @@ from typing import Any
 from tqdm import tqdm
 
 from auv_mission.common.bus import SERVICES, Bus, BusOptions, key
+from auv_mission.common.fleet import is_fleet, with_count
 from auv_mission.common.messages import Message, MessageError, MissionStart, MissionStarted, decode
 from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.common.validation import InputError
+from auv_mission.fleet_run import fly_fleet
 from auv_mission.recording import pieces_of
 from auv_mission.supervisor import Child, Supervisor, endpoint_reachable, read_pid_file, serve_command
 
@@ -77,21 +79,25 @@ def run_mission(
     figure: bool = True,
     commands: dict[str, list[str]] | None = None,
     replicas: dict[str, int] | None = None,
+    vehicles: int | None = None,
 ) -> dict[str, Any]:
     """Fly one mission (module docstring); returns the summary written to ``summary.json``.
 
     ``commands``: processes to run in some services' place (:attr:`Supervisor.commands`), and
     ``replicas``: how many processes serve a service (:attr:`Supervisor.replicas`), only when this
-    call starts the supervisor itself.
+    call starts the supervisor itself. ``vehicles``: the fleet's size (``[fleet] count``); a
+    fleet flies with the fleet service and one vehicle process per vehicle (:mod:`fleet_run`).
     """
-    scenario = load_scenario(scenario_file, seed)  # bad input stops here, before anything starts
+    scenario = with_count(load_scenario(scenario_file, seed), vehicles)  # bad input stops here
     text = scenario_file.read_text() if scenario_file is not None else ""
     mission = f"{scenario.name}-{scenario.seed}-{time.strftime('%Y%m%dT%H%M%S')}"
+    fleet = scenario.fleet.names() if is_fleet(scenario) else []
     recorder_args = ["--out", str(out / "mission.mcap"), "--mission", mission, "--seed", str(scenario.seed)]
-    recorder_args += ["--vehicle", vehicle, "--only-vehicle"]  # other vehicles' missions are not this one's
+    if not fleet:  # other vehicles' missions are not this one's (a fleet's are)
+        recorder_args += ["--vehicle", vehicle, "--only-vehicle"]
     if scenario_file is not None:
         recorder_args += ["--scenario", str(scenario_file)]
-    own = _own_supervisor(endpoint, out, recorder_args, commands or {}, replicas or {})  # refusals first
+    own = _own_supervisor(endpoint, out, recorder_args, commands or {}, replicas or {}, tuple(fleet))
     _fresh(out)
     started = time.perf_counter()
     extra: Child | None = None
@@ -106,11 +112,15 @@ def run_mission(
             command = serve_command("recorder", endpoint, recorder_args)
             extra = Child("recorder", command, out / "logs" / "recorder.log")
             extra.start()
-        bus.wait_for({*SERVICES, "recorder"})
+        bus.wait_for(_wanted(fleet, own is not None))
         ready_s = time.perf_counter() - started
         try:
-            summary = _fly(bus, scenario, text, mission, show_progress)
-            recorded = _wait_for_recording(out / "mission.mcap", mission)
+            if fleet:
+                summary = fly_fleet(bus, scenario, text, mission, vehicles, show_progress)
+            else:
+                summary = _fly(bus, scenario, text, mission, show_progress)
+            ended = summary.get("summaries_received", 1)
+            recorded = _wait_for_recording(out / "mission.mcap", mission, ended)
         except VehicleLostError as exc:
             summary = {"success": False, "outcome": "error", "error": str(exc), "mission": mission}
             recorded = False
@@ -135,12 +145,22 @@ def run_mission(
     return summary
 
 
+def _wanted(fleet: list[str], own: bool) -> dict[str, int]:
+    """The processes a mission waits for: the services and the recorder; for a fleet the fleet
+    service too, and (under a supervisor of its own) a vehicle process per vehicle."""
+    wanted = dict.fromkeys((*SERVICES, "recorder"), 1)
+    if fleet:
+        wanted |= {"fleet": 1, "vehicle": len(fleet) if own else 1}
+    return wanted
+
+
 def _own_supervisor(
     endpoint: str,
     out: Path,
     recorder_args: list[str],
     commands: dict[str, list[str]],
     replicas: dict[str, int],
+    fleet: tuple[str, ...] = (),
 ) -> Supervisor | None:
     """The supervisor this run starts (with the recorder), or ``None`` to use the services that
     ``up`` (or a deployment's router) serves at ``endpoint``; refused while another ``run``'s
@@ -155,10 +175,12 @@ def _own_supervisor(
         logs = out / "logs"
         return Supervisor(
             endpoint,
+            services=(*SERVICES, "fleet") if fleet else SERVICES,
             log_dir=logs,
             recorder_args=recorder_args,
             commands=commands,
             replicas=replicas,
+            vehicles=fleet,
             kind="run",
         )
     if commands:
@@ -176,19 +198,22 @@ def _fresh(out: Path) -> None:
         stale.unlink()
 
 
-def _wait_for_recording(path: Path, mission: str, timeout_s: float = 10.0) -> bool:
-    """Wait until the recorder has flushed the mission's summary to ``path`` (it flushes every
-    second), so that stopping it loses nothing; ``False`` if it did not within ``timeout_s``."""
+def _wait_for_recording(path: Path, mission: str, summaries: int = 1, timeout_s: float = 10.0) -> bool:
+    """Wait until the recorder has flushed the mission's ``summaries`` (one per vehicle) to
+    ``path`` (it flushes every second), so that stopping it loses nothing; ``False`` if it did not
+    within ``timeout_s``."""
     from auv_mission.recording import read_recording
 
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         try:
-            for m in reversed(read_recording(path).messages):
-                if m.type == "mission.summary":
+            found = 0
+            for m in read_recording(path).messages:
+                if m.type == "mission.summary" and m.key.endswith("/vehicle/summary"):
                     message = m.message
-                    if message is not None and message.body.get("mission") == mission:
-                        return True
+                    found += message is not None and message.body.get("mission") == mission
+            if found >= summaries:
+                return True
         except InputError:  # the recorder has not created the file yet
             pass
         time.sleep(0.25)

@@ -215,6 +215,9 @@ class Supervisor:
     replicas: dict[str, int] = field(default_factory=dict)
     """How many processes serve a service (default 1): they share its queries (each answered by
     one of them, the least loaded: :mod:`auv_mission.common.replicas`)."""
+    vehicles: tuple[str, ...] = ()
+    """A fleet: one vehicle process per name (``vehicle.<name>``: ``serve vehicle --vehicle NAME
+    --only-vehicle``) in place of the one that serves every vehicle."""
     on_restart: Callable[[str, int, float], None] = lambda name, code, delay_s: None
     """Called with the child's name, its exit code and the delay before it starts again."""
     kind: str = ""
@@ -244,9 +247,15 @@ class Supervisor:
             else:
                 extra = (self.recorder_args or []) if name == "recorder" else []
                 command = serve_command(name, self.endpoint, extra)
-            for n in range(1, self.replicas.get(name, 1) + 1):
-                child_name = name if n == 1 else f"{name}.{n}"
-                child = Child(child_name, command, log_dir / f"{child_name}.log")
+            if name == "vehicle" and self.vehicles and name not in self.commands:
+                runs = [(f"vehicle.{v}", [*command, "--vehicle", v, "--only-vehicle"]) for v in self.vehicles]
+            else:
+                runs = [
+                    (name if n == 1 else f"{name}.{n}", command)
+                    for n in range(1, self.replicas.get(name, 1) + 1)
+                ]
+            for child_name, child_command in runs:
+                child = Child(child_name, child_command, log_dir / f"{child_name}.log")
                 child.start()
                 self.children.append(child)
         self._write_state()

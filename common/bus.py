@@ -71,6 +71,11 @@ QUERIES: dict[tuple[str, str], tuple[str, str]] = {
     ("route_planner", "plan"): ("route.request", "route.reply"),
     ("path_planner", "plan"): ("path.request", "path.reply"),
     ("vehicle", "start"): ("mission.start", "mission.started"),
+    ("fleet", "join"): ("fleet.join", "fleet.joined"),
+    ("fleet", "route"): ("route.request", "route.reply"),
+    ("fleet", "report"): ("fleet.report", "fleet.answer"),
+    ("fleet", "clearance"): ("clearance.request", "clearance.reply"),
+    ("fleet", "summary"): ("fleet.query", "mission.summary"),
 }
 """Queryables: request type and reply type (an ``error`` reply is always possible)."""
 PUBLICATIONS: dict[tuple[str, str], str] = {
@@ -95,6 +100,12 @@ def key(vehicle: str, service: str, topic: str) -> str:
 def alive_key(service: str, instance: str = "*") -> str:
     """The liveliness token of a running service process."""
     return f"{PREFIX}/@alive/{service}/{instance}"
+
+
+def member_key(vehicle: str, instance: str = "*") -> str:
+    """The liveliness token of the process flying ``vehicle`` of a fleet (``instance``: which
+    process): the fleet service counts the vehicle lost when it has been gone a while."""
+    return f"{PREFIX}/@fleet/{vehicle}/{instance}"
 
 
 def load_key(service: str, instance: str = "*") -> str:
@@ -286,29 +297,41 @@ class Bus:
         drain_s: float = DRAIN_S,
         exclusive: bool = False,
         config: dict[str, Any] | None = None,
+        vehicle: str = "*",
     ) -> Iterator[None]:
         """A service's active phase (module docstring): ``auv/*/<service>/<topic>`` served by each
         handler, on the shared key and on this instance's own (:mod:`replicas`), its load put
         whenever it changes, its status answered, and the service announced; undeclared and
-        drained on exit. ``config``: what the status shows of its configuration.
+        drained on exit. ``config``: what the status shows of its configuration; ``vehicle``:
+        serve only ``auv/<vehicle>/<service>/<topic>`` (one vehicle process per vehicle).
 
         ``exclusive``: a service that holds state (the world, the vehicle) refuses to start, with a
         :class:`BusError` naming the other, while another process of it is announced on the bus:
         two would answer the same queries from different states.
         """
-        if exclusive and (others := sorted(n for n in self.instances() if n.partition("/")[0] == service)):
+        if vehicle != "*":
+            if exclusive and list(self.session.liveliness().get(member_key(vehicle), timeout=1.0)):
+                raise BusError(f"{service}: another process serves vehicle {vehicle} on this bus already")
+        elif exclusive and (others := sorted(n for n in self.instances() if n.partition("/")[0] == service)):
             raise BusError(f"{service}: another process serves this bus already ({', '.join(others)})")
-        instance = instance_name(service)
+        instance = instance_name(service if vehicle == "*" else f"{service}-{vehicle}")
         shown = {"bus": {"mode": self.options.mode, "connect": list(self.options.connect)}, **(config or {})}
         self._stats = ServiceStats(service, instance, shown)
         with contextlib.ExitStack() as active:
             for topic, (handler, expect) in handlers.items():
-                active.enter_context(self.serve(key("*", service, topic), handler, expect, instance))
+                active.enter_context(self.serve(key(vehicle, service, topic), handler, expect, instance))
             active.enter_context(self.session.declare_queryable(status_key(service, instance), self._status))
             active.enter_context(self.announce(service, instance))
+            if vehicle != "*":
+                active.enter_context(self.session.liveliness().declare_token(member_key(vehicle, instance)))
             yield
         if not self.drain(drain_s):
             print(f"{service}: answers still under way after {drain_s:g} s; closing", file=sys.stderr)
+
+    @property
+    def instance(self) -> str:
+        """This session's service instance (``""`` before :meth:`declared`)."""
+        return self._stats.instance if self._stats is not None else ""
 
     def drain(self, timeout_s: float) -> bool:
         """Wait until no handler of this session runs; ``False`` if some still do after ``timeout_s``."""

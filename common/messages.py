@@ -300,13 +300,16 @@ class PathReply(Body):
 
 
 class MissionStart(Body):
-    """Start a mission of a scenario (TOML text; empty: the paper's setting)."""
+    """Start a mission of a scenario (TOML text; empty: the paper's setting); ``vehicles`` sets
+    ``[fleet] count`` (``run --vehicles N``; version 2: new). A vehicle of a fleet flies its part
+    of the mission with the fleet service (``fleet/*``), the mission id shared by the fleet."""
 
     TYPE = "mission.start"
-    VERSION = 1
+    VERSION = 2
     scenario_toml: str
     seed: Seed | None = None
     mission: str | None = None
+    vehicles: Annotated[int, msgspec.Meta(ge=1, le=64)] | None = None
 
 
 class MissionStarted(Body):
@@ -345,6 +348,96 @@ class MissionSummary(Body):
     VERSION = 2
     mission: str
     summary: dict[str, Any]
+
+
+class FleetJoin(Body):
+    """A vehicle joins its fleet's mission (``auv/<vehicle>/fleet/join``): the scenario as it
+    started it and the mission's route problem (docs/contracts.md), from which the first to join
+    sets up the fleet's coordinator, and which process it is."""
+
+    TYPE = "fleet.join"
+    VERSION = 1
+    mission: str
+    scenario_toml: str
+    problem: dict[str, Any]
+    seed: Seed | None = None
+    vehicles: Annotated[int, msgspec.Meta(ge=1, le=64)] | None = None
+    instance: str = ""
+    """The joining process (its liveliness token ``auv/@fleet/<vehicle>/<instance>``)."""
+
+
+class FleetJoined(Body):
+    """The fleet of the mission, by name."""
+
+    TYPE = "fleet.joined"
+    VERSION = 1
+    mission: str
+    vehicles: list[str]
+
+
+class FleetReport(Body):
+    """What a vehicle tells the coordinator (``auv/<vehicle>/fleet/report``): ``waypoint`` (it is
+    at ``node`` with ``time_left_s`` to plan and means to fly ``route``), ``flying`` (it sets off
+    on ``edge``, expected to take ``edge_time_s``), ``edge-done`` (it has flown ``edge``) or
+    ``finished`` (its mission is over)."""
+
+    TYPE = "fleet.report"
+    VERSION = 1
+    kind: Literal["waypoint", "flying", "edge-done", "finished"]
+    node: Annotated[int, msgspec.Meta(ge=0)] | None = None
+    time_left_s: float | None = None
+    route: list[int] = []
+    edge: Edge | None = None
+    edge_time_s: Annotated[float, msgspec.Meta(ge=0)] | None = None
+
+
+class FleetAnswer(Body):
+    """The coordinator's answer to a report: at a waypoint the route to fly on (a re-allocation
+    may hand out another), on setting off whether the vehicle does the edge's task (``false``:
+    it flies through)."""
+
+    TYPE = "fleet.answer"
+    VERSION = 1
+    route: list[int] = []
+    does_task: bool = False
+
+
+class ClearanceRequest(Body):
+    """When may the vehicle, ready at the path's first point at ``ready_s``, fly it (its points
+    ``(N, 3)`` and their planned times after setting off ``(N,)``) clear of the others; with its
+    track flown since it last set off, and the latest departure it would take
+    (:mod:`auv_mission.services.fleet.deconflict`). Asked again until ``decided``."""
+
+    TYPE = "clearance.request"
+    VERSION = 1
+    edge: Edge
+    ready_s: Annotated[float, msgspec.Meta(ge=0)]
+    points_m: np.ndarray
+    offsets_s: np.ndarray
+    flown_points_m: np.ndarray | None = None
+    flown_times_s: np.ndarray | None = None
+    latest_s: float | None = None
+
+
+class ClearanceReply(Body):
+    """``decided`` false: not its turn yet, ask again. Else the departure time, and the
+    vehicles whose hold it passes without waiting (a cycle of waits broken), or ``blocked``."""
+
+    TYPE = "clearance.reply"
+    VERSION = 1
+    decided: bool
+    depart_s: float = 0.0
+    ignored: list[str] = []
+    blocked: bool = False
+    """The path is blocked by vehicles that wait for this one (``ignored``): try another way."""
+
+
+class FleetQuery(Body):
+    """Ask the fleet service for a mission's fleet record (``auv/<vehicle>/fleet/summary``)."""
+
+    TYPE = "fleet.query"
+    VERSION = 1
+    mission: str
 
 
 class ServiceLoad(Body):
@@ -404,6 +497,13 @@ TYPES: dict[str, type[Body]] = {
         VehicleState,
         MissionEvent,
         MissionSummary,
+        FleetJoin,
+        FleetJoined,
+        FleetReport,
+        FleetAnswer,
+        ClearanceRequest,
+        ClearanceReply,
+        FleetQuery,
         ServiceLoad,
         ServiceStatus,
     )

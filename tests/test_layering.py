@@ -55,4 +55,4 @@ def test_nothing_imports_the_folders_by_their_old_top_level_names() -> None:
 
 
 def test_there_are_services_to_check() -> None:
-    assert SERVICES == ["path_planner", "route_planner", "vehicle", "world"]
+    assert SERVICES == ["fleet", "path_planner", "route_planner", "vehicle", "world"]

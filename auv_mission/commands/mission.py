@@ -28,6 +28,12 @@ def register(commands: Any) -> None:
     run.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out/)")
     run.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"the router (default {DEFAULT_ROUTER})")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--vehicles",
+        type=int,
+        metavar="N",
+        help="fly a fleet of N vehicles ([fleet] count): the fleet service and one vehicle process each",
+    )
     replace_option(run)
     replicas_option(run)
     run.set_defaults(func=cmd_run)
@@ -51,7 +57,9 @@ def register(commands: Any) -> None:
     down.set_defaults(func=cmd_down)
 
     serve = commands.add_parser("serve", help="run one service (what the supervisor and compose start)")
-    serve.add_argument("name", choices=("world", "route_planner", "path_planner", "vehicle", "recorder"))
+    serve.add_argument(
+        "name", choices=("world", "route_planner", "path_planner", "vehicle", "fleet", "recorder")
+    )
     add_bus_arguments(serve)
     serve.add_argument("--out", type=Path, help="recorder: the MCAP file to write")
     serve.add_argument("--scenario", type=Path, help="recorder: the scenario file to attach")
@@ -60,7 +68,10 @@ def register(commands: Any) -> None:
     serve.add_argument(
         "--only-vehicle",
         action="store_true",
-        help="recorder: record only the keys of --vehicle (auv/<vehicle>/**), not every vehicle's",
+        help=(
+            "recorder: record only the keys of --vehicle (auv/<vehicle>/**), not every vehicle's; "
+            "vehicle: serve --vehicle alone (one process per vehicle of a fleet)"
+        ),
     )
     serve.set_defaults(func=cmd_serve)
 
@@ -80,6 +91,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             show_progress=not args.quiet,
             commands=replacements(args.replace),
             replicas=parse_replicas(args.replicas),
+            vehicles=args.vehicles,
         )
     calls = summary.get("planner_calls", [])
     print(
@@ -217,8 +229,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
             from auv_mission.services.route_planner.service import main
         elif args.name == "path_planner":
             from auv_mission.services.path_planner.service import main
+        elif args.name == "fleet":
+            from auv_mission.services.fleet.service import main
         else:
-            from auv_mission.services.vehicle.service import main
+            from auv_mission.services.vehicle import service
+
+            return service.main(options, stop, args.only_vehicle)
         return main(options, stop)
     finally:
         stop.set()  # also ends the watch of the supervisor

@@ -27,6 +27,12 @@ def register(commands: Any) -> None:
         help="fly every mission through the services already serving at this router (up, compose, "
         "other machines), each under its own vehicle name; default: a supervisor of its own per job",
     )
+    mc.add_argument(
+        "--vehicles",
+        type=int,
+        metavar="N",
+        help="fly each mission with a fleet of N vehicles (issue 15): its own table and report",
+    )
     replace_option(mc)
     mc.set_defaults(func=cmd_montecarlo)
 
@@ -44,6 +50,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     for name, value, low in (("--runs", args.runs, 1), ("--jobs", args.jobs, 1), ("--seed", args.seed, 0)):
         if value < low:
             raise InputError(name, value, f"must be >= {low}")
+    if args.vehicles is not None and args.vehicles > 1:
+        return _fleet_study(args)
     already = done_seeds(args.out / "runs.csv") & set(range(args.seed, args.seed + args.runs))
     stop = until_signalled()  # SIGINT/SIGTERM: each job ends after its mission, every process stopped
     started = time.perf_counter()
@@ -71,4 +79,39 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     for path in write_all(rows, edges, args.out, wall, command, load_scenario(args.scenario).name):
         print(f"wrote {path}")
     print(summary_line(rows) + (f"; study wall time {wall:.0f} s" if wall else " (resumed)"))
+    return 0
+
+
+def _fleet_study(args: argparse.Namespace) -> int:
+    """``montecarlo --vehicles N``: :mod:`auv_mission.fleet_study`."""
+    import shlex
+    import time
+
+    from tqdm import tqdm
+
+    from auv_mission.fleet_study import fleet_report, run_fleet_study
+    from auv_mission.supervisor import until_signalled
+
+    if args.endpoint or args.replace:
+        name, value = ("--endpoint", args.endpoint) if args.endpoint else ("--replace", args.replace[0])
+        raise InputError(name, value, "a fleet study runs supervisors of its own, with the standard services")
+    stop = until_signalled()
+    started = time.perf_counter()
+    with tqdm(total=args.runs, desc="fleet missions", unit="mission", file=sys.stderr) as bar:
+
+        def progress(row: dict[str, Any]) -> None:
+            bar.update(1)
+            bar.set_postfix_str(f"seed {row['seed']}: {row['on_time']}/{row['vehicles']} on time")
+
+        rows = run_fleet_study(
+            args.runs, args.seed, args.jobs, args.out, args.vehicles, args.scenario, progress, stop
+        )
+    if stop.is_set():
+        print(f"{PROG}: stopped after {len(rows)} missions; the same command flies the rest", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    words = ["auv-mission", "montecarlo", "--vehicles", str(args.vehicles), "--runs", str(args.runs)]
+    words += ["--seed", str(args.seed), "--jobs", str(args.jobs)]
+    words += (["--scenario", str(args.scenario)] if args.scenario else []) + ["--out", str(args.out)]
+    path = fleet_report(rows, args.out, shlex.join(words), time.perf_counter() - started)
+    print(f"wrote {path}")
     return 0

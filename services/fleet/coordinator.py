@@ -34,8 +34,9 @@ for its departure (:meth:`Coordinator.request_clearance`, then :meth:`Coordinato
 Requests are decided one at a time in mission-time order: only when every active vehicle has
 asked (so none can still commit a move earlier than the one decided), the earliest (ties by
 name) first. A piece blocked by where another vehicle holds waits for that vehicle's own move
-(it is *deferred* behind it) unless that one waits for it in turn (then it goes first, and the
-hold it passes is reported in :attr:`Clearance.ignored`). The order of decisions, so each
+(it is *deferred* behind it) unless that one waits for it in turn: then the vehicle is told to
+try another way (an infinite departure) if it may still change its route, else it goes first and
+the hold it passes is reported in :attr:`Clearance.ignored`. The order of decisions, so each
 mission, does not depend on which vehicle's process asked first.
 """
 
@@ -84,7 +85,9 @@ class VehicleState:
 @dataclass(frozen=True)
 class Clearance:
     """When a vehicle may set off (at or after the time it asked for), and the vehicles whose
-    hold it passes without waiting for them (a cycle of waits broken; module docstring)."""
+    hold it passes without waiting for them (a cycle of waits broken; module docstring). An
+    infinite departure: the path is blocked by vehicles that wait for this one (named in
+    ``ignored``); the vehicle should try another way (it keeps its turn)."""
 
     depart_s: float
     ignored: tuple[str, ...] = ()
@@ -138,6 +141,8 @@ class Coordinator:
         self._edge_of = {_key(a, b): e for e, (a, b) in enumerate(problem.edges.tolist())}
         self.done: dict[int, str] = {}
         """Task edge -> the vehicle that did it."""
+        self.flown: set[int] = set()
+        """Every edge a vehicle has flown."""
         self.twice: list[tuple[int, int, str, str]] = []
         """Tasks done a second time (edge, first vehicle, second): none, by the rules above."""
         self.allocations = 0
@@ -150,6 +155,15 @@ class Coordinator:
     def _tasks(self, route: list[int]) -> set[int]:
         edges = (self._edge_of[_key(a, b)] for a, b in itertools.pairwise(route))
         return {e for e in edges if self.problem.has_task[e]}
+
+    def weight(self) -> float:
+        """The fleet's weight: of the edges flown, each once, a task edge only if its task was
+        done (the team objective, eq. 17 over the union)."""
+        counted = np.zeros(self.problem.edge_count, dtype=bool)
+        counted[list(self.flown)] = True
+        counted &= ~self.problem.has_task
+        counted[list(self.done)] = True
+        return float(self.problem.weights[counted].sum())
 
     def owned(self, name: str) -> set[int]:
         """The tasks ``name`` owns (module docstring)."""
@@ -317,6 +331,7 @@ class Coordinator:
     def edge_done(self, name: str, u: int, v_node: int) -> None:
         """A vehicle has flown edge ``(u, v_node)`` (and done its task)."""
         e = self._edge_of[_key(u, v_node)]
+        self.flown.add(e)
         if self.problem.has_task[e] and self.vehicles[name].doing:
             if e in self.done and self.done[e] != name:
                 self.twice.append((u, v_node, self.done[e], name))
@@ -412,6 +427,10 @@ class Coordinator:
             if movable and not forced:
                 self._deferred[name] = {others[k] for k in movable}
                 return False
+            if np.isfinite(asking.latest_s):  # a cycle of waits: this vehicle tries another way
+                self._replanning.add(name)
+                self._cleared[name] = Clearance(np.inf, tuple(sorted(others[k] for k in held)))
+                return True
             ignored = held
             delay = least_delay(bans.without(held))
             if not np.isfinite(delay):

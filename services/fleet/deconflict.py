@@ -35,7 +35,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from auv_mission.common.route_problem import FleetVehicle, RouteProblem
+from auv_mission.common.scenario import Scenario
+
 EMPTY3 = np.zeros((0, 3))
+SAMPLE_STEP_M = 10.0
+"""The most a path's samples are apart (``path.reply``), and a flown track's: added to the
+separation, so that no point between two samples comes closer unseen."""
 
 
 @dataclass(frozen=True)
@@ -229,3 +235,13 @@ def least_delay(intervals: Forbidden) -> float:
     if not covering.any():
         return 0.0
     return float(ends[np.flatnonzero(covering)[0]])
+
+
+def margins_for(scenario: Scenario, problem: RouteProblem, fleet: list[FleetVehicle]) -> Margins | None:
+    """How ``scenario``'s fleet keeps apart (``None`` without ``fleet.deconflict``): the
+    separation plus :data:`SAMPLE_STEP_M`, the timing margins, the starts and goals exempt."""
+    f = scenario.fleet
+    if not f.deconflict:
+        return None
+    ends = np.array([problem.nodes_m[n] for v in fleet for n in (v.start, v.goal)], dtype=float)
+    return Margins(f.separation_m + SAMPLE_STEP_M, f.timing_margin, f.timing_margin_s, ends, f.separation_m)

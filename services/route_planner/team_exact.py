@@ -45,6 +45,10 @@ class TeamExactResult:
     rounds: int
     cuts: int
     message: str
+    bound: float = np.inf
+    """An upper bound of the team's weight (the least of the relaxations' and the MIP rounds'
+    dual bounds; every cut is valid): how far a team found within the limits may be from the
+    optimum when it is not proved."""
 
 
 @dataclass
@@ -166,6 +170,7 @@ class _Search:
         self.h = _model(self.program, team)
         self.best: Team | None = start if start and self.program.vector(start) is not None else None
         self.rounds = self.cuts = 0
+        self.bound = np.inf
 
     def more(self) -> bool:
         return self.rounds < self.max_rounds and time.monotonic() < self.deadline
@@ -210,7 +215,15 @@ class _Search:
         return whole
 
     def finish(self, optimal: bool, message: str) -> TeamExactResult:
-        return TeamExactResult(self.best or [], optimal, self.rounds, self.cuts, message)
+        bound = self.team.value(self.best)[0] if optimal and self.best else self.bound
+        return TeamExactResult(self.best or [], optimal, self.rounds, self.cuts, message, bound)
+
+    def _bound(self, mip: bool) -> None:
+        """Keep the bound of the round just solved (the objective is the weight negated)."""
+        info = self.h.getInfo()
+        value = -(info.mip_dual_bound if mip else info.objective_function_value)
+        if np.isfinite(value):
+            self.bound = min(self.bound, value)
 
     def solve(self) -> TeamExactResult:
         return self._root() or self._mip()
@@ -225,6 +238,7 @@ class _Search:
             if status != highspy.HighsModelStatus.kOptimal:
                 return self.finish(False, STOPPED)
             bounds.append(-self.h.getInfo().objective_function_value)
+            self._bound(mip=False)
             if stalled(bounds) or not self.add(np.asarray(self.h.getSolution().col_value), integer=False):
                 break
         return None
@@ -251,6 +265,7 @@ class _Search:
             status = self.run()
             if status == highspy.HighsModelStatus.kInfeasible:
                 return self.finish(True, "no team of routes within the budgets")
+            self._bound(mip=True)
             solution = self.h.getSolution()
             if not solution.value_valid:
                 continue

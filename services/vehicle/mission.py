@@ -177,6 +177,8 @@ class Mission:
     """Paths asked for ahead while an edge is flown (step 3), collected after its flight."""
     _ready: dict[tuple[int, int], PathReply] = field(default_factory=dict)
     """Paths planned ahead and collected, flown when their edge comes (step 1)."""
+    _avoid: list[tuple[int, int]] = field(default_factory=list)
+    """Edges left out of the next route request only (blocked by other vehicles just now)."""
     _flown: Leg | None = None
     """The track flown since the vehicle last set off, for the fleet's separation."""
     _known: LambField = field(init=False)
@@ -275,7 +277,7 @@ class Mission:
         return route_request(
             self.setup,
             node,
-            [*self.used, *self.unflyable],
+            [*self.used, *self.unflyable, *self._avoid],
             self.plannable_s,
             self._seed(),
             self._problem_now(),
@@ -649,7 +651,15 @@ class Mission:
         spare_s = spare_s if may_reroute else np.inf
         flown, self._flown = self._flown, None
         depart_s, ignored = self.fleet.clearance(u, v, self.clock_s, piece, flown, self.clock_s + spare_s)
-        if depart_s > self.clock_s + spare_s:  # not committed: see whether another way is better
+        if not np.isfinite(depart_s):  # blocked by vehicles waiting for this one: another way
+            self.emit("blocked", self.clock_s, {"edge": [u, v], "by": ignored})
+            self._avoid = [(u, v)]
+            new = self.plan_route(u, "blocked")
+            self._avoid = []
+            if new and new[:2] != route[:2]:
+                return new, True
+            depart_s, ignored = self.fleet.clearance(u, v, self.clock_s, piece, None, np.inf)
+        elif depart_s > self.clock_s + spare_s:  # not committed: see whether another way is better
             ready_s = self.clock_s
             self.emit("hold-too-long", ready_s, {"edge": [u, v], "held_s": depart_s - ready_s})
             self.clock_s = depart_s

@@ -14,6 +14,8 @@ to ``vehicle/summary``; a mission that cannot go on ends with outcome ``"error"`
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import sys
 import threading
 import time
@@ -26,10 +28,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from auv_mission.common.bus import DRAIN_S, QUERIES, Bus, BusOptions, Handlers, RemoteError, key
+from auv_mission.common.fleet import is_fleet, own_problem, with_count
 from auv_mission.common.messages import (
     B,
     Body,
+    ClearanceReply,
+    ClearanceRequest,
     Empty,
+    FleetAnswer,
+    FleetJoin,
+    FleetJoined,
+    FleetReport,
     Message,
     MissionEvent,
     MissionStart,
@@ -56,26 +65,31 @@ from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import scenario_from_toml
 from auv_mission.common.validation import InputError
 from auv_mission.services.vehicle.flight import Terrain
-from auv_mission.services.vehicle.mission import Mission
+from auv_mission.services.vehicle.mission import Leg, Mission
 from auv_mission.services.vehicle.requests import MissionSetup
 
 SERVICE = "vehicle"
 
 
 class BusPlanners:
-    """:class:`auv_mission.services.vehicle.mission.Planners` over the bus for one vehicle."""
+    """:class:`auv_mission.services.vehicle.mission.Planners` over the bus for one vehicle (a
+    fleet's vehicle asks the fleet service for its routes, ``fleet/route``)."""
 
-    def __init__(self, bus: Bus, vehicle: str, timeout_s: float, mission: str, world: WorldLoad) -> None:
+    def __init__(
+        self, bus: Bus, vehicle: str, timeout_s: float, mission: str, world: WorldLoad, in_fleet: bool = False
+    ) -> None:
         self.bus, self.vehicle, self.timeout_s, self.mission = bus, vehicle, timeout_s, mission
         self.world = world
         """How the mission's world was loaded: loaded again if the world service lost it."""
+        self.routes: tuple[str, str] = ("fleet", "route") if in_fleet else ("route_planner", "plan")
         self.pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="planner-query")
 
     def _ask(self, service: str, topic: str, request: Body, reply: type[B], time_s: float) -> B:
         return self.bus.ask(key(self.vehicle, service, topic), request, reply, time_s, self.timeout_s)
 
     def route(self, request: RouteRequest, time_s: float) -> Future[RouteReply]:
-        return self.pool.submit(self._ask, "route_planner", "plan", request, RouteReply, time_s)
+        service, topic = self.routes
+        return self.pool.submit(self._ask, service, topic, request, RouteReply, time_s)
 
     def path(self, request: PathRequest, time_s: float) -> Future[PathReply]:
         return self.pool.submit(self._ask, "path_planner", "plan", request, PathReply, time_s)
@@ -98,6 +112,56 @@ class BusPlanners:
     def close(self) -> None:
         """Cancel the queries not started; wait for those under way (each has its deadline)."""
         self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class BusFleetLink:
+    """:class:`auv_mission.services.vehicle.mission.FleetLink` over the bus: the vehicle's
+    reports and clearance requests to the fleet service (``auv/<vehicle>/fleet/*``)."""
+
+    POLL_S = (0.02, 0.5)
+    """A clearance not yet decided is asked again after a pause growing from the first to the
+    second (the other vehicles are still on their way to their next waypoints)."""
+
+    def __init__(self, bus: Bus, vehicle: str, timeout_s: float) -> None:
+        self.bus, self.vehicle, self.timeout_s = bus, vehicle, timeout_s
+        self.over = False
+
+    def _report(self, body: FleetReport) -> FleetAnswer:
+        return self.bus.ask(key(self.vehicle, "fleet", "report"), body, FleetAnswer, None, self.timeout_s)
+
+    def at_waypoint(self, node: int, time_left_s: float, route: list[int]) -> list[int]:
+        return self._report(
+            FleetReport(kind="waypoint", node=node, time_left_s=time_left_s, route=route)
+        ).route
+
+    def flying(self, u: int, v: int, edge_time_s: float) -> bool:
+        return self._report(FleetReport(kind="flying", edge=[u, v], edge_time_s=edge_time_s)).does_task
+
+    def edge_done(self, u: int, v: int) -> None:
+        self._report(FleetReport(kind="edge-done", edge=[u, v]))
+
+    def finished(self) -> None:
+        if not self.over:
+            self.over = True
+            self._report(FleetReport(kind="finished"))
+
+    def clearance(
+        self, u: int, v: int, ready_s: float, piece: Leg, flown: Leg | None, latest_s: float
+    ) -> tuple[float, list[str]]:
+        request = ClearanceRequest(
+            edge=[u, v],
+            ready_s=ready_s,
+            points_m=piece[0],
+            offsets_s=piece[1],
+            flown_points_m=None if flown is None else flown[0],
+            flown_times_s=None if flown is None else flown[1],
+            latest_s=None if not np.isfinite(latest_s) else latest_s,
+        )
+        where, pause = key(self.vehicle, "fleet", "clearance"), self.POLL_S[0]
+        while not (reply := self.bus.ask(where, request, ClearanceReply, ready_s, self.timeout_s)).decided:
+            time.sleep(pause)
+            pause = min(2.0 * pause, self.POLL_S[1])
+        return (np.inf if reply.blocked else reply.depart_s), reply.ignored
 
 
 def mission_setup(bus: Bus, vehicle: str, scenario_toml: str, scenario: Scenario) -> MissionSetup:
@@ -173,7 +237,10 @@ class VehicleService:
         vehicle = key_expr.split("/")[1] if key_expr.count("/") >= 3 else self.bus.options.vehicle
         body = request.of(MissionStart)
         text = body.scenario_toml
-        scenario = scenario_from_toml(text, body.seed)
+        scenario = with_count(scenario_from_toml(text, body.seed), body.vehicles)
+        if is_fleet(scenario) and vehicle not in scenario.fleet.names():
+            names = ", ".join(scenario.fleet.names())
+            raise InputError("vehicle", vehicle, f"is not one of the scenario's fleet ({names})")
         mission = body.mission or f"{scenario.name}-{scenario.seed}-{int(time.time())}"
         with self.lock:
             running = self.flying.get(vehicle)
@@ -184,7 +251,7 @@ class VehicleService:
             # cannot keep a stopping process alive.
             thread = threading.Thread(
                 target=self.fly,
-                args=(vehicle, text, scenario, mission, stop),
+                args=(vehicle, text, scenario, mission, stop, body.vehicles),
                 name=f"mission-{vehicle}",
                 daemon=True,
             )
@@ -192,8 +259,18 @@ class VehicleService:
             thread.start()
         return request.answer(MissionStarted(mission=mission))
 
-    def fly(self, vehicle: str, text: str, scenario: Scenario, mission: str, stop: threading.Event) -> None:
-        """Run one mission and publish it (module docstring) until it ends or ``stop``; never raises."""
+    def fly(
+        self,
+        vehicle: str,
+        text: str,
+        scenario: Scenario,
+        mission: str,
+        stop: threading.Event,
+        vehicles: int | None = None,
+    ) -> None:
+        """Run one mission and publish it (module docstring) until it ends or ``stop``; never raises.
+        A fleet's vehicle (``vehicles`` sets the fleet's count) joins the fleet service first and
+        flies from its own start to its own goal."""
         events, states = key(vehicle, "vehicle", "events"), key(vehicle, "vehicle", "state")
 
         def emit(kind: str, time_s: float, detail: dict[str, Any]) -> None:
@@ -208,12 +285,25 @@ class VehicleService:
             self.bus.publish(states, message(body, time_s))
 
         world = WorldLoad(scenario_toml=text, seed=scenario.seed)
-        planners = BusPlanners(self.bus, vehicle, scenario.mission.planner_timeout_s, mission, world)
+        timeout_s, in_fleet = scenario.mission.planner_timeout_s, is_fleet(scenario)
+        planners = BusPlanners(self.bus, vehicle, timeout_s, mission, world, in_fleet)
+        link = BusFleetLink(self.bus, vehicle, timeout_s) if in_fleet else None
         started = time.perf_counter()
         flown: Mission | None = None
         try:
             setup = mission_setup(self.bus, vehicle, text, scenario)
-            flown = Mission(setup, planners, emit, state, stop=stop)
+            if link is not None:
+                join = FleetJoin(
+                    mission=mission,
+                    scenario_toml=text,
+                    seed=scenario.seed,
+                    vehicles=vehicles,
+                    problem=setup.problem.to_dict(),
+                    instance=self.bus.instance,
+                )
+                self.bus.ask(key(vehicle, "fleet", "join"), join, FleetJoined, 0.0, timeout_s)
+                setup = dataclasses.replace(setup, problem=own_problem(scenario, setup.problem, vehicle))
+            flown = Mission(setup, planners, emit, state, stop=stop, fleet=link)
             summary = flown.run()
         except Exception as exc:  # the mission ends; the service keeps serving
             traceback.print_exc()
@@ -221,6 +311,9 @@ class VehicleService:
             emit("fault", at_s, {"error": f"{type(exc).__name__}: {exc}"})
             error = f"{type(exc).__name__}: {exc}"
             summary = {"success": False, "outcome": "error", "error": error, "end_time_s": at_s}
+            if link is not None:  # the others stop waiting for it
+                with contextlib.suppress(Exception):
+                    link.finished()
         finally:
             planners.close()
         summary["mission"] = mission
@@ -231,12 +324,15 @@ class VehicleService:
         )
 
 
-def main(options: BusOptions, stop: threading.Event) -> int:
+def main(options: BusOptions, stop: threading.Event, only: bool = False) -> int:
     """The service's life (docs/architecture.md): configure, declare, serve until ``stop``, drain
-    (every mission in flight stops and publishes its summary), undeclare, close."""
+    (every mission in flight stops and publishes its summary), undeclare, close. ``only``: serve
+    ``options.vehicle`` alone (``auv/<vehicle>/vehicle/start``: one process per vehicle of a
+    fleet, announced by its token ``auv/@fleet/<vehicle>/<instance>``), else every vehicle."""
     with Bus(options) as bus:
         service = VehicleService(bus)  # configure
-        with bus.declared(SERVICE, service.handlers(), exclusive=True):  # declare ``start``, then announce
+        vehicle = options.vehicle if only else "*"
+        with bus.declared(SERVICE, service.handlers(), exclusive=True, vehicle=vehicle):  # declare, announce
             stop.wait()  # active
         service.stop_missions(DRAIN_S)  # drain: the missions end while their session is still open
     return 0

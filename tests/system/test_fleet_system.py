@@ -1,0 +1,89 @@
+"""A fleet through the bus (issue 15): three vehicle processes, the fleet service and the shared
+planners fly ``scenarios/fleet.toml``; and one vehicle process killed mid-mission (real processes
+on loopback)."""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from auv_mission.common.bus import Bus, BusOptions, key
+from auv_mission.common.messages import decode
+from auv_mission.run import run_mission
+from auv_mission.supervisor import free_endpoint
+
+pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
+
+FLEET = Path(__file__).parents[2] / "scenarios" / "fleet.toml"
+
+
+def test_three_vehicles_through_the_bus_share_the_tasks_and_keep_apart(tmp_path: Path) -> None:
+    summary = run_mission(FLEET, None, tmp_path, free_endpoint(), show_progress=False)
+    assert [r["vehicle"] for r in summary["fleet"]] == ["auv1", "auv2", "auv3"]
+    assert summary["success"] is True, [
+        (r["vehicle"], r["outcome"], r["remaining_s"]) for r in summary["fleet"]
+    ]
+    assert summary["tasks_twice"] == []
+    done = [tuple(t) for r in summary["fleet"] for t in r["tasks"]]
+    assert len(done) == len(set(done)) == summary["tasks_done"] > 0
+    assert summary["separation"]["losses"] == 0
+    assert summary["separation"]["min_m"] >= 50.0
+    assert summary["recording_complete"] is True
+    written = json.loads((tmp_path / "summary.json").read_text())
+    assert written["fleet"] == summary["fleet"]
+    # Each vehicle's own process flew it: one log per vehicle, each with its own mission.
+    assert all((tmp_path / "logs" / f"vehicle.{v}.log").exists() for v in ("auv1", "auv2", "auv3"))
+    assert set(summary["vehicles"]) == {"auv1", "auv2", "auv3"}
+
+
+def test_a_vehicle_killed_mid_mission_leaves_its_tasks_to_the_others(tmp_path: Path) -> None:
+    """SIGKILL of auv2's process at its first edge: the fleet service counts it lost after
+    ``fleet.lost_after_s``; auv1 and auv3 end the mission, and the tasks auv2 had not done are
+    done by them or listed as still free (the summary says which)."""
+    endpoint = free_endpoint()
+    result: list[dict[str, Any]] = []
+    flying = threading.Thread(
+        target=lambda: result.append(run_mission(FLEET, None, tmp_path, endpoint, show_progress=False))
+    )
+    flying.start()
+    edges: queue.Queue[bytes] = queue.Queue()
+    deadline = time.monotonic() + 120.0
+    with Bus(BusOptions(connect=(endpoint,))) as bus:
+        bus.subscribe(key("auv2", "vehicle", "events"), lambda k, p: edges.put(p))
+        while time.monotonic() < deadline:
+            try:
+                event = decode(edges.get(timeout=1.0))
+            except queue.Empty:
+                continue
+            if event.body["kind"] == "edge":
+                break
+        pids = {
+            int(name.rpartition("-")[2])
+            for name in bus.instances()
+            if name.startswith("vehicle/") and "auv2" in name
+        }
+    assert len(pids) == 1, pids
+    os.kill(pids.pop(), signal.SIGKILL)
+    flying.join(timeout=300.0)
+    assert result, "run_mission did not return"
+    summary = result[0]
+    rows = {r["vehicle"]: r for r in summary["fleet"]}
+    assert rows["auv2"]["outcome"] == "lost"
+    assert summary["lost"] == ["auv2"]
+    assert rows["auv1"]["outcome"] != "lost"
+    assert rows["auv3"]["outcome"] != "lost"
+    assert summary["tasks_twice"] == []
+    done = [tuple(t) for r in summary["fleet"] for t in r["tasks"]]
+    assert len(done) == len(set(done))
+    # Every task is done once, or the summary lists it as free (no vehicle could take it).
+    record = summary["coordinator"]
+    assert "auv2" in record["lost"]
+    assert set(map(tuple, record["free_tasks"])).isdisjoint(done)
