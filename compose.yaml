@@ -8,6 +8,12 @@
 #   docker compose up -d router world route_planner path_planner vehicle recorder
 #   docker compose run --rm mission
 #   docker compose down
+#
+# A fleet of three (issue 15): the `fleet` profile adds the fleet service and one vehicle container
+# per vehicle (each serves only its own keys, auv/<name>/vehicle/start), in place of `vehicle`:
+#
+#   docker compose --profile fleet up -d router world route_planner path_planner recorder fleet auv1 auv2 auv3
+#   docker compose run --rm fleet-mission
 name: auv-mission
 
 x-auv-mission: &auv-mission
@@ -51,6 +57,28 @@ services:
     depends_on: [router, world, route_planner, path_planner, vehicle]
     profiles: [job]
     command: ["run", "--scenario", "/app/scenarios/paper.toml", "--endpoint", "tcp/router:7447", "--out", "/out/mission"]
+  fleet:
+    <<: *auv-mission
+    profiles: [fleet]
+    command: ["serve", "fleet", "--connect", "tcp/router:7447"]
+  auv1:
+    <<: *auv-mission
+    profiles: [fleet]
+    command: ["serve", "vehicle", "--connect", "tcp/router:7447", "--vehicle", "auv1", "--only-vehicle"]
+  auv2:
+    <<: *auv-mission
+    profiles: [fleet]
+    command: ["serve", "vehicle", "--connect", "tcp/router:7447", "--vehicle", "auv2", "--only-vehicle"]
+  auv3:
+    <<: *auv-mission
+    profiles: [fleet]
+    command: ["serve", "vehicle", "--connect", "tcp/router:7447", "--vehicle", "auv3", "--only-vehicle"]
+  fleet-mission:
+    <<: *auv-mission
+    restart: "no"
+    depends_on: [router, world, route_planner, path_planner, fleet, auv1, auv2, auv3]
+    profiles: [job]
+    command: ["run", "--scenario", "/app/scenarios/fleet.toml", "--endpoint", "tcp/router:7447", "--out", "/out/fleet"]
   world-render:
     <<: *auv-mission
     restart: "no"

@@ -5,6 +5,9 @@ serving the endpoint (then only a recorder is added), asks the vehicle to fly th
 the mission's progress (simulated time, edge, remaining time, re-routes) as it flies, and writes
 ``DIR/mission.mcap`` (every message), ``DIR/summary.json`` (the vehicle's summary plus wall time)
 and ``DIR/mission.png`` (the paper's Fig. 12, drawn from the recording; ``figure=False`` skips it).
+A scenario flown by a fleet (``--vehicles N``, or ``[fleet]``) adds the fleet service and one
+vehicle process per vehicle, records every vehicle's keys and writes the fleet's summary
+(:mod:`auv_mission.fleet_run`).
 """
 
 from __future__ import annotations

@@ -52,6 +52,24 @@ def test_a_zenohd_router_that_the_services_connect_to() -> None:
     assert mission[mission.index("--endpoint") + 1] == "tcp/router:7447"
 
 
+def test_the_fleet_profile_has_the_fleet_service_and_a_process_per_vehicle() -> None:
+    services = _ours()
+    assert services["fleet"]["command"][:2] == ["serve", "fleet"]
+    names = [n for n in ("auv1", "auv2", "auv3") if n in services]
+    assert len(names) == 3
+    for name in names:
+        command = services[name]["command"]
+        assert command[:2] == ["serve", "vehicle"]
+        assert command[command.index("--vehicle") + 1] == name
+        assert "--only-vehicle" in command
+        assert services[name]["profiles"] == ["fleet"]
+    mission = services["fleet-mission"]
+    assert set(mission["depends_on"]) >= {"fleet", *names}
+    scenario = mission["command"][mission["command"].index("--scenario") + 1]
+    fleet = tomllib.loads((ROOT / scenario.replace("/app/", "")).read_text())["fleet"]
+    assert fleet["count"] == len(names)
+
+
 def test_every_service_runs_an_existing_command() -> None:
     services = _ours()
     assert services

@@ -93,6 +93,38 @@ def cmd_run(args: argparse.Namespace) -> int:
             replicas=parse_replicas(args.replicas),
             vehicles=args.vehicles,
         )
+    if "fleet" in summary:
+        _print_fleet(summary)
+    else:
+        _print_mission(summary)
+    print(f"wrote {args.out / 'mission.mcap'}, {args.out / 'summary.json'}, {args.out / 'mission.png'}")
+    if summary.get("outcome") == "error":
+        print(f"{PROG}: error: {summary.get('error')}", file=sys.stderr)
+    if not summary.get("recording_complete", True):
+        print(f"{PROG}: error: {summary.get('recording_warning')}", file=sys.stderr)
+    return 0 if summary.get("success") and summary.get("recording_complete", True) else 1
+
+
+def _print_fleet(summary: dict[str, Any]) -> None:
+    """A fleet mission's result: the fleet's line, then one line per vehicle."""
+    apart = summary.get("separation", {})
+    least = apart.get("min_m")
+    print(
+        f"mission {summary.get('mission')}: {summary.get('outcome')}"
+        f" ({'success' if summary.get('success') else 'failure'}), {len(summary['fleet'])} vehicles, "
+        f"{summary.get('tasks_done', 0)} tasks ({len(summary.get('tasks_twice', []))} twice), "
+        f"weight {summary.get('weight') or 0.0:.2f}, {apart.get('losses', 0)} separation losses"
+        + (f" (least {least:.0f} m)" if least is not None else "")
+        + f", wall {summary.get('wall_s_total', 0.0):.1f} s"
+    )
+    for row in summary["fleet"]:
+        left = row.get("remaining_s")
+        shown = f"{left:.0f} s left" if left is not None else "no summary"
+        print(f"  {row['vehicle']}: {row.get('outcome')}, {len(row['tasks'])} tasks, {shown}")
+
+
+def _print_mission(summary: dict[str, Any]) -> None:
+    """One vehicle's mission result, one line."""
     calls = summary.get("planner_calls", [])
     print(
         f"mission {summary.get('mission')}: {summary.get('outcome')}"
@@ -103,12 +135,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"({summary.get('route_cpu_s', 0.0) + summary.get('path_cpu_s', 0.0):.1f} s CPU), "
         f"wall {summary.get('wall_s_total', 0.0):.1f} s"
     )
-    print(f"wrote {args.out / 'mission.mcap'}, {args.out / 'summary.json'}, {args.out / 'mission.png'}")
-    if summary.get("outcome") == "error":
-        print(f"{PROG}: error: {summary.get('error')}", file=sys.stderr)
-    if not summary.get("recording_complete", True):
-        print(f"{PROG}: error: {summary.get('recording_warning')}", file=sys.stderr)
-    return 0 if summary.get("success") and summary.get("recording_complete", True) else 1
 
 
 def cmd_up(args: argparse.Namespace) -> int:

@@ -168,3 +168,37 @@ def test_a_departure_too_late_keeps_the_turn_until_asked_again() -> None:
     assert other is not None
     assert other.depart_s == 5.0
     assert c.holds[-1] == Hold("auv2", 5.0, 5.0)
+
+
+def test_a_head_on_swap_is_a_cycle_of_waits_one_vehicle_tries_another_way() -> None:
+    """auv1 holds where auv2 must go and auv2 where auv1 must go: auv1 waits for auv2's move,
+    auv2 (that may still change its route) is told its way is blocked, and another way is clear;
+    without the choice (no latest departure) it goes, passing auv1's hold, and says so."""
+    c = crossing_fleet()
+    c.occupancy = {
+        "auv1": Occupancy.at(np.array([-500.0, 0, 0])),
+        "auv2": Occupancy.at(np.array([500.0, 0, 0])),
+    }
+    east, west = line([-500, 0, 0], [500, 0, 0]), line([500, 0, 0], [-500, 0, 0])
+    c.request_clearance("auv1", 0.0, east, latest_s=100.0)
+    c.request_clearance("auv2", 0.0, west, latest_s=100.0)
+    assert c.decision("auv1") is None  # deferred behind auv2
+    blocked = c.decision("auv2")
+    assert blocked is not None
+    assert blocked.depart_s == np.inf
+    assert blocked.ignored == ("auv1",)
+    c.request_clearance("auv2", 0.0, line([500, 0, 0], [500, 900, 0]))  # north instead
+    north = c.decision("auv2")
+    assert north is not None
+    assert north.depart_s == 0.0
+    forced = crossing_fleet()
+    forced.occupancy = {
+        "auv1": Occupancy.at(np.array([-500.0, 0, 0])),
+        "auv2": Occupancy.at(np.array([500.0, 0, 0])),
+    }
+    forced.request_clearance("auv1", 0.0, east)
+    forced.request_clearance("auv2", 0.0, west)
+    goes = forced.decision("auv2")
+    assert goes is not None
+    assert np.isfinite(goes.depart_s)
+    assert goes.ignored == ("auv1",)

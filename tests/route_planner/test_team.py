@@ -204,3 +204,18 @@ def test_team_de_is_deterministic() -> None:
     first = TeamDE(team, RoutePlannerConfig(), np.random.default_rng(9)).solve()
     second = TeamDE(team, RoutePlannerConfig(), np.random.default_rng(9)).solve()
     assert first.routes == second.routes
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_exact_team_bound_holds_the_optimum(seed: int) -> None:
+    """Proved, the bound is the optimum; stopped early (one round), it is still above it."""
+    problem = team_of(random_problem(seed, nodes=7, extra_edges=5, tasks=4, budget_factor=1.8), 2, 0.9, seed)
+    best = brute_force_team(problem)
+    if not np.isfinite(best):
+        return
+    team = TeamGraph.from_problem(problem)
+    proved = solve_team_exact(team, 60.0)
+    assert proved.optimal
+    assert proved.bound == pytest.approx(best, abs=1e-6)
+    early = solve_team_exact(team, 60.0, max_rounds=1)
+    assert early.bound >= best - 1e-6

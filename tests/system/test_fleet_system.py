@@ -15,8 +15,10 @@ from typing import Any
 
 import pytest
 
+from auv_mission import replay
 from auv_mission.common.bus import Bus, BusOptions, key
 from auv_mission.common.messages import decode
+from auv_mission.recording import read_recording
 from auv_mission.run import run_mission
 from auv_mission.supervisor import free_endpoint
 
@@ -42,6 +44,14 @@ def test_three_vehicles_through_the_bus_share_the_tasks_and_keep_apart(tmp_path:
     # Each vehicle's own process flew it: one log per vehicle, each with its own mission.
     assert all((tmp_path / "logs" / f"vehicle.{v}.log").exists() for v in ("auv1", "auv2", "auv3"))
     assert set(summary["vehicles"]) == {"auv1", "auv2", "auv3"}
+    # One recording holds the fleet: replay draws every vehicle and re-plans every planner query.
+    recording = read_recording(tmp_path / "mission.mcap")
+    assert replay.vehicles(recording) == ["auv1", "auv2", "auv3"]
+    assert (tmp_path / "mission.png").stat().st_size > 0
+    checked = replay.check(recording)
+    assert checked.ok, checked.differences[:3]
+    assert checked.checked["route_planner"] > 0
+    assert checked.checked["path_planner"] > 0
 
 
 def test_a_vehicle_killed_mid_mission_leaves_its_tasks_to_the_others(tmp_path: Path) -> None:
