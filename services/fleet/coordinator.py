@@ -454,7 +454,13 @@ class Coordinator:
         return True
 
     def back(self, name: str, node: int, time_left_s: float) -> None:
-        """A lost vehicle is back at ``node`` with ``time_left_s``: it takes part again."""
+        """A lost vehicle is back at ``node`` with ``time_left_s``: it takes part again (the next
+        waypoint of any vehicle re-allocates), holding at ``node`` for the separation."""
         v = self.vehicles[name]
         v.active, v.node, v.time_left_s, v.route, v.pending = True, node, time_left_s, [], None
+        self.occupancy[name] = Occupancy.at(self.problem.nodes_m[node], self._horizon())
         self._free_seen = None
+
+    def _horizon(self) -> float:
+        """The earliest time a vehicle waits at now (0 when none does)."""
+        return min((a.ready_s for a in self._asking.values()), default=0.0)

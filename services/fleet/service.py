@@ -19,8 +19,10 @@ One process serves every fleet mission on the bus, one :class:`Coordinator` per 
 A vehicle is **lost** when the liveliness token its process declares
 (``auv/@fleet/<vehicle>/<instance>``, :func:`member_key`) has been gone ``fleet.lost_after_s``
 wall seconds (a process killed, a machine cut off); its tasks go to the others
-(:meth:`Coordinator.lost`). Handlers of different topics run in their own threads; one lock
-keeps each mission's coordinator to one call at a time.
+(:meth:`Coordinator.lost`). A vehicle counted lost that reports again (its link was cut, its
+process lived on) takes part again from where it is (:meth:`Coordinator.back`). Handlers of
+different topics run in their own threads; one lock keeps each mission's coordinator to one call
+at a time.
 """
 
 from __future__ import annotations
@@ -111,6 +113,8 @@ class FleetMission:
     instances: dict[str, str] = field(default_factory=dict)
     """Vehicle -> the process instance that joined for it."""
     lost: list[str] = field(default_factory=list)
+    back: list[str] = field(default_factory=list)
+    """Vehicles counted lost that reported again (each time)."""
 
 
 class FleetService:
@@ -200,6 +204,7 @@ class FleetService:
             if body.kind == "waypoint":
                 if body.node is None or body.time_left_s is None:
                     raise InputError("node", body.node, "a waypoint report needs node and time_left_s")
+                self._back(vehicle, body.node, body.time_left_s)
                 return request.answer(
                     FleetAnswer(route=c.at_waypoint(vehicle, body.node, body.time_left_s, body.route))
                 )
@@ -229,6 +234,7 @@ class FleetService:
         latest = np.inf if body.latest_s is None else body.latest_s
         with self.lock:
             c = self._mission(vehicle).coordinator
+            self._back(vehicle, body.edge[0], c.vehicles[vehicle].time_left_s)
             c.request_clearance(vehicle, body.ready_s, Piece(points, offsets), flown, latest)
             decided = c.decision(vehicle)
         if decided is None:
@@ -248,6 +254,16 @@ class FleetService:
             if fleet is None:
                 raise InputError("mission", body.mission, "is not a fleet mission of this service")
             return request.answer(MissionSummary(mission=body.mission, summary=fleet_record(fleet)))
+
+    def _back(self, vehicle: str, node: int, time_left_s: float) -> None:
+        """A vehicle counted lost that reports again (its link was cut, not its process) takes
+        part again from ``node`` (:meth:`Coordinator.back`); the caller holds the lock."""
+        fleet = self._mission(vehicle)
+        if vehicle in fleet.lost and not fleet.coordinator.vehicles[vehicle].active:
+            print(f"fleet: {vehicle} is back at waypoint {node}", file=sys.stderr)
+            fleet.coordinator.back(vehicle, node, time_left_s)
+            fleet.lost.remove(vehicle)
+            fleet.back.append(vehicle)
 
     # -- the vehicles' processes --------------------------------------------------------------
     def on_member(self, sample: zenoh.Sample) -> None:
@@ -310,6 +326,7 @@ def fleet_record(fleet: FleetMission) -> dict[str, Any]:
             "unresolved": sum(1 for h in c.holds if h.ignored),
         },
         "lost": list(fleet.lost),
+        "back": list(fleet.back),
         "free_tasks": [[int(p.edges[e, 0]), int(p.edges[e, 1])] for e in sorted(c.free())],
     }
 

@@ -114,6 +114,28 @@ def test_the_record_says_who_did_which_task(service: FleetService) -> None:
     assert record.summary["weight"] == pytest.approx(float(c.problem.weights[task]))
 
 
+def test_a_vehicle_counted_lost_that_reports_again_takes_part_again(service: FleetService) -> None:
+    one = ask(service, "route", "auv1", route_request("auv1")).nodes
+    two = ask(service, "route", "auv2", route_request("auv2")).nodes
+    c = service.missions["m"].coordinator
+    instance = service.missions["m"].instances["auv2"]
+    service._lose("auv2", instance)
+    assert not c.vehicles["auv2"].active
+    assert c._tasks(two) <= c.free()  # its tasks are free for auv1
+    taken = ask(
+        service, "report", "auv1", FleetReport(kind="waypoint", node=0, time_left_s=2000.0, route=one)
+    )
+    assert c._tasks(two) & c._tasks(taken.route)  # auv1 takes some of them
+    back = ask(service, "report", "auv2", FleetReport(kind="waypoint", node=0, time_left_s=2000.0, route=two))
+    assert c.vehicles["auv2"].active
+    assert back.route[:1] == [0]
+    assert len(back.route) >= 2  # a route again
+    assert not c._tasks(back.route) & c.owned("auv1")
+    record = ask(service, "summary", "auv1", FleetQuery(mission="m")).summary
+    assert record["lost"] == []
+    assert record["back"] == ["auv2"]
+
+
 @pytest.mark.parametrize(
     ("handler", "vehicle", "body", "field"),
     [
