@@ -18,7 +18,6 @@ import sys
 import time
 from typing import Any
 
-import numpy as np
 from tqdm import tqdm
 
 from auv_mission.common.bus import Bus, BusError, RemoteError, key
@@ -31,7 +30,7 @@ from auv_mission.common.messages import (
     decode,
 )
 from auv_mission.common.scenario import Scenario
-from auv_mission.services.fleet.separation import Track, separation
+from auv_mission.services.fleet.separation import measured
 
 MISSION_TIMEOUT_S = 1800.0
 CHECK_S = 2.0
@@ -155,19 +154,6 @@ def fleet_summary(
                 "tasks": tasks.get(name, []),
             }
         )
-    tracks = {
-        name: Track(np.array([t for t, _ in log]), np.array([p for _, p in log]))
-        for name, log in states.items()
-        if log
-    }
-    ends = np.array([t.positions_m[i] for t in tracks.values() for i in (0, -1)]).reshape(-1, 3)
-    apart = separation(
-        tracks,
-        scenario.fleet.separation_m,
-        scenario.mission.state_period_s,
-        ends,
-        scenario.fleet.separation_m,
-    )
     flying = [r for r in rows if r["outcome"] != "lost"]
     return {
         "mission": mission,
@@ -186,12 +172,7 @@ def fleet_summary(
         "holds": record.get("holds", {}),
         "allocations": record.get("allocations"),
         "coordinator": record,
-        "separation": {
-            "separation_m": scenario.fleet.separation_m,
-            "min_m": apart.min_m if np.isfinite(apart.min_m) else None,
-            "losses": len(apart.losses),
-            "first_losses": [list(loss) for loss in apart.losses[:10]],
-        },
+        "separation": measured(states, scenario.fleet.separation_m, scenario.mission.state_period_s),
         "summaries_received": sum(1 for r in rows if r["outcome"] != "lost"),
         "vehicles": summaries,
     }

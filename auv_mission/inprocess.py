@@ -33,7 +33,7 @@ from auv_mission.common.route_problem import RouteProblem, route_problem_from_di
 from auv_mission.common.scenario import Scenario
 from auv_mission.services.fleet.coordinator import Coordinator
 from auv_mission.services.fleet.deconflict import Piece, margins_for
-from auv_mission.services.fleet.separation import Track, separation
+from auv_mission.services.fleet.separation import measured
 from auv_mission.services.path_planner.service import PathPlannerService
 from auv_mission.services.route_planner.planner import plan_route, route_result
 from auv_mission.services.route_planner.routes import RouteGraph
@@ -239,31 +239,9 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
     for thread in threads:
         thread.join()
     ends = np.array([problem.nodes_m[n] for v in fleet for n in (v.start, v.goal)])
-    tracks = {
-        name: Track(np.array([t for t, _ in log]), np.array([p for _, p in log]))
-        for name, log in states.items()
-        if log
-    }
-    apart = separation(
-        tracks,
-        scenario.fleet.separation_m,
-        scenario.mission.state_period_s,
-        ends,
-        scenario.fleet.separation_m,
-    )
-    held = [h for h in coordinator.holds if h.depart_s > h.ready_s]
     return fleet_summary(summaries, coordinator) | {
-        "holds": {
-            "count": len(held),
-            "total_s": sum(h.depart_s - h.ready_s for h in held),
-            "unresolved": sum(1 for h in coordinator.holds if h.ignored),
-        },
-        "separation": {
-            "separation_m": scenario.fleet.separation_m,
-            "min_m": apart.min_m if np.isfinite(apart.min_m) else None,
-            "losses": len(apart.losses),
-            "first_losses": [list(loss) for loss in apart.losses[:10]],
-        },
+        "holds": coordinator.hold_totals(),
+        "separation": measured(states, scenario.fleet.separation_m, scenario.mission.state_period_s, ends),
     }
 
 

@@ -461,6 +461,15 @@ class Coordinator:
         self.occupancy[name] = Occupancy.at(self.problem.nodes_m[node], self._horizon())
         self._free_seen = None
 
+    def hold_totals(self) -> dict[str, float]:
+        """The departures held: how many, for how long in all, how many broke a cycle of waits."""
+        held = [h for h in self.holds if h.depart_s > h.ready_s]
+        return {
+            "count": len(held),
+            "total_s": float(sum(h.depart_s - h.ready_s for h in held)),
+            "unresolved": sum(1 for h in self.holds if h.ignored),
+        }
+
     def _horizon(self) -> float:
         """The earliest time a vehicle waits at now (0 when none does)."""
         return min((a.ready_s for a in self._asking.values()), default=0.0)

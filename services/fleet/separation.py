@@ -77,3 +77,30 @@ def separation(
         for k in np.flatnonzero(both & (d < separation_m)):
             losses.append((float(grid[k]), a, b, float(d[k])))
     return Separation(least, sorted(losses))
+
+
+def measured(
+    logs: dict[str, list[tuple[float, list[float]]]],
+    separation_m: float,
+    period_s: float,
+    exempt_points_m: NDArray[np.float64] | None = None,
+) -> dict[str, object]:
+    """``summary.json``'s ``separation`` from each vehicle's states ``(time_s, position_m)``:
+    :func:`separation` with the area within ``separation_m`` of the exempt points (default: where
+    each track begins and ends, the launch and recovery) left out."""
+    tracks = {
+        name: Track(np.array([t for t, _ in log]), np.array([p for _, p in log]))
+        for name, log in logs.items()
+        if log
+    }
+    if exempt_points_m is None:
+        exempt_points_m = np.array([t.positions_m[i] for t in tracks.values() for i in (0, -1)]).reshape(
+            -1, 3
+        )
+    apart = separation(tracks, separation_m, period_s, exempt_points_m, separation_m)
+    return {
+        "separation_m": separation_m,
+        "min_m": apart.min_m if np.isfinite(apart.min_m) else None,
+        "losses": len(apart.losses),
+        "first_losses": [list(loss) for loss in apart.losses[:10]],
+    }

@@ -309,7 +309,6 @@ def fleet_record(fleet: FleetMission) -> dict[str, Any]:
     allocations, the departures held and the vehicles lost."""
     c = fleet.coordinator
     p = c.problem
-    held = [h for h in c.holds if h.depart_s > h.ready_s]
     return {
         "vehicles": list(c.vehicles),
         "done_by": {f"{p.edges[e, 0]}-{p.edges[e, 1]}": name for e, name in sorted(c.done.items())},
@@ -320,11 +319,7 @@ def fleet_record(fleet: FleetMission) -> dict[str, Any]:
         "tasks_twice": [list(t) for t in c.twice],
         "allocations": c.allocations,
         "weight": c.weight(),
-        "holds": {
-            "count": len(held),
-            "total_s": float(sum(h.depart_s - h.ready_s for h in held)),
-            "unresolved": sum(1 for h in c.holds if h.ignored),
-        },
+        "holds": c.hold_totals(),
         "lost": list(fleet.lost),
         "back": list(fleet.back),
         "free_tasks": [[int(p.edges[e, 0]), int(p.edges[e, 1])] for e in sorted(c.free())],
