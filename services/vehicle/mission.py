@@ -35,6 +35,14 @@ goal within the time budget, then, edge by edge:
    is with the time gained, and takes it only if it collects more weight than the rest of the
    route it has (the same re-routing as when late, the other way round).
 
+A vehicle of a fleet (:attr:`Mission.fleet`, issue 15) gets its routes from the fleet coordinator,
+reports its waypoints and edges, and before each edge asks when it may set off clear of the
+others (:meth:`FleetLink.clearance`): it holds at the waypoint until then, unless the hold would
+leave its route over the time left and a route planned from the end of the hold begins another
+way (asked once per waypoint), or the coordinator says the way is blocked by vehicles waiting for
+this one (a route without that edge is asked for). It plans with ``fleet.hold_reserve`` more
+reserve.
+
 The mission ends at the goal (success if within the budget), on land or in a true obstacle
 (failure), when no route to the goal is left, or (outcome ``"stopped"``) before the next edge
 once :attr:`Mission.stop` is set. Planner CPU time is charged to the clock when the
