@@ -362,7 +362,7 @@ class Mission:
         planned for it, else ``T_exp``), so an edge found slow is not the way home."""
         p = self.setup.problem
         graph = nx.DiGraph()
-        left_out = {(min(a, b), max(a, b)) for a, b in [*self.used, *self.unflyable]}
+        left_out = {(min(a, b), max(a, b)) for a, b in [*self.used, *self.unflyable, *self._avoid]}
         for a, b in p.edges.tolist():
             if (min(a, b), max(a, b)) in left_out:
                 continue
@@ -662,7 +662,7 @@ class Mission:
         if not np.isfinite(depart_s):  # blocked by vehicles waiting for this one: another way
             self.emit("blocked", self.clock_s, {"edge": [u, v], "by": ignored})
             self._avoid = [(u, v)]
-            new = self.plan_route(u, "blocked")
+            new = self.plan_route(u, "blocked") or self._detour_home(u)
             self._avoid = []
             if new and new[:2] != route[:2]:
                 return new, True
@@ -683,6 +683,15 @@ class Mission:
         if depart_s > self.clock_s:
             self._wait_until(depart_s, points[0], (u, v))
         return route, False
+
+    def _detour_home(self, node: int) -> list[int]:
+        """The fastest way home without the edges to avoid, if it arrives within the time left
+        (else ``[]``): a vehicle blocked by another that waits for it goes home another way
+        rather than through it."""
+        home = self.fastest_way_home(node)
+        if not home or self._rest_s(home) > self.remaining_s:
+            return []
+        return self._home(node)
 
     def _wait_until(self, depart_s: float, here: NDArray[np.float64], edge: tuple[int, int]) -> None:
         """Hold at ``here`` until ``depart_s`` (states go on every period)."""
