@@ -1,7 +1,7 @@
 """Fleet benchmark: team DE against proven team optima (the team orienteering problem).
 
     .venv/bin/python benchmarks/fleet.py [--problems 30] [--vehicles 2 3 4] [--time-limit 120]
-    .venv/bin/python benchmarks/fleet.py --missions 1 2 4 8 [--scenario F] [--budget-s 6000]
+    .venv/bin/python benchmarks/fleet.py --missions 1 2 4 8 [--bus] [--scenario F] [--budget-s S]
 
 Problems: the paper's world (section 5: the real map, waypoints U(30, 50), 15 tasks) from the
 default scenario with seeds 2000, 2001, ...; per problem and fleet size K, K vehicles with their
@@ -14,15 +14,18 @@ The exact team planner (services/route_planner/team_exact.py, HiGHS, started fro
 the optimum; problems it does not prove within ``--time-limit`` are counted and left out of the
 ratios. CPU seconds are DE's process time on one core.
 
-``--missions``: the wall time of one whole fleet mission with each fleet size, in this process
-(a thread per vehicle, one coordinator, the planners' handlers shared: ``fly_fleet_in_process``),
-on ``scenarios/small.toml`` with a longer budget by default, and what it did: tasks, success,
-separation losses (none are prevented yet).
+``--missions``: the wall time of one whole fleet mission with each fleet size, and what it did
+(on time, tasks, tasks twice, separation, holds), on ``scenarios/fleet.toml`` by default: in this
+process (a thread per vehicle, one coordinator, the planners' handlers shared:
+``fly_fleet_in_process``; ``--no-deconflict`` without the holds), or with ``--bus`` through the
+services (``run --vehicles N``: a vehicle process per vehicle, the fleet service, one world and
+one of each planner shared by the fleet).
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -34,10 +37,12 @@ from auv_mission.common.route_problem import FleetVehicle, RouteProblem
 from auv_mission.common.scenario import GraphConfig, RoutePlannerConfig, Scenario
 from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.inprocess import fly_fleet_in_process
+from auv_mission.run import run_mission
 from auv_mission.services.route_planner.routes import RouteGraph
 from auv_mission.services.route_planner.team import TeamDE, TeamGraph
 from auv_mission.services.route_planner.team_exact import solve_team_exact
 from auv_mission.services.world.model import build_world
+from auv_mission.supervisor import free_endpoint
 
 BUDGET_SHARE = 0.5
 """Each vehicle's budget as a share of the paper's 7200 s."""
@@ -104,12 +109,20 @@ def cpu_only(count: int, sizes: list[int]) -> None:
 
 
 def missions(
-    sizes: list[int], scenario_path: Path, budget_s: float, deconflict: bool, seed: int | None
+    sizes: list[int],
+    scenario_path: Path,
+    budget_s: float | None,
+    deconflict: bool,
+    seed: int | None,
+    bus: bool,
 ) -> None:
     base = load_scenario(scenario_path, seed)
-    base = replace(base, mission=replace(base.mission, time_budget_s=budget_s))
+    if budget_s is not None:
+        base = replace(base, mission=replace(base.mission, time_budget_s=budget_s))
     how = "deconflicted" if deconflict else "not deconflicted"
-    print(f"one fleet mission in process, {scenario_path.name}, seed {base.seed}, {budget_s:.0f} s, {how}")
+    where = "through the bus (run --vehicles N)" if bus else "in process"
+    budget = f"{base.mission.time_budget_s:.0f} s"
+    print(f"one fleet mission {where}, {scenario_path.name}, seed {base.seed}, {budget}, {how}")
     print(
         "| vehicles | wall s | success | tasks | weight | tasks twice | separation losses | least m "
         "| holds | held s | unresolved |"
@@ -117,8 +130,20 @@ def missions(
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for k in sizes:
         started = time.perf_counter()
-        fleet = replace(base.fleet, count=k, deconflict=deconflict)
-        out = fly_fleet_in_process(replace(base, fleet=fleet))
+        if bus:
+            with tempfile.TemporaryDirectory() as tmp:
+                out = run_mission(
+                    scenario_path,
+                    seed,
+                    Path(tmp),
+                    free_endpoint(),
+                    show_progress=False,
+                    figure=False,
+                    vehicles=k,
+                )
+        else:
+            fleet = replace(base.fleet, count=k, deconflict=deconflict)
+            out = fly_fleet_in_process(replace(base, fleet=fleet))
         wall = time.perf_counter() - started
         least = out["separation"]["min_m"]
         holds = out["holds"]
@@ -126,7 +151,8 @@ def missions(
             f"| {k} | {wall:.1f} | {sum(r['success'] for r in out['fleet'])}/{k} | {out['tasks_done']} "
             f"| {out['weight']:.2f} | {len(out['tasks_twice'])} | {out['separation']['losses']} "
             f"| {'-' if least is None else f'{least:.0f}'} | {holds['count']} | {holds['total_s']:.0f} "
-            f"| {holds['unresolved']} |"
+            f"| {holds['unresolved']} |",
+            flush=True,
         )
 
 
@@ -137,17 +163,20 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=120.0)
     parser.add_argument("--missions", type=int, nargs="+", help="fleet sizes: one mission each (no DE table)")
     parser.add_argument(
-        "--scenario", type=Path, default=Path(__file__).parents[1] / "scenarios" / "small.toml"
+        "--scenario", type=Path, default=Path(__file__).parents[1] / "scenarios" / "fleet.toml"
     )
-    parser.add_argument("--budget-s", type=float, default=6000.0)
+    parser.add_argument("--budget-s", type=float, help="--missions: the budget (default the scenario's)")
     parser.add_argument("--cpu-only", action="store_true", help="team DE's CPU alone (no exact planner)")
     parser.add_argument("--no-deconflict", action="store_true", help="--missions without holds at waypoints")
     parser.add_argument("--seed", type=int, help="--missions: the scenario's seed (default its own)")
+    parser.add_argument("--bus", action="store_true", help="--missions through the bus: run --vehicles N")
     args = parser.parse_args()
     if args.cpu_only:
         cpu_only(args.problems, args.vehicles)
     elif args.missions:
-        missions(args.missions, args.scenario, args.budget_s, not args.no_deconflict, args.seed)
+        if args.bus and (args.budget_s is not None or args.no_deconflict):
+            parser.error("--bus flies the scenario file as it is: no --budget-s or --no-deconflict")
+        missions(args.missions, args.scenario, args.budget_s, not args.no_deconflict, args.seed, args.bus)
     else:
         run(args.problems, args.vehicles, args.time_limit)
 
