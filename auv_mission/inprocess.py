@@ -39,7 +39,7 @@ from auv_mission.services.route_planner.planner import plan_route, route_result
 from auv_mission.services.route_planner.routes import RouteGraph
 from auv_mission.services.route_planner.service import RoutePlannerService
 from auv_mission.services.vehicle.flight import Terrain
-from auv_mission.services.vehicle.mission import Leg, Mission
+from auv_mission.services.vehicle.mission import Leg, Mission, Planners
 from auv_mission.services.vehicle.requests import MissionSetup
 from auv_mission.services.world.model import World, build_world
 from auv_mission.services.world.service import WorldService
@@ -152,6 +152,11 @@ class CoordinatorLink:
             edge_times_s=result.edge_times_s,
         )
 
+    def begin(self) -> None:
+        with self.lock:
+            while not self.coordinator.may_start(self.name):
+                self.lock.wait()
+
     def at_waypoint(self, node: int, time_left_s: float, route: list[int]) -> list[int]:
         with self.lock:
             return self.coordinator.at_waypoint(self.name, node, time_left_s, route)
@@ -208,10 +213,13 @@ def planner_for(scenario: Scenario) -> Callable[[RouteProblem], list[list[int]]]
     return solve
 
 
-def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
+def fly_fleet_in_process(
+    scenario: Scenario, wrap: Callable[[FleetPlanners], Planners] | None = None
+) -> dict[str, Any]:
     """A whole fleet mission in this process, one thread per vehicle (``[fleet]``): each vehicle's
     summary under ``vehicles``, the ``fleet`` list of ``summary.json`` and the coordinator's
-    record of which vehicle did each task (``done_by``)."""
+    record of which vehicle did each task (``done_by``). ``wrap``: each vehicle's planners
+    wrapped (tests: fixed CPU times)."""
     worlds = {name: build_world(scenario) for name in scenario.fleet.names()}
     problem = next(iter(worlds.values())).route_problem()
     fleet = fleet_vehicles(scenario, problem)
@@ -224,7 +232,10 @@ def fly_fleet_in_process(scenario: Scenario) -> dict[str, Any]:
         link = CoordinatorLink(coordinator, vehicle.name, lock)
         setup = setup_of(worlds[vehicle.name])
         setup = dataclasses.replace(setup, problem=own_problem(scenario, setup.problem, vehicle.name))
-        missions[vehicle.name] = Mission(setup, FleetPlanners(worlds[vehicle.name], link), fleet=link)
+        planners: Planners = FleetPlanners(worlds[vehicle.name], link)
+        if wrap is not None:
+            planners = wrap(FleetPlanners(worlds[vehicle.name], link))
+        missions[vehicle.name] = Mission(setup, planners, fleet=link)
         missions[vehicle.name].state = _logger(states[vehicle.name])
 
     def fly(name: str) -> None:

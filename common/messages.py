@@ -376,14 +376,15 @@ class FleetJoined(Body):
 
 
 class FleetReport(Body):
-    """What a vehicle tells the coordinator (``auv/<vehicle>/fleet/report``): ``waypoint`` (it is
+    """What a vehicle tells the coordinator (``auv/<vehicle>/fleet/report``): ``begin`` (may it
+    begin its mission: the fleet's starts go one at a time, asked again until ``go``), ``waypoint`` (it is
     at ``node`` with ``time_left_s`` to plan and means to fly ``route``), ``flying`` (it sets off
     on ``edge``, expected to take ``edge_time_s``), ``edge-done`` (it has flown ``edge``) or
     ``finished`` (its mission is over)."""
 
     TYPE = "fleet.report"
     VERSION = 1
-    kind: Literal["waypoint", "flying", "edge-done", "finished"]
+    kind: Literal["begin", "waypoint", "flying", "edge-done", "finished"]
     node: Annotated[int, msgspec.Meta(ge=0)] | None = None
     time_left_s: float | None = None
     route: list[int] = []
@@ -400,6 +401,8 @@ class FleetAnswer(Body):
     VERSION = 1
     route: list[int] = []
     does_task: bool = False
+    go: bool = False
+    """``begin``: the vehicle may begin its mission."""
 
 
 class ClearanceRequest(Body):

@@ -134,6 +134,8 @@ class Coordinator:
         self._cleared: dict[str, Clearance] = {}
         self._deferred: dict[str, set[str]] = {}
         self._replanning: set[str] = set()
+        self._set_off: set[str] = set()
+        """Vehicles past their start: they have asked for a departure once, or left."""
         """Vehicles told their departure came too late for them: they ask again, in turn."""
         self.holds: list[Hold] = []
         """Every departure decided: vehicle, ready and departure time, whom it waited for."""
@@ -353,6 +355,7 @@ class Coordinator:
 
     def _leaves(self, name: str) -> None:
         """``name`` takes no part in the separation any more: the others stop waiting for it."""
+        self._set_off.add(name)
         self.occupancy[name].gone()
         self._asking.pop(name, None)
         self._replanning.discard(name)
@@ -360,6 +363,14 @@ class Coordinator:
         for waits in self._deferred.values():
             waits.discard(name)
         self._decide()
+
+    def may_start(self, name: str) -> bool:
+        """Whether ``name`` may begin its mission: every vehicle before it (in the fleet's order)
+        has come to its first departure, or left. The starts go one after another, so what the
+        coordinator is asked, in what order, does not depend on the threads or processes
+        (after the starts, only the vehicle whose departure was decided last is under way)."""
+        before = list(self.vehicles)[: list(self.vehicles).index(name)]
+        return all(n in self._set_off or not self.vehicles[n].active for n in before)
 
     # -- separation -------------------------------------------------------------------------
     def request_clearance(
@@ -378,6 +389,7 @@ class Coordinator:
         the bus) changes nothing."""
         if name in self._cleared or not self.vehicles[name].active:
             return
+        self._set_off.add(name)
         if self.margins is None:
             self._cleared[name] = Clearance(ready_s)
             return

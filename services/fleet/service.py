@@ -198,6 +198,8 @@ class FleetService:
         vehicle, body = self._vehicle(key_expr), request.of(FleetReport)
         with self.lock:
             c = self._mission(vehicle).coordinator
+            if body.kind == "begin":
+                return request.answer(FleetAnswer(go=c.may_start(vehicle)))
             if body.kind == "finished":
                 c.finished(vehicle)
                 return request.answer(FleetAnswer())

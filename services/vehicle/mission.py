@@ -104,6 +104,9 @@ class FleetLink(Protocol):
     told where the vehicle is and what it flies; its answer at a waypoint is the route to fly on
     (a re-allocation may hand out another). Its route requests go through :class:`Planners`."""
 
+    def begin(self) -> None:
+        """Wait until the vehicle may begin its mission (the fleet's starts go one at a time)."""
+
     def at_waypoint(self, node: int, time_left_s: float, route: list[int]) -> list[int]: ...
 
     def flying(self, u: int, v: int, edge_time_s: float) -> bool:
@@ -553,6 +556,8 @@ class Mission:
         self._ping(self._node(node), 0.0)
         self._next_ping_s = self.setup.scenario.mission.sonar_period_s
         self.emit("start", 0.0, {"start": p.start, "goal": p.goal, "budget_s": self.budget_s})
+        if self.fleet is not None:
+            self.fleet.begin()
         route = self._fleet_route(node, self.plan_route(node, "start") or self._home(node))
         outcome = "stranded"
         rerouted_at: set[int] = set()

@@ -129,6 +129,12 @@ class BusFleetLink:
     def _report(self, body: FleetReport) -> FleetAnswer:
         return self.bus.ask(key(self.vehicle, "fleet", "report"), body, FleetAnswer, None, self.timeout_s)
 
+    def begin(self) -> None:
+        pause = self.POLL_S[0]
+        while not self._report(FleetReport(kind="begin")).go:
+            time.sleep(pause)
+            pause = min(2.0 * pause, self.POLL_S[1])
+
     def at_waypoint(self, node: int, time_left_s: float, route: list[int]) -> list[int]:
         return self._report(
             FleetReport(kind="waypoint", node=node, time_left_s=time_left_s, route=route)

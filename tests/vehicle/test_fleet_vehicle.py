@@ -4,12 +4,24 @@ way is blocked by a vehicle that waits for it."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from test_mission import Events, FakePlanners, done, grid_nodes, open_water, quickest_route, straight_path
+from test_mission import (
+    Events,
+    FakePlanners,
+    FixedCpu,
+    done,
+    grid_nodes,
+    open_water,
+    quickest_route,
+    small,
+    straight_path,
+)
 
+from auv_mission.inprocess import fly_fleet_in_process
 from auv_mission.services.vehicle.mission import Leg, Mission
 
 
@@ -21,6 +33,9 @@ class FakeFleet:
     answers: list[tuple[Any, ...]] = field(default_factory=list)
     asked: list[tuple[int, int, float, float]] = field(default_factory=list)
     over: bool = False
+
+    def begin(self) -> None:
+        pass
 
     def at_waypoint(self, node: int, time_left_s: float, route: list[int]) -> list[int]:
         return route
@@ -100,3 +115,16 @@ def test_a_blocked_way_is_left_out_of_the_next_route() -> None:
     assert blocked == [fleet.asked[0][0], fleet.asked[0][1]]
     assert (summary["edges"][0]["u"], summary["edges"][0]["v"]) != tuple(blocked)  # another way
     assert any(r["reason"] == "blocked" for r in m.routes)
+
+
+def test_with_the_cpu_fixed_a_fleet_mission_repeats_exactly() -> None:
+    """Departures are decided in mission-time order whatever the threads do, so with the measured
+    CPU charges fixed the same seed flies the same fleet mission (states, holds, tasks)."""
+    base = small()
+    scenario = dataclasses.replace(base, seed=8, fleet=dataclasses.replace(base.fleet, count=3))
+    runs = [fly_fleet_in_process(scenario, wrap=FixedCpu) for _ in range(2)]
+    for out in runs:
+        for summary in out["vehicles"].values():
+            summary.pop("wall_s", None)
+    assert runs[0] == runs[1]
+    assert runs[0]["separation"]["losses"] == 0
