@@ -20,7 +20,7 @@ import msgpack
 import numpy as np
 
 from auv_mission.common.bus import QUERIES, Bus, key
-from auv_mission.common.messages import Message, decode, encode, unchecked
+from auv_mission.common.messages import ARRAY_TAG, Message, decode, encode, unchecked
 
 SMALL = """
 name = "fuzz"
@@ -44,12 +44,22 @@ ROUTE = {
     "time_budget_s": 5000.0,
     "speed_mps": 2.0,
 }
+FLEET = '[[fleet.vehicles]]\nname = "fuzz"\n[[fleet.vehicles]]\nname = "probe"\n'
+"""A fleet of the fuzzing and the probing test vehicles: what the good fleet requests join."""
 PATH = {
     "start": [200.0, 200.0, 10.0],
     "goal": [1200.0, 1000.0, 20.0],
     "speed_mps": 2.0,
     "bounds": {"x_m": [0.0, 1500.0], "y_m": [0.0, 1500.0], "z_m": [0.0, 100.0]},
 }
+
+
+def wire(array: np.ndarray) -> dict[str, Any]:
+    """``array`` as it travels (``{"__ndarray__": [dtype, shape, bytes]}``, float64 little-endian):
+    the fuzzer mutates plain msgpack values."""
+    return {ARRAY_TAG: ["f8", list(array.shape), np.ascontiguousarray(array, dtype="<f8").tobytes()]}
+
+
 GOOD: dict[tuple[str, str], dict[str, Any]] = {
     ("world", "load"): {"scenario_toml": SMALL, "seed": 3},
     ("world", "map"): {},
@@ -60,6 +70,16 @@ GOOD: dict[tuple[str, str], dict[str, Any]] = {
     ("route_planner", "plan"): {"problem": ROUTE, "seed": 1, "config": {"population": 8, "generations": 5}},
     ("path_planner", "plan"): {"problem": PATH, "seed": 1, "config": {"population": 8, "iterations": 3}},
     ("vehicle", "start"): {"scenario_toml": SMALL, "seed": 7, "mission": "fuzz-good"},
+    ("fleet", "join"): {"mission": "fuzz-fleet", "scenario_toml": FLEET, "problem": ROUTE},
+    ("fleet", "route"): {"problem": ROUTE, "seed": 1},
+    ("fleet", "report"): {"kind": "begin"},
+    ("fleet", "clearance"): {
+        "edge": [0, 1],
+        "ready_s": 0.0,
+        "points_m": wire(np.array([[500.0, 500.0, 10.0], [1500.0, 500.0, 10.0]])),
+        "offsets_s": wire(np.array([0.0, 500.0])),
+    },
+    ("fleet", "summary"): {"mission": "fuzz-fleet"},
 }
 """A good request body of every queryable (cheap to answer)."""
 
@@ -185,10 +205,18 @@ class Tally:
     """Replies of neither the error type nor the queryable's reply type (none expected)."""
 
 
+def prepare(bus: Bus, vehicle: str, service: str) -> None:
+    """What the good requests of ``service`` need: the world loaded for ``vehicle`` and, for the
+    fleet service, ``vehicle`` joined to the fleet mission of :data:`FLEET`."""
+    ask(bus, key(vehicle, "world", "load"), encode(Message("world.load", GOOD[("world", "load")])))
+    if service == "fleet":
+        ask(bus, key(vehicle, "fleet", "join"), encode(Message("fleet.join", GOOD[("fleet", "join")])))
+
+
 def fuzz(bus: Bus, vehicle: str, service: str, topic: str, count: int) -> Tally:
     """Send ``count`` payloads (:func:`payloads`, seeded by the queryable's name) to the vehicle
-    ``vehicle``'s ``service/topic`` and tally the replies; the world is loaded first."""
-    ask(bus, key(vehicle, "world", "load"), encode(Message("world.load", GOOD[("world", "load")])))
+    ``vehicle``'s ``service/topic`` and tally the replies; first :func:`prepare`."""
+    prepare(bus, vehicle, service)
     reply_type = QUERIES[(service, topic)][1]
     tally = Tally()
     for payload in payloads(service, topic, count, zlib.crc32(f"{service}/{topic}".encode())):

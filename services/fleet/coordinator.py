@@ -158,6 +158,10 @@ class Coordinator:
         edges = (self._edge_of[_key(a, b)] for a, b in itertools.pairwise(route))
         return {e for e in edges if self.problem.has_task[e]}
 
+    def has_edge(self, u: int, v: int) -> bool:
+        """Whether ``(u, v)`` is an edge of the mission (either way)."""
+        return _key(u, v) in self._edge_of
+
     def weight(self) -> float:
         """The fleet's weight: of the edges flown, each once, a task edge only if its task was
         done (the team objective, eq. 17 over the union)."""

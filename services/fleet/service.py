@@ -187,7 +187,11 @@ class FleetService:
         problem = route_problem_from_dict(request.of(RouteRequest).problem)
         started = time.process_time()
         with self.lock:
-            nodes = self._mission(vehicle).coordinator.route_request(vehicle, problem)
+            c = self._mission(vehicle).coordinator
+            if (problem.node_count, problem.edge_count) != (c.problem.node_count, c.problem.edge_count):
+                shape = f"{problem.node_count} nodes, {problem.edge_count} edges"
+                raise InputError("problem", shape, "is not the fleet mission's graph")
+            nodes = c.route_request(vehicle, problem)
         reply = route_reply(
             problem, nodes, time.process_time() - started, "the fleet coordinator's allocation"
         )
@@ -198,6 +202,7 @@ class FleetService:
         vehicle, body = self._vehicle(key_expr), request.of(FleetReport)
         with self.lock:
             c = self._mission(vehicle).coordinator
+            _check_graph(c, body.node, body.route, body.edge)
             if body.kind == "begin":
                 return request.answer(FleetAnswer(go=c.may_start(vehicle)))
             if body.kind == "finished":
@@ -236,6 +241,7 @@ class FleetService:
         latest = np.inf if body.latest_s is None else body.latest_s
         with self.lock:
             c = self._mission(vehicle).coordinator
+            _check_graph(c, None, [], body.edge)
             self._back(vehicle, body.edge[0], c.vehicles[vehicle].time_left_s)
             c.request_clearance(vehicle, body.ready_s, Piece(points, offsets), flown, latest)
             decided = c.decision(vehicle)
@@ -304,6 +310,17 @@ class FleetService:
         with self.lock:
             for timer in self._timers.values():
                 timer.cancel()
+
+
+def _check_graph(c: Coordinator, node: int | None, route: list[int], edge: list[int] | None) -> None:
+    """A report's waypoints and edge are the mission's (else an error naming the field)."""
+    n = c.problem.node_count
+    if node is not None and not 0 <= node < n:
+        raise InputError("node", node, f"must be a waypoint of the mission (0..{n - 1})")
+    if any(not 0 <= k < n for k in route):
+        raise InputError("route", route, f"must list waypoints of the mission (0..{n - 1})")
+    if edge is not None and not c.has_edge(*edge):
+        raise InputError("edge", edge, "is not an edge of the mission")
 
 
 def fleet_record(fleet: FleetMission) -> dict[str, Any]:

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auv_mission.common.bus import QUERIES, Bus, BusOptions, key
+from auv_mission.common.bus import QUERIES, SERVICES, Bus, BusOptions, key
 from auv_mission.common.messages import Message, encode
-from auv_mission.fuzz import GOOD, ask, fuzz
+from auv_mission.fuzz import GOOD, ask, fuzz, prepare
 from auv_mission.recording import UNDECODABLE, read_recording
 from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, free_endpoint
@@ -41,7 +41,7 @@ planner timeout, `mission.planner_timeout_s`."""
 def services(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Supervisor]:
     out = tmp_path_factory.mktemp("fuzz")
     recorder = ["--out", str(out / "bus.mcap"), "--mission", "fuzz", "--vehicle", VEHICLE]
-    own = Supervisor(free_endpoint(), log_dir=out / "logs", recorder_args=recorder)
+    own = Supervisor(free_endpoint(), (*SERVICES, "fleet"), log_dir=out / "logs", recorder_args=recorder)
     try:
         own.start()
         own.wait_ready(60.0)
@@ -60,6 +60,7 @@ def test_every_fuzzed_payload_gets_an_error_or_a_valid_reply_in_time(
         request = Message(QUERIES[(service, topic)][0], GOOD[(service, topic)], 100.0)
         deadline = time.monotonic() + 120.0  # a fuzzed start may have set a mission flying
         ask(bus, key(VEHICLE, "world", "load"), encode(load))
+        prepare(bus, VEHICLE, service)
         after, _ = ask(bus, key(VEHICLE, service, topic), encode(request))
         while service == "vehicle" and after.type == "error" and time.monotonic() < deadline:
             time.sleep(0.5)

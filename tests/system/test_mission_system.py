@@ -25,6 +25,7 @@ import pytest
 from auv_mission.cli import main
 from auv_mission.common.bus import QUERIES, SERVICES, Bus, BusOptions, key
 from auv_mission.common.messages import Body, Message, decode, encode
+from auv_mission.fuzz import GOOD
 from auv_mission.recording import UNDECODABLE, read_recording
 from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, endpoint_reachable, free_endpoint
@@ -80,8 +81,9 @@ def started_supervisor(supervisor: Supervisor) -> Supervisor:
 
 @pytest.fixture(scope="module")
 def supervisor(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Supervisor]:
-    """The router and the four services, shared by the tests that do not disturb them."""
-    shared = Supervisor(free_endpoint(), log_dir=tmp_path_factory.mktemp("shared-logs"))
+    """The router, the four services and the fleet service, shared by the tests that do not
+    disturb them."""
+    shared = Supervisor(free_endpoint(), (*SERVICES, "fleet"), log_dir=tmp_path_factory.mktemp("shared-logs"))
     try:
         yield started_supervisor(shared)
     finally:
@@ -321,6 +323,8 @@ def good_request(service: str, topic: str, graph: Body) -> Message:
         return Message("route.request", {"problem": graph["problem"], "seed": 1, "config": config})
     if service == "path_planner":
         return Message("path.request", {"problem": PATH_PROBLEM, "planner": "grid", "alternatives": 0})
+    if service == "fleet":
+        return Message(QUERIES[(service, topic)][0], GOOD[(service, topic)], 0.0)
     body = {"scenario_toml": SMALL.read_text(), "seed": 7, "mission": "probe-mission"}
     return Message("mission.start", body)
 
@@ -340,6 +344,8 @@ def test_queryable_answers_garbage_with_an_error_then_serves(
     if service == "vehicle":  # the probe mission flies in the background: wait for its end
         probe.subscribe(key(PROBE, "vehicle", "summary"), lambda k, p: summaries.put(p))
         time.sleep(0.3)
+    if service == "fleet" and topic != "join":  # the fleet's requests come from a member
+        ask(probe, "fleet", "join", good_request("fleet", "join", probe_world))
     request = good_request(service, topic, probe_world)
     reply = ask(probe, service, topic, request)
     assert reply.type == QUERIES[(service, topic)][1], reply.body
