@@ -121,7 +121,7 @@ def run_mission(
             if fleet:
                 summary = fly_fleet(bus, scenario, text, mission, vehicles, show_progress)
             else:
-                summary = _fly(bus, scenario, text, mission, show_progress)
+                summary = _fly(bus, scenario, text, mission, show_progress, vehicles)
             ended = summary.get("summaries_received", 1)
             recorded = _wait_for_recording(out / "mission.mcap", mission, ended)
         except VehicleLostError as exc:
@@ -223,14 +223,16 @@ def _wait_for_recording(path: Path, mission: str, summaries: int = 1, timeout_s:
     return False
 
 
-def _fly(bus: Bus, scenario: Scenario, text: str, mission: str, show_progress: bool) -> dict[str, Any]:
+def _fly(
+    bus: Bus, scenario: Scenario, text: str, mission: str, show_progress: bool, vehicles: int | None = None
+) -> dict[str, Any]:
     inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
     with contextlib.ExitStack() as subscribed:
         for topic in ("state", "events", "summary"):
             vehicle = key(bus.options.vehicle, "vehicle", topic)
             subscribed.enter_context(bus.subscribe(vehicle, lambda k, p: inbox.put((k, p))))
         time.sleep(0.2)  # let the subscriptions reach the router before the mission starts
-        return _follow(bus, scenario, text, mission, show_progress, inbox)
+        return _follow(bus, scenario, text, mission, show_progress, inbox, vehicles)
 
 
 def _follow(
@@ -240,10 +242,12 @@ def _follow(
     mission: str,
     show_progress: bool,
     inbox: queue.Queue[tuple[str, bytes]],
+    count: int | None = None,
 ) -> dict[str, Any]:
-    """Start the mission and show its progress until its summary arrives in ``inbox``."""
+    """Start the mission (``count``: the scenario's fleet set to that many, here one) and
+    show its progress until its summary arrives in ``inbox``."""
     progress = Progress(scenario.mission.time_budget_s)
-    start = MissionStart(scenario_toml=text, seed=scenario.seed, mission=mission)
+    start = MissionStart(scenario_toml=text, seed=scenario.seed, mission=mission, vehicles=count)
     bus.ask(key(bus.options.vehicle, "vehicle", "start"), start, MissionStarted, timeout_s=30.0)
     vehicles = {name for name in bus.instances() if name.startswith("vehicle/")}
     deadline = time.monotonic() + MISSION_TIMEOUT_S

@@ -145,6 +145,13 @@ def missions(
             fleet = replace(base.fleet, count=k, deconflict=deconflict)
             out = fly_fleet_in_process(replace(base, fleet=fleet))
         wall = time.perf_counter() - started
+        if "fleet" not in out:  # one vehicle through the bus: the mission's own summary
+            out |= {
+                "fleet": [{"success": out["success"]}],
+                "tasks_twice": [],
+                "separation": {"min_m": None, "losses": 0},
+                "holds": {"count": 0, "total_s": 0.0, "unresolved": 0},
+            }
         least = out["separation"]["min_m"]
         holds = out["holds"]
         print(
