@@ -16,7 +16,6 @@ end ``DIR/report.md`` (:func:`fleet_report`).
 
 from __future__ import annotations
 
-import csv
 import statistics
 import threading
 from collections.abc import Callable
@@ -32,6 +31,7 @@ from auv_mission.common.fleet import with_count
 from auv_mission.common.route_problem import FleetVehicle
 from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import load_scenario
+from auv_mission.montecarlo import Appender, done_seeds, read_rows
 from auv_mission.run import run_mission
 from auv_mission.supervisor import Supervisor, free_endpoint
 
@@ -121,13 +121,6 @@ def fleet_row(
     }
 
 
-def _done(path: Path) -> set[int]:
-    if not path.is_file():
-        return set()
-    with path.open(newline="") as f:
-        return {int(r["seed"]) for r in csv.DictReader(f) if r.get("seed", "").isdigit()}
-
-
 def run_fleet_study(
     runs: int,
     seed: int,
@@ -143,8 +136,9 @@ def run_fleet_study(
     names = tuple(base.fleet.names())
     out.mkdir(parents=True, exist_ok=True)
     runs_csv = out / "runs.csv"
-    todo = [s for s in range(seed, seed + runs) if s not in _done(runs_csv)]
+    todo = [s for s in range(seed, seed + runs) if s not in done_seeds(runs_csv)]
     lock = threading.Lock()
+    appender = Appender(runs_csv, COLUMNS)
 
     def worker(_: int) -> None:
         where = free_endpoint()
@@ -173,13 +167,7 @@ def run_fleet_study(
                 )
                 optimum = team_optimum(replace(base, seed=mission_seed))
                 row = fleet_row(mission_seed, summary, optimum, base.tasks.count)
-                with lock:
-                    new = not runs_csv.is_file() or runs_csv.stat().st_size == 0
-                    with runs_csv.open("a", newline="") as f:
-                        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-                        if new:
-                            writer.writeheader()
-                        writer.writerow(row)
+                appender.add([row])
                 on_mission(row)
         finally:
             supervisor.stop()
@@ -188,8 +176,7 @@ def run_fleet_study(
         workers = max(1, min(jobs, len(todo)))
         with ThreadPoolExecutor(max_workers=workers) as pool:
             list(pool.map(worker, range(workers)))
-    with runs_csv.open(newline="") as f:
-        rows = list(csv.DictReader(f))
+    rows = read_rows(runs_csv)
     wanted = set(range(seed, seed + runs))
     return sorted((r for r in rows if int(r["seed"]) in wanted), key=lambda r: int(r["seed"]))
 

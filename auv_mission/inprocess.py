@@ -34,9 +34,9 @@ from auv_mission.common.scenario import Scenario
 from auv_mission.services.fleet.coordinator import Coordinator
 from auv_mission.services.fleet.deconflict import Piece, margins_for
 from auv_mission.services.fleet.separation import measured
+from auv_mission.services.fleet.service import route_reply
 from auv_mission.services.path_planner.service import PathPlannerService
-from auv_mission.services.route_planner.planner import plan_route, route_result
-from auv_mission.services.route_planner.routes import RouteGraph
+from auv_mission.services.route_planner.planner import plan_route
 from auv_mission.services.route_planner.service import RoutePlannerService
 from auv_mission.services.vehicle.flight import Terrain
 from auv_mission.services.vehicle.mission import Leg, Mission, Planners
@@ -133,23 +133,13 @@ class CoordinatorLink:
         self.coordinator, self.name, self.lock = coordinator, name, lock
 
     def route(self, request: RouteRequest) -> RouteReply:
+        """The coordinator's route, answered as the fleet service answers it."""
         problem = route_problem_from_dict(request.problem)
         started = time.process_time()
         with self.lock:
             nodes = self.coordinator.route_request(self.name, problem)
-        graph = RouteGraph.from_problem(problem)
-        result = route_result(nodes, problem, graph, "fleet", time.process_time() - started, optimal=False)
-        return RouteReply(
-            nodes=result.nodes,
-            weight=result.weight,
-            time_s=result.time_s,
-            tasks=result.tasks,
-            feasible=result.feasible,
-            optimal=False,
-            cpu_s=result.cpu_s,
-            planner="fleet",
-            message="the fleet coordinator's allocation",
-            edge_times_s=result.edge_times_s,
+        return route_reply(
+            problem, nodes, time.process_time() - started, "the fleet coordinator's allocation"
         )
 
     def begin(self) -> None:
@@ -267,32 +257,26 @@ def _logger(log: list[tuple[float, list[float]]]) -> Callable[[float, Any, Any, 
 
 def fleet_summary(summaries: dict[str, dict[str, Any]], coordinator: Coordinator) -> dict[str, Any]:
     """``summary.json``'s ``fleet`` list (per vehicle ``vehicle``, ``success``, ``remaining_s``,
-    ``tasks``: the task edges it completed) with the vehicles' summaries and the team's totals:
-    ``weight`` is that of the edges the fleet flew, each once (the team objective: a task edge
-    counts only if its task was done)."""
-    p = coordinator.problem
-    rows = []
-    for name, summary in summaries.items():
-        tasks = [
-            [int(p.edges[e, 0]), int(p.edges[e, 1])]
-            for e, by in sorted(coordinator.done.items())
-            if by == name
-        ]
-        rows.append(
-            {
-                "vehicle": name,
-                "success": summary["success"],
-                "remaining_s": summary["remaining_s"],
-                "tasks": tasks,
-            }
-        )
+    ``tasks``: the task edges it completed) with the vehicles' summaries and the team's totals
+    (:meth:`Coordinator.record`): ``weight`` is that of the edges the fleet flew, each once (the
+    team objective: a task edge counts only if its task was done)."""
+    record = coordinator.record()
+    rows = [
+        {
+            "vehicle": name,
+            "success": summary["success"],
+            "remaining_s": summary["remaining_s"],
+            "tasks": record["tasks"][name],
+        }
+        for name, summary in summaries.items()
+    ]
     return {
         "success": all(r["success"] for r in rows),
         "tasks_done": len(coordinator.done),
-        "weight": coordinator.weight(),
-        "allocations": coordinator.allocations,
-        "tasks_twice": [list(t) for t in coordinator.twice],
+        "weight": record["weight"],
+        "allocations": record["allocations"],
+        "tasks_twice": record["tasks_twice"],
         "fleet": rows,
         "vehicles": summaries,
-        "done_by": {f"{p.edges[e, 0]}-{p.edges[e, 1]}": name for e, name in sorted(coordinator.done.items())},
+        "done_by": record["done_by"],
     }

@@ -194,7 +194,7 @@ def done_seeds(path: Path) -> set[int]:
         return {int(row["seed"]) for row in csv.DictReader(f) if row.get("seed", "").isdigit()}
 
 
-class _Appender:
+class Appender:
     """Appends rows to a CSV file (header once), one thread at a time, flushed per mission."""
 
     def __init__(self, path: Path, columns: tuple[str, ...]) -> None:
@@ -230,7 +230,7 @@ def run_study(
     runs_csv, edges_csv = out / "runs.csv", out / "edges.csv"
     skip = done_seeds(runs_csv)
     todo = [s for s in range(seed, seed + runs) if s not in skip]
-    appender, edges_appender = _Appender(runs_csv, RUN_COLUMNS), _Appender(edges_csv, EDGE_COLUMNS)
+    appender, edges_appender = Appender(runs_csv, RUN_COLUMNS), Appender(edges_csv, EDGE_COLUMNS)
     queue = list(todo)
     queue_lock = threading.Lock()
 

@@ -46,6 +46,7 @@ import dataclasses
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -476,6 +477,27 @@ class Coordinator:
         v.active, v.node, v.time_left_s, v.route, v.pending = True, node, time_left_s, [], None
         self.occupancy[name] = Occupancy.at(self.problem.nodes_m[node], self._horizon())
         self._free_seen = None
+
+    def record(self) -> dict[str, Any]:
+        """What the coordinator knows of the mission (JSON): the vehicles, who did which task
+        (``done_by``, and ``tasks`` per vehicle as ``[u, v]``), tasks done twice, allocations, the
+        fleet's weight, the departures held and the tasks still free."""
+        p = self.problem
+
+        def pair(e: int) -> list[int]:
+            return [int(p.edges[e, 0]), int(p.edges[e, 1])]
+
+        done = sorted(self.done.items())
+        return {
+            "vehicles": list(self.vehicles),
+            "done_by": {"-".join(map(str, pair(e))): name for e, name in done},
+            "tasks": {name: [pair(e) for e, by in done if by == name] for name in self.vehicles},
+            "tasks_twice": [list(t) for t in self.twice],
+            "allocations": self.allocations,
+            "weight": self.weight(),
+            "holds": self.hold_totals(),
+            "free_tasks": [pair(e) for e in sorted(self.free())],
+        }
 
     def hold_totals(self) -> dict[str, float]:
         """The departures held: how many, for how long in all, how many broke a cycle of waits."""

@@ -324,25 +324,9 @@ def _check_graph(c: Coordinator, node: int | None, route: list[int], edge: list[
 
 
 def fleet_record(fleet: FleetMission) -> dict[str, Any]:
-    """What the coordinator knows of the mission: who did which task, tasks done twice, the
-    allocations, the departures held and the vehicles lost."""
-    c = fleet.coordinator
-    p = c.problem
-    return {
-        "vehicles": list(c.vehicles),
-        "done_by": {f"{p.edges[e, 0]}-{p.edges[e, 1]}": name for e, name in sorted(c.done.items())},
-        "tasks": {
-            name: [[int(p.edges[e, 0]), int(p.edges[e, 1])] for e, by in sorted(c.done.items()) if by == name]
-            for name in c.vehicles
-        },
-        "tasks_twice": [list(t) for t in c.twice],
-        "allocations": c.allocations,
-        "weight": c.weight(),
-        "holds": c.hold_totals(),
-        "lost": list(fleet.lost),
-        "back": list(fleet.back),
-        "free_tasks": [[int(p.edges[e, 0]), int(p.edges[e, 1])] for e in sorted(c.free())],
-    }
+    """The coordinator's record of the mission (:meth:`Coordinator.record`) and the vehicles
+    lost, and lost and back."""
+    return fleet.coordinator.record() | {"lost": list(fleet.lost), "back": list(fleet.back)}
 
 
 def main(options: BusOptions, stop: threading.Event) -> int:
