@@ -39,7 +39,7 @@ from auv_mission.services.path_planner.service import PathPlannerService
 from auv_mission.services.route_planner.planner import plan_route
 from auv_mission.services.route_planner.service import RoutePlannerService
 from auv_mission.services.vehicle.flight import Terrain
-from auv_mission.services.vehicle.mission import Leg, Mission, Planners
+from auv_mission.services.vehicle.mission import Cleared, Leg, Mission, Planners
 from auv_mission.services.vehicle.requests import MissionSetup
 from auv_mission.services.world.model import World, build_world
 from auv_mission.services.world.service import WorldService
@@ -157,7 +157,7 @@ class CoordinatorLink:
 
     def clearance(
         self, u: int, v: int, ready_s: float, piece: Leg, flown: Leg | None, latest_s: float
-    ) -> tuple[float, list[str]]:
+    ) -> Cleared:
         """Ask, then wait (the lock released) until the coordinator has decided this vehicle's
         departure: each decision comes when some vehicle asks or leaves."""
         with self.lock:
@@ -165,7 +165,7 @@ class CoordinatorLink:
             self.lock.notify_all()
             while (decided := self.coordinator.decision(self.name)) is None:
                 self.lock.wait()
-        return decided.depart_s, list(decided.ignored)
+        return decided.depart_s, list(decided.ignored), decided.aside
 
     def edge_done(self, u: int, v: int) -> None:
         with self.lock:

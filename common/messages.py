@@ -424,15 +424,20 @@ class ClearanceRequest(Body):
 
 class ClearanceReply(Body):
     """``decided`` false: not its turn yet, ask again. Else the departure time, and the
-    vehicles whose hold it passes without waiting (a cycle of waits broken), or ``blocked``."""
+    vehicles whose hold it passes without waiting (a cycle of waits broken), or ``blocked``.
+    Version 2: where it steps aside while it holds, to let another pass (``aside_points_m``
+    from its waypoint, passed at the mission times ``aside_times_s``; it comes back the same
+    way by ``depart_s``)."""
 
     TYPE = "clearance.reply"
-    VERSION = 1
+    VERSION = 2
     decided: bool
     depart_s: float = 0.0
     ignored: list[str] = []
     blocked: bool = False
     """The path is blocked by vehicles that wait for this one (``ignored``): try another way."""
+    aside_points_m: np.ndarray | None = None
+    aside_times_s: np.ndarray | None = None
 
 
 class FleetQuery(Body):

@@ -51,7 +51,14 @@ from typing import Any
 import numpy as np
 
 from auv_mission.common.route_problem import FleetVehicle, RouteProblem
-from auv_mission.services.fleet.deconflict import Margins, Occupancy, Piece, forbidden, least_delay
+from auv_mission.services.fleet.deconflict import (
+    Margins,
+    Occupancy,
+    Piece,
+    aside_legs,
+    forbidden,
+    least_delay,
+)
 
 Solve = Callable[[RouteProblem], list[list[int]]]
 """A planner: a problem (one vehicle, or a team) to its routes (one list per vehicle, ``[]`` for
@@ -92,6 +99,10 @@ class Clearance:
 
     depart_s: float
     ignored: tuple[str, ...] = ()
+    aside: tuple[np.ndarray, np.ndarray] | None = None
+    """Where the vehicle stepped aside while it held, so that another could pass (points
+    ``(N, 3)`` from its waypoint and the mission times it passes them): it comes back the same
+    way to be at its waypoint again at ``depart_s``."""
 
 
 @dataclass(frozen=True)
@@ -103,6 +114,7 @@ class Hold:
     ready_s: float
     depart_s: float
     ignored: tuple[str, ...] = ()
+    aside: bool = False
 
 
 @dataclass(frozen=True)
@@ -135,6 +147,11 @@ class Coordinator:
         self._cleared: dict[str, Clearance] = {}
         self._deferred: dict[str, set[str]] = {}
         self._replanning: set[str] = set()
+        self._aside: dict[str, tuple[Piece, float]] = {}
+        """Vehicles that stepped aside while they asked: the way out from the waypoint, and when
+        they set out on it (:meth:`_step_aside`)."""
+        self._tracks: dict[str, np.ndarray] = {}
+        """Each vehicle's track of its last piece as flown (the way it came to its waypoint)."""
         self._set_off: set[str] = set()
         """Vehicles past their start: they have asked for a departure once, or left."""
         """Vehicles told their departure came too late for them: they ask again, in turn."""
@@ -364,6 +381,7 @@ class Coordinator:
         self.occupancy[name].gone()
         self._asking.pop(name, None)
         self._replanning.discard(name)
+        self._aside.pop(name, None)
         self._deferred.pop(name, None)
         for waits in self._deferred.values():
             waits.discard(name)
@@ -406,6 +424,7 @@ class Coordinator:
         elif name not in self._asking:
             if flown is not None:
                 self.occupancy[name].flown(*flown)
+                self._tracks[name] = np.asarray(flown[0], dtype=float).reshape(-1, 3)
             self._asking[name] = asked
             self._decide()
 
@@ -433,8 +452,9 @@ class Coordinator:
         """Decide ``name``'s request: ``False`` if it is deferred behind another's move."""
         assert self.margins is not None
         asking = self._asking[name]
+        piece, ready_s, back_s = self._piece_of(name, asking)
         others = [n for n in self.vehicles if n != name]
-        bans = forbidden(asking.piece, asking.ready_s, [self.occupancy[n] for n in others], self.margins)
+        bans = forbidden(piece, ready_s, [self.occupancy[n] for n in others], self.margins)
         delay, ignored = least_delay(bans), set[int]()
         if not np.isfinite(delay):
             held = {int(k) for k in bans.owner[bans.held]}
@@ -444,6 +464,11 @@ class Coordinator:
             if movable and not forced:
                 self._deferred[name] = {others[k] for k in movable}
                 return False
+            if self._step_aside(name, piece, ready_s, {others[k] for k in held}):
+                bans = forbidden(piece, ready_s, [self.occupancy[n] for n in others], self.margins)
+                delay = least_delay(bans)
+        if not np.isfinite(delay):
+            held = {int(k) for k in bans.owner[bans.held]}
             if np.isfinite(asking.latest_s):  # a cycle of waits: this vehicle tries another way
                 self._replanning.add(name)
                 self._cleared[name] = Clearance(np.inf, tuple(sorted(others[k] for k in held)))
@@ -452,22 +477,69 @@ class Coordinator:
             delay = least_delay(bans.without(held))
             if not np.isfinite(delay):
                 delay = least_delay(bans.finite())
-        depart = asking.ready_s + delay
+        depart = ready_s + delay + back_s
+        passed = tuple(sorted(others[k] for k in ignored))
+        aside = self._aside.get(name)
+        out = None if aside is None else (aside[0].points_m, aside[1] + aside[0].offsets_s)
         if depart > asking.latest_s:
             self._replanning.add(name)
-            self._cleared[name] = Clearance(depart, tuple(sorted(others[k] for k in ignored)))
+            self._cleared[name] = Clearance(depart, passed, out)
             return True
-        self.occupancy[name].commit(asking.piece, depart, self.margins)
+        self.occupancy[name].commit(piece, ready_s + delay, self.margins)
         del self._asking[name]
+        self._aside.pop(name, None)
         self._deferred.pop(name, None)
         for waits in self._deferred.values():
             waits.discard(name)
-        passed = tuple(sorted(others[k] for k in ignored))
-        self._cleared[name] = Clearance(depart, passed)
-        self.holds.append(Hold(name, asking.ready_s, depart, passed))
+        self._cleared[name] = Clearance(depart, passed, out)
+        self.holds.append(Hold(name, asking.ready_s, depart, passed, out is not None))
         earliest = min((a.ready_s for a in self._asking.values()), default=asking.ready_s)
         for occupancy in self.occupancy.values():
             occupancy.forget_before(min(earliest, asking.ready_s))
+        return True
+
+    def _piece_of(self, name: str, asking: _Asking) -> tuple[Piece, float, float]:
+        """What ``name`` asks to fly, from where it is, and the time it needs to be back at its
+        waypoint: its piece from the waypoint at its ready time, or, once it has stepped aside,
+        the way back to the waypoint and then the piece, from when it is at the aside point."""
+        aside = self._aside.get(name)
+        if aside is None:
+            return asking.piece, asking.ready_s, 0.0
+        leg, at_s = aside
+        back_s = float(leg.offsets_s[-1])
+        points = np.vstack([leg.points_m[::-1], asking.piece.points_m[1:]])
+        offsets = np.concatenate([back_s - leg.offsets_s[::-1], asking.piece.offsets_s[1:] + back_s])
+        return Piece(points, offsets), max(asking.ready_s, at_s + back_s), back_s
+
+    def _step_aside(self, name: str, piece: Piece, ready_s: float, held: set[str]) -> bool:
+        """A cycle of waits: ``piece`` passes where each of ``held`` holds, and they wait for
+        ``name``. Each of them steps aside (:func:`aside_legs`: back along the way it came, or on
+        along its next path) to where it is clear of every other vehicle, ``name``'s hold too,
+        and ``name``'s piece then comes clear of them: whether they did (else nothing moved)."""
+        assert self.margins is not None
+        if any(h not in self._asking or h in self._aside for h in held):
+            return False
+        before = {h: self.occupancy[h].copy() for h in held}
+        moved: dict[str, tuple[Piece, float]] = {}
+        for h in sorted(held):
+            ways = [self._asking[h].piece.points_m]
+            if h in self._tracks:
+                ways.insert(0, self._tracks[h][::-1])
+            others = [self.occupancy[n] for n in self.vehicles if n != h]
+            for leg in aside_legs(ways, self.margins.clearance_m, self.problem.speed_mps):
+                at_s = self._asking[h].ready_s
+                delay = least_delay(forbidden(leg, at_s, others, self.margins))
+                if np.isfinite(delay):
+                    self.occupancy[h].step_aside(leg, at_s + delay, self.margins)
+                    moved[h] = (leg, at_s + delay)
+                    break
+        clear = len(moved) == len(held) and np.isfinite(
+            least_delay(forbidden(piece, ready_s, [self.occupancy[n] for n in held], self.margins))
+        )
+        if not clear:
+            self.occupancy.update(before)
+            return False
+        self._aside.update(moved)
         return True
 
     def back(self, name: str, node: int, time_left_s: float) -> None:
@@ -476,6 +548,7 @@ class Coordinator:
         v = self.vehicles[name]
         v.active, v.node, v.time_left_s, v.route, v.pending = True, node, time_left_s, [], None
         self.occupancy[name] = Occupancy.at(self.problem.nodes_m[node], self._horizon())
+        self._aside.pop(name, None)
         self._free_seen = None
 
     def record(self) -> dict[str, Any]:
@@ -500,11 +573,13 @@ class Coordinator:
         }
 
     def hold_totals(self) -> dict[str, float]:
-        """The departures held: how many, for how long in all, how many broke a cycle of waits."""
+        """The departures held: how many, for how long in all, how many held aside to let
+        another pass, how many broke a cycle of waits by passing another's hold."""
         held = [h for h in self.holds if h.depart_s > h.ready_s]
         return {
             "count": len(held),
             "total_s": float(sum(h.depart_s - h.ready_s for h in held)),
+            "aside": sum(1 for h in self.holds if h.aside),
             "unresolved": sum(1 for h in self.holds if h.ignored),
         }
 

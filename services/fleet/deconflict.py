@@ -42,6 +42,8 @@ EMPTY3 = np.zeros((0, 3))
 SAMPLE_STEP_M = 10.0
 """The most a path's samples are apart (``path.reply``), and a flown track's: added to the
 separation, so that no point between two samples comes closer unseen."""
+ASIDE_REACH = (2.0, 3.0, 4.0, 6.0)
+"""How far along a clear way a vehicle may step aside, in clearances (:func:`aside_legs`)."""
 
 
 @dataclass(frozen=True)
@@ -128,6 +130,26 @@ class Occupancy:
             self.planned_from = None
         self._add(points, times, np.append(times[1:], times[-1]))
         self.open_m, self.open_since_s = points[-1].copy(), float(times[-1])
+
+    def step_aside(self, leg: Piece, at_s: float, margins: Margins) -> None:
+        """The vehicle, still to commit its next departure, leaves its open hold at ``at_s``
+        along ``leg`` and holds at the leg's end instead (:func:`aside_legs`)."""
+        if self.open_m is not None:
+            self._add(self.open_m[None], np.array([min(self.open_since_s, at_s)]), np.array([at_s]))
+        lo, hi = leg.windows(at_s, margins)
+        self._add(leg.points_m, lo, hi)
+        self.open_m, self.open_since_s = leg.points_m[-1].copy(), float(lo[-1])
+
+    def copy(self) -> Occupancy:
+        """An independent copy (to try a move and take it back)."""
+        return Occupancy(
+            self.points_m.copy(),
+            self.lo_s.copy(),
+            self.hi_s.copy(),
+            None if self.open_m is None else self.open_m.copy(),
+            self.open_since_s,
+            self.planned_from,
+        )
 
     def gone(self) -> None:
         """The vehicle is out of the water (at its goal, stopped) or lost: no open hold."""
@@ -235,6 +257,33 @@ def least_delay(intervals: Forbidden) -> float:
     if not covering.any():
         return 0.0
     return float(ends[np.flatnonzero(covering)[0]])
+
+
+def aside_legs(
+    ways_m: list[NDArray[np.float64]],
+    clearance_m: float,
+    speed_mps: float,
+    reach: tuple[float, ...] = ASIDE_REACH,
+) -> list[Piece]:
+    """Where a vehicle holding at a waypoint may step aside so that another can pass (a cycle of
+    waits: each waits where the other must pass): along each of ``ways_m``, polylines ``(N, 3)``
+    from the waypoint through water known to be clear (the track it came by, reversed; the path
+    it is to fly next), to ``reach`` times ``clearance_m`` along it (and no further than the
+    polyline goes); each a :class:`Piece` from the waypoint, timed at ``speed_mps``. Nearest
+    first, so the least detour is tried first."""
+    legs: list[tuple[float, Piece]] = []
+    for way in ways_m:
+        way = np.asarray(way, dtype=float).reshape(-1, 3)
+        if len(way) < 2:
+            continue
+        along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(way, axis=0), axis=1))])
+        for k in reach:
+            far = k * clearance_m
+            if far > along[-1]:
+                break
+            cut = int(np.searchsorted(along, far)) + 1
+            legs.append((far, Piece(way[:cut].copy(), along[:cut] / speed_mps)))
+    return [leg for _, leg in sorted(legs, key=lambda pair: pair[0])]
 
 
 def margins_for(scenario: Scenario, problem: RouteProblem, fleet: list[FleetVehicle]) -> Margins | None:

@@ -249,8 +249,14 @@ class FleetService:
             return request.answer(ClearanceReply(decided=False))
         blocked = not np.isfinite(decided.depart_s)
         depart_s = body.ready_s if blocked else decided.depart_s
+        aside_points, aside_times = (None, None) if decided.aside is None else decided.aside
         answer = ClearanceReply(
-            decided=True, depart_s=depart_s, ignored=list(decided.ignored), blocked=blocked
+            decided=True,
+            depart_s=depart_s,
+            ignored=list(decided.ignored),
+            blocked=blocked,
+            aside_points_m=aside_points,
+            aside_times_s=aside_times,
         )
         return request.answer(answer)
 

@@ -114,12 +114,13 @@ class FleetLink(Protocol):
 
     def clearance(
         self, u: int, v: int, ready_s: float, piece: Leg, flown: Leg | None, latest_s: float
-    ) -> tuple[float, list[str]]:
+    ) -> Cleared:
         """When the vehicle, ready at ``u`` at ``ready_s``, may fly ``piece`` (the path to ``v``
-        and when it is planned to pass each point after setting off) clear of the others, and
-        the vehicles whose hold it passes without waiting (a deadlock broken); ``flown``: its
-        track (points, mission times) since it last set off. May wait for the others' turns. A
-        departure after ``latest_s`` is not taken: the vehicle asks again (its turn kept)."""
+        and when it is planned to pass each point after setting off) clear of the others, the
+        vehicles whose hold it passes without waiting (a deadlock broken), and where it steps
+        aside while it holds (:data:`Cleared`); ``flown``: its track (points, mission times)
+        since it last set off. May wait for the others' turns. A departure after ``latest_s``
+        is not taken: the vehicle asks again (its turn kept)."""
 
     def edge_done(self, u: int, v: int) -> None: ...
 
@@ -129,6 +130,11 @@ class FleetLink(Protocol):
 Reply = TypeVar("Reply", RouteReply, PathReply)
 Leg = tuple[NDArray[np.float64], NDArray[np.float64]]
 """Points ``(N, 3)`` and times ``(N,)`` along a path."""
+Cleared = tuple[float, list[str], Leg | None]
+"""A fleet's clearance (:meth:`FleetLink.clearance`): the departure (``inf``: blocked, try
+another way), the vehicles whose hold it passes, and where it steps aside while it holds (the
+way out from its waypoint with the mission times it passes each point; it comes back the same
+way, to be at the waypoint at the departure), or ``None``."""
 
 
 Emit = Callable[[str, float, dict[str, Any]], None]
@@ -191,6 +197,7 @@ class Mission:
     _avoid: list[tuple[int, int]] = field(default_factory=list)
     """Edges left out of the next route request only (blocked by other vehicles just now)."""
     _flown: Leg | None = None
+    _way_back: Leg | None = None
     """The track flown since the vehicle last set off, for the fleet's separation."""
     _known: LambField = field(init=False)
     """The vehicle's estimate of the current (``setup.currents_known``)."""
@@ -589,7 +596,7 @@ class Mission:
             self._record_edge(u, v, path, t_exp, t_path)
             transit = self._sets_off(u, v, t_path)
             flight = self.fly_leg(u, v, path)
-            self._flown = (flight.points_m, flight.times_s)
+            self._flown = self._reported(flight)
             self.edges[-1].update(flight.to_dict())
             if not flight.arrived:
                 outcome = flight.outcome
@@ -663,7 +670,9 @@ class Mission:
         spare_s = max(self.remaining_s - self._rest_s(route) / (1.0 - self._reserve), 0.0)
         spare_s = spare_s if may_reroute else np.inf
         flown, self._flown = self._flown, None
-        depart_s, ignored = self.fleet.clearance(u, v, self.clock_s, piece, flown, self.clock_s + spare_s)
+        depart_s, ignored, aside = self.fleet.clearance(
+            u, v, self.clock_s, piece, flown, self.clock_s + spare_s
+        )
         if not np.isfinite(depart_s):  # blocked by vehicles waiting for this one: another way
             self.emit("blocked", self.clock_s, {"edge": [u, v], "by": ignored})
             self._avoid = [(u, v)]
@@ -671,7 +680,7 @@ class Mission:
             self._avoid = []
             if new and new[:2] != route[:2]:
                 return new, True
-            depart_s, ignored = self.fleet.clearance(u, v, self.clock_s, piece, None, np.inf)
+            depart_s, ignored, aside = self.fleet.clearance(u, v, self.clock_s, piece, None, np.inf)
         elif depart_s > self.clock_s + spare_s:  # not committed: see whether another way is better
             ready_s = self.clock_s
             self.emit("hold-too-long", ready_s, {"edge": [u, v], "held_s": depart_s - ready_s})
@@ -682,12 +691,24 @@ class Mission:
             if new and new[:2] != route[:2]:
                 return new, True  # another way, at once
             route = new or route
-            depart_s, ignored = self.fleet.clearance(u, v, self.clock_s, piece, None, np.inf)
+            depart_s, ignored, aside = self.fleet.clearance(u, v, self.clock_s, piece, None, np.inf)
         if ignored:
             self.emit("separation-unresolved", self.clock_s, {"edge": [u, v], "vehicles": ignored})
+        if aside is not None:
+            self.emit(
+                "aside", self.clock_s, {"edge": [u, v], "to_m": [round(float(x), 2) for x in aside[0][-1]]}
+            )
         if depart_s > self.clock_s:
-            self._wait_until(depart_s, points[0], (u, v))
+            self._wait_until(depart_s, points[0], (u, v), aside)
         return route, False
+
+    def _reported(self, flight: Flight) -> Leg:
+        """The track a fleet's vehicle reports at its next waypoint: ``flight``'s, after the way
+        back from where it stepped aside, if it did."""
+        back, self._way_back = self._way_back, None
+        if back is None:
+            return flight.points_m, flight.times_s
+        return np.vstack([back[0], flight.points_m]), np.concatenate([back[1], flight.times_s])
 
     def _detour_home(self, node: int) -> list[int]:
         """The fastest way home without the edges to avoid, if it arrives within the time left
@@ -698,15 +719,27 @@ class Mission:
             return []
         return self._home(node)
 
-    def _wait_until(self, depart_s: float, here: NDArray[np.float64], edge: tuple[int, int]) -> None:
-        """Hold at ``here`` until ``depart_s`` (states go on every period)."""
+    def _wait_until(
+        self, depart_s: float, here: NDArray[np.float64], edge: tuple[int, int], aside: Leg | None = None
+    ) -> None:
+        """Hold at ``here`` until ``depart_s`` (states go on every period); with ``aside``, out
+        along it at its times, held at its end, and back the same way to be ``here`` at
+        ``depart_s`` (the way back is the start of the track it reports next)."""
         self.emit("hold", self.clock_s, {"edge": list(edge), "held_s": depart_s - self.clock_s})
         self.held_s += depart_s - self.clock_s
         period = self.setup.scenario.mission.state_period_s
         times = np.arange(self._next_state_s, depart_s + 1e-9, period)
-        for t in times[times >= self.clock_s]:
-            self.state(float(t), here, edge, self.budget_s - float(t))
-            self.track.append([round(float(x), 2) for x in here])
+        times = times[times >= self.clock_s]
+        where = np.broadcast_to(here, (len(times), 3))
+        if aside is not None:
+            out_m, out_s = aside
+            back_s = depart_s - (out_s[::-1] - out_s[0])
+            way_m, way_s = np.vstack([out_m, out_m[::-1]]), np.concatenate([out_s, back_s])
+            where = np.column_stack([np.interp(times, way_s, way_m[:, k]) for k in range(3)])
+            self._way_back = (out_m[::-1].copy(), back_s)
+        for t, p in zip(times, where, strict=True):
+            self.state(float(t), p, edge, self.budget_s - float(t))
+            self.track.append([round(float(x), 2) for x in p])
             self._next_state_s = float(t) + period
         self.clock_s = depart_s
 

@@ -65,7 +65,7 @@ from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import scenario_from_toml
 from auv_mission.common.validation import InputError
 from auv_mission.services.vehicle.flight import Terrain
-from auv_mission.services.vehicle.mission import Leg, Mission
+from auv_mission.services.vehicle.mission import Cleared, Leg, Mission
 from auv_mission.services.vehicle.requests import MissionSetup
 
 SERVICE = "vehicle"
@@ -153,7 +153,7 @@ class BusFleetLink:
 
     def clearance(
         self, u: int, v: int, ready_s: float, piece: Leg, flown: Leg | None, latest_s: float
-    ) -> tuple[float, list[str]]:
+    ) -> Cleared:
         request = ClearanceRequest(
             edge=[u, v],
             ready_s=ready_s,
@@ -167,7 +167,13 @@ class BusFleetLink:
         while not (reply := self.bus.ask(where, request, ClearanceReply, ready_s, self.timeout_s)).decided:
             time.sleep(pause)
             pause = min(2.0 * pause, self.POLL_S[1])
-        return (np.inf if reply.blocked else reply.depart_s), reply.ignored
+        aside = None
+        if reply.aside_points_m is not None and reply.aside_times_s is not None:
+            aside = (
+                np.asarray(reply.aside_points_m, dtype=float).reshape(-1, 3),
+                np.asarray(reply.aside_times_s),
+            )
+        return (np.inf if reply.blocked else reply.depart_s), reply.ignored, aside
 
 
 def mission_setup(bus: Bus, vehicle: str, scenario_toml: str, scenario: Scenario) -> MissionSetup:

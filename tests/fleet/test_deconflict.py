@@ -202,3 +202,45 @@ def test_a_head_on_swap_is_a_cycle_of_waits_one_vehicle_tries_another_way() -> N
     assert goes is not None
     assert np.isfinite(goes.depart_s)
     assert goes.ignored == ("auv1",)
+
+
+def test_in_a_head_on_swap_one_vehicle_steps_aside_along_the_way_it_came() -> None:
+    """auv1 came from the south to where auv2 must go, auv2 from the north to where auv1 must
+    go, and neither can change its route: auv1 steps back south out of the way (auv2 passes no
+    hold), and comes back after auv2 has passed; the two never come closer than 50 m."""
+    c = crossing_fleet()
+    c.margins = Margins(clearance_m=50.0 + 10.0, relative=0.0, absolute_s=0.0)  # + the sample step
+    c.occupancy = {
+        "auv1": Occupancy.at(np.array([-500.0, 0, 0])),
+        "auv2": Occupancy.at(np.array([500.0, 0, 0])),
+    }
+    south = line([-500, -600, 0], [-500, 0, 0])
+    north = line([500, 600, 0], [500, 0, 0])
+    east, west = line([-500, 0, 0], [500, 0, 0]), line([500, 0, 0], [-500, 0, 0])
+    c.request_clearance("auv1", 300.0, east, (south.points_m, south.offsets_s))
+    c.request_clearance("auv2", 300.0, west, (north.points_m, north.offsets_s))
+    assert c.decision("auv1") is None  # deferred behind auv2
+    passes = c.decision("auv2")
+    assert passes is not None
+    assert passes.depart_s == 300.0
+    assert passes.ignored == ()  # nobody's hold passed
+    assert passes.aside is None
+    c.finished("auv2")
+    back = c.decision("auv1")
+    assert back is not None
+    assert back.aside is not None
+    out_m, out_s = back.aside
+    np.testing.assert_allclose(out_m[0], [-500, 0, 0])
+    assert np.linalg.norm(out_m[-1] - [-500, 0, 0]) >= 120.0  # off the way auv2 comes
+    assert out_m[-1][1] < 0.0  # back south, the way it came
+    assert out_s[0] >= 300.0
+    assert back.depart_s >= 300.0 + 1000.0 / 2.0  # auv2 has arrived first
+    assert c.holds[-1].aside
+    assert c.hold_totals()["aside"] == 1
+    assert c.hold_totals()["unresolved"] == 0
+    auv1 = np.vstack([out_m, out_m[::-1], east.points_m])
+    auv1_s = np.concatenate([out_s, back.depart_s - (out_s[::-1] - out_s[0]), back.depart_s + east.offsets_s])
+    grid = np.arange(300.0, 800.0, 1.0)  # until auv2 is at its goal (and out of the water)
+    a = np.column_stack([np.interp(grid, auv1_s, auv1[:, k]) for k in range(3)])
+    b = np.column_stack([np.interp(grid, 300.0 + west.offsets_s, west.points_m[:, k]) for k in range(3)])
+    assert np.linalg.norm(a - b, axis=1).min() >= 50.0

@@ -22,16 +22,18 @@ from test_mission import (
 )
 
 from auv_mission.inprocess import fly_fleet_in_process
-from auv_mission.services.vehicle.mission import Leg, Mission
+from auv_mission.services.vehicle.mission import Cleared, Leg, Mission
 
 
 @dataclass
 class FakeFleet:
-    """A ``FleetLink`` whose clearances come from a list: ``("hold", seconds)``, ``("blocked",)``
-    or nothing (set off at once); it keeps what it was asked."""
+    """A ``FleetLink`` whose clearances come from a list: ``("hold", seconds)``, ``("blocked",)``,
+    ``("aside", seconds, way (N, 3))`` (hold that long, stepping aside along the way at 1 m/s)
+    or nothing (set off at once); it keeps what it was asked and the tracks reported."""
 
     answers: list[tuple[Any, ...]] = field(default_factory=list)
     asked: list[tuple[int, int, float, float]] = field(default_factory=list)
+    reported: list[Leg] = field(default_factory=list)
     over: bool = False
 
     def begin(self) -> None:
@@ -51,18 +53,24 @@ class FakeFleet:
 
     def clearance(
         self, u: int, v: int, ready_s: float, piece: Leg, flown: Leg | None, latest_s: float
-    ) -> tuple[float, list[str]]:
+    ) -> Cleared:
         points, offsets = piece
         assert len(points) == len(offsets)
         assert offsets[0] == 0.0
         assert np.all(np.diff(offsets) >= 0.0)
         self.asked.append((u, v, ready_s, latest_s))
+        if flown is not None:
+            self.reported.append(flown)
         answer = self.answers.pop(0) if self.answers else ()
+        if answer and answer[0] == "aside":
+            way = np.asarray(answer[2], dtype=float)
+            along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(way, axis=0), axis=1))])
+            return ready_s + answer[1], [], (way, ready_s + along)
         if answer and answer[0] == "blocked":
-            return np.inf, ["auv9"]
+            return np.inf, ["auv9"], None
         if answer and answer[0] == "hold":
-            return ready_s + answer[1], []
-        return ready_s, []
+            return ready_s + answer[1], [], None
+        return ready_s, [], None
 
 
 def mission(budget_s: float, fleet: FakeFleet) -> tuple[Mission, Events, list[tuple[float, Any]]]:
@@ -89,6 +97,27 @@ def test_a_held_vehicle_waits_at_its_waypoint_and_goes_on() -> None:
     assert waiting
     assert all(np.allclose(p, states[0][1]) for p in waiting)  # at the start all along
     assert fleet.over
+
+
+def test_a_vehicle_told_to_step_aside_goes_out_holds_and_comes_back_by_its_departure() -> None:
+    fleet = FakeFleet()
+    m, events, states = mission(7200.0, fleet)
+    start = m.setup.problem.nodes_m[m.setup.problem.start]
+    way = start + np.array([[0.0, 0.0, 0.0], [0.0, -60.0, 0.0], [0.0, -120.0, 0.0]])
+    fleet.answers = [("aside", 600.0, way)]
+    summary = m.run()
+    assert summary["success"]
+    assert events.of("aside")[0]["to_m"] == [round(float(x), 2) for x in way[-1]]
+    assert summary["held_s"] == 600.0
+    held = {round(t): p for t, p in states if t <= 600.0}
+    np.testing.assert_allclose(held[60], start + [0.0, -60.0, 0.0], atol=1e-6)  # on the way out
+    np.testing.assert_allclose(held[300], way[-1], atol=1e-6)  # aside
+    np.testing.assert_allclose(held[540], start + [0.0, -60.0, 0.0], atol=1e-6)  # on the way back
+    np.testing.assert_allclose(held[600], start, atol=1e-6)  # back at its departure
+    assert summary["edges"][0]["start_s"] >= 600.0
+    back_m, back_s = fleet.reported[0]  # the next waypoint's report: the way back, then the flight
+    np.testing.assert_allclose(back_m[0], way[-1])
+    np.testing.assert_allclose(back_s[:3], [480.0, 540.0, 600.0])
 
 
 def test_a_hold_that_would_make_it_late_asks_for_another_route_first() -> None:
