@@ -34,9 +34,10 @@ for its departure (:meth:`Coordinator.request_clearance`, then :meth:`Coordinato
 Requests are decided one at a time in mission-time order: only when every active vehicle has
 asked (so none can still commit a move earlier than the one decided), the earliest (ties by
 name) first. A piece blocked by where another vehicle holds waits for that vehicle's own move
-(it is *deferred* behind it) unless that one waits for it in turn: then the vehicle is told to
-try another way (an infinite departure) if it may still change its route, else it goes first and
-the hold it passes is reported in :attr:`Clearance.ignored`. The order of decisions, so each
+(it is *deferred* behind it) unless that one waits for it in turn (a cycle of waits): then the
+one in the way steps aside if it can (:meth:`Coordinator._step_aside`), else the vehicle is told
+to try another way (an infinite departure) if it may still change its route, else it goes first
+and the hold it passes is reported in :attr:`Clearance.ignored`. The order of decisions, so each
 mission, does not depend on which vehicle's process asked first.
 """
 

@@ -21,7 +21,11 @@ while both intervals overlap. Each close pair forbids an open interval of ``delt
 (:func:`forbidden`); the least ``delta >= 0`` outside them all (:func:`least_delay`) is the
 departure. An open hold of another vehicle forbids every ``delta`` from some value on: when
 that leaves no ``delta``, the piece must wait until that vehicle commits its own next move
-(the coordinator's ordering, :mod:`auv_mission.services.fleet.coordinator`).
+(the coordinator's ordering, :mod:`auv_mission.services.fleet.coordinator`). When that
+vehicle waits for this one in turn (a cycle of waits), it may *step aside*
+(:meth:`Occupancy.step_aside`, :func:`aside_legs`): a vehicle still to commit its next move has
+no whereabouts fixed past its ready time, so its open hold may move to a point along a way known
+to be clear, and come back the same way before it departs.
 
 Points within ``exempt_m`` of an exempt point (the fleet's starts and goals: the launch and
 recovery area) are left out, as :mod:`auv_mission.services.fleet.separation` leaves them out
