@@ -23,7 +23,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
 from numpy.typing import NDArray
 
-from auv_mission.common.currents import LambField
+from auv_mission.common.currents import CurrentField
 from auv_mission.common.path_problem import PathProblem
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.services.path_planner.planner import PathResult
@@ -51,7 +51,7 @@ class Scene:
     cell_m: float
     west_deg: float
     south_deg: float
-    currents: LambField
+    currents: CurrentField
     obstacle_centers_m: NDArray[np.float64]
     obstacle_radii_m: NDArray[np.float64]
     obstacle_appear_s: NDArray[np.float64]
@@ -211,7 +211,7 @@ def render_world(world: World, out: Path) -> Path:
     ax.set_title(
         f"{scene.name} (seed {scene.seed}): {scene.graph.node_count} waypoints, "
         f"{len(scene.task_edges())} tasks, {len(scene.obstacle_radii_m)} obstacles, "
-        f"{scene.currents.count} vortices"
+        f"{scene.currents.describe()}"
     )
     return _legend_and_save(fig, ax, [Patch(color=BAND_RGB, label="uncertain coast band")], [], out)
 

@@ -16,6 +16,7 @@ horizontal and the same at every depth (section 2). A constant ``uniform_mps`` s
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -62,8 +63,20 @@ class LambField:
     def count(self) -> int:
         return len(self.radii_m)
 
-    def velocity(self, x_m: ArrayLike, y_m: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(u_c, v_c)`` in m/s (east, north) at points of any (broadcast) shape, eq. 5."""
+    @property
+    def steady(self) -> bool:
+        """Eq. 5's field is the same at every time."""
+        return True
+
+    def describe(self) -> str:
+        """A few words for figures and summaries."""
+        return f"{self.count} vortices"
+
+    def velocity(
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: ArrayLike = 0.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(u_c, v_c)`` in m/s (east, north) at points of any (broadcast) shape, eq. 5 (the
+        same at every ``time_s``)."""
         x = np.asarray(x_m, dtype=float)
         y = np.asarray(y_m, dtype=float)
         shape = np.broadcast_shapes(x.shape, y.shape)
@@ -83,7 +96,7 @@ class LambField:
         return u, v
 
     def velocity_and_jacobian(
-        self, x_m: ArrayLike, y_m: ArrayLike
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: ArrayLike = 0.0
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """The current of eq. 5 and its spatial derivatives in one pass, at ``N`` points (1-D
         ``x_m``, ``y_m``): ``u, v`` ``(N,)`` in m/s and the Jacobian ``(2, 2, N)``
@@ -120,13 +133,15 @@ class LambField:
         jac[1, 1] = cross
         return u, v, jac
 
-    def velocity_at(self, points_m: ArrayLike) -> NDArray[np.float64]:
+    def velocity_at(self, points_m: ArrayLike, time_s: ArrayLike = 0.0) -> NDArray[np.float64]:
         """``(N, 2)`` current at ``(N, >=2)`` points (columns x, y; a z column is ignored)."""
         points = np.asarray(points_m, dtype=float)
         u, v = self.velocity(points[..., 0], points[..., 1])
         return np.stack([u, v], axis=-1)
 
-    def on_grid(self, x_m: ArrayLike, y_m: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def on_grid(
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: float = 0.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(u, v)`` of shape ``(len(y_m), len(x_m))`` on the grid of 1-D axes ``x_m``, ``y_m``."""
         x = np.asarray(x_m, dtype=float)[np.newaxis, :]
         y = np.asarray(y_m, dtype=float)[:, np.newaxis]
@@ -157,3 +172,185 @@ class LambField:
         if self.uniform_mps != (0.0, 0.0):
             out["uniform_mps"] = [float(self.uniform_mps[0]), float(self.uniform_mps[1])]
         return out
+
+
+class CurrentField(Protocol):
+    """What the planners and the simulator ask of a current: eq. 5's :class:`LambField` (steady)
+    or a :class:`GriddedField` from an ocean model (issue 16), possibly changing in time.
+    ``time_s`` is mission time (s); a steady field ignores it."""
+
+    @property
+    def steady(self) -> bool:
+        """Whether the field is the same at every time."""
+        ...
+
+    def velocity(
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: ArrayLike = 0.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+
+    def velocity_and_jacobian(
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: ArrayLike = 0.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]: ...
+
+    def velocity_at(self, points_m: ArrayLike, time_s: ArrayLike = 0.0) -> NDArray[np.float64]: ...
+
+    def on_grid(
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: float = 0.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+
+    def max_speed_on_grid(self, x_m: ArrayLike, y_m: ArrayLike) -> float: ...
+
+    def describe(self) -> str: ...
+
+    def to_dict(self) -> dict[str, object]: ...
+
+
+def _cells(
+    axis: NDArray[np.float64], at: NDArray[np.float64]
+) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """For each of ``at``, the cell ``i`` of the ascending ``axis`` it lies in and its weight
+    ``w`` in ``[0, 1]`` toward ``axis[i + 1]`` (held at the ends outside the axis)."""
+    if len(axis) == 1:
+        return np.zeros(at.shape, dtype=np.intp), np.zeros(at.shape)
+    i = np.clip(np.searchsorted(axis, at, side="right") - 1, 0, len(axis) - 2)
+    w = np.clip((at - axis[i]) / (axis[i + 1] - axis[i]), 0.0, 1.0)
+    return i.astype(np.intp), w
+
+
+@dataclass(frozen=True, eq=False)
+class GriddedField:
+    """A current given on a regular grid (an ocean model's output, :mod:`~auv_mission.services.
+    world.ocean_data`): ascending axes ``x_m (nx,)``, ``y_m (ny,)`` (local metres) and ``times_s
+    (nt,)`` (mission time, one time for a steady field), east and north velocities ``(nt, ny,
+    nx)`` in m/s. Interpolated bilinearly in space and linearly in time; outside the grid, held
+    at its edge values and at its first and last time. No data (``NaN``: land) is still water."""
+
+    x_m: NDArray[np.float64]
+    y_m: NDArray[np.float64]
+    times_s: NDArray[np.float64]
+    u_mps: NDArray[np.float64]
+    v_mps: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        axes = {}
+        for name in ("x_m", "y_m", "times_s"):
+            axis = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            if not len(axis) or not np.all(np.isfinite(axis)) or np.any(np.diff(axis) <= 0.0):
+                raise ValueError(f"{name} must be finite and strictly ascending, got {axis[:6].tolist()}")
+            axes[name] = axis
+            object.__setattr__(self, name, axis)
+        if len(axes["x_m"]) < 2 or len(axes["y_m"]) < 2:
+            raise ValueError("a gridded current needs at least 2 x 2 points")
+        shape = (len(axes["times_s"]), len(axes["y_m"]), len(axes["x_m"]))
+        for name in ("u_mps", "v_mps"):
+            values = np.asarray(getattr(self, name), dtype=float)
+            if values.shape != shape:
+                raise ValueError(f"{name} has shape {values.shape}, the axes need (times, y, x) = {shape}")
+            object.__setattr__(self, name, np.nan_to_num(values, nan=0.0))
+
+    @property
+    def steady(self) -> bool:
+        return len(self.times_s) == 1
+
+    def _corners(
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: ArrayLike
+    ) -> tuple[tuple[int, ...], list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.float64]]:
+        """The four corner values of each point's cell (``u`` then ``v``, blended in time) and
+        its weights across the cell."""
+        x, y, t = np.broadcast_arrays(
+            np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float), np.asarray(time_s, dtype=float)
+        )
+        shape = x.shape
+        ix, wx = _cells(self.x_m, x.reshape(-1))
+        iy, wy = _cells(self.y_m, y.reshape(-1))
+        it, wt = _cells(self.times_s, t.reshape(-1))
+        nx, ny = len(self.x_m), len(self.y_m)
+        nt1 = min(1, len(self.times_s) - 1)
+        corners = []
+        for values in (self.u_mps.reshape(-1), self.v_mps.reshape(-1)):
+            for dy, dx in ((0, 0), (0, 1), (1, 0), (1, 1)):
+                cell = (iy + dy) * nx + ix + dx
+                now, then = values[it * nx * ny + cell], values[(it + nt1) * nx * ny + cell]
+                corners.append(now + wt * (then - now))
+        return shape, corners, wx, wy
+
+    def velocity(
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: ArrayLike = 0.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(u, v)`` in m/s (east, north) at points and times of any (broadcast) shape."""
+        shape, c, wx, wy = self._corners(x_m, y_m, time_s)
+        out = []
+        for c00, c01, c10, c11 in (c[:4], c[4:]):
+            low = c00 + wx * (c01 - c00)
+            high = c10 + wx * (c11 - c10)
+            out.append((low + wy * (high - low)).reshape(shape))
+        return out[0], out[1]
+
+    def velocity_and_jacobian(
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: ArrayLike = 0.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """As :meth:`LambField.velocity_and_jacobian`: ``u, v`` ``(N,)`` and the spatial
+        Jacobian ``(2, 2, N)`` of the bilinear interpolant (zero outside the grid)."""
+        x = np.asarray(x_m, dtype=float).reshape(-1)
+        y = np.asarray(y_m, dtype=float).reshape(-1)
+        _, c, wx, wy = self._corners(x, y, time_s)
+        ix, _ = _cells(self.x_m, x)
+        iy, _ = _cells(self.y_m, y)
+        inside_x = (x >= self.x_m[0]) & (x <= self.x_m[-1])
+        inside_y = (y >= self.y_m[0]) & (y <= self.y_m[-1])
+        hx = self.x_m[ix + 1] - self.x_m[ix]
+        hy = self.y_m[iy + 1] - self.y_m[iy]
+        jac = np.empty((2, 2, len(x)))
+        speeds = []
+        for k, (c00, c01, c10, c11) in enumerate((c[:4], c[4:])):
+            low = c00 + wx * (c01 - c00)
+            high = c10 + wx * (c11 - c10)
+            speeds.append(low + wy * (high - low))
+            jac[k, 0] = np.where(inside_x, ((1.0 - wy) * (c01 - c00) + wy * (c11 - c10)) / hx, 0.0)
+            jac[k, 1] = np.where(inside_y, (high - low) / hy, 0.0)
+        return speeds[0], speeds[1], jac
+
+    def velocity_at(self, points_m: ArrayLike, time_s: ArrayLike = 0.0) -> NDArray[np.float64]:
+        """``(N, 2)`` current at ``(N, >=2)`` points (columns x, y; a z column is ignored)."""
+        points = np.asarray(points_m, dtype=float)
+        u, v = self.velocity(points[..., 0], points[..., 1], time_s)
+        return np.stack([u, v], axis=-1)
+
+    def on_grid(
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: float = 0.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(u, v)`` of shape ``(len(y_m), len(x_m))`` on the grid of axes ``x_m``, ``y_m``."""
+        x = np.asarray(x_m, dtype=float)[np.newaxis, :]
+        y = np.asarray(y_m, dtype=float)[:, np.newaxis]
+        return self.velocity(x, y, time_s)
+
+    def max_speed_on_grid(self, x_m: ArrayLike, y_m: ArrayLike) -> float:
+        """The largest speed over the grid of axes ``x_m``, ``y_m`` at any of the field's times
+        (the interpolant peaks at the grid's own points, so those within the axes' span)."""
+        xs, ys = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
+        cols = (self.x_m >= xs.min()) & (self.x_m <= xs.max())
+        rows = (self.y_m >= ys.min()) & (self.y_m <= ys.max())
+        peak = max(float(np.hypot(*self.on_grid(xs, ys, t)).max(initial=0.0)) for t in self.times_s)
+        speed = np.hypot(self.u_mps, self.v_mps)[:, rows][:, :, cols]
+        return max(peak, float(speed.max(initial=0.0)))
+
+    def describe(self) -> str:
+        """A few words for figures and summaries."""
+        times = (
+            "steady"
+            if self.steady
+            else f"{len(self.times_s)} times over {self.times_s[-1] - self.times_s[0]:.0f} s"
+        )
+        return f"gridded {len(self.x_m)} x {len(self.y_m)}, {times}"
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``currents`` object of docs/contracts.md's path problem (a ``grid``)."""
+        return {
+            "grid": {
+                "x_m": self.x_m.tolist(),
+                "y_m": self.y_m.tolist(),
+                "times_s": self.times_s.tolist(),
+                "u_mps": self.u_mps.tolist(),
+                "v_mps": self.v_mps.tolist(),
+            }
+        }

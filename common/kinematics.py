@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from auv_mission.common.currents import LambField
+from auv_mission.common.currents import CurrentField
 
 
 @dataclass(frozen=True)
@@ -88,8 +88,46 @@ def ground_speed_mps(
     return np.where(s > 0.0, s, np.nan)
 
 
-def along_path(points_m: ArrayLike, field: LambField, speed_mps: float) -> PathKinematics:
-    """The vehicle's motion along each path of ``points_m`` ``(P, M, 3)`` or ``(M, 3)``."""
+def midpoint_times_s(points_m: NDArray[np.float64], speed_mps: float, depart_s: float) -> NDArray[np.float64]:
+    """When each piece's midpoint of the paths ``points_m (..., M, 3)`` is passed at the water
+    speed alone, set off at ``depart_s``: the time a changing current is looked up at where
+    the ground speed is not known (the path planner's limit report and its polish)."""
+    length = np.linalg.norm(np.diff(points_m, axis=-2), axis=-1)
+    return np.asarray(depart_s + (np.cumsum(length, axis=-1) - 0.5 * length) / speed_mps)
+
+
+def current_along(
+    field: CurrentField,
+    mid_m: NDArray[np.float64],
+    tangent: NDArray[np.float64],
+    length_m: NDArray[np.float64],
+    speed_mps: float,
+    depart_s: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The current ``(P, M-1)`` at the midpoints ``mid_m (P, M-1, 3)`` of each path's pieces
+    when the vehicle passes them. A steady field: where they are. A field that changes in time:
+    first at the times the water speed alone would give, then again at the times the ground
+    speed through that current gives (one correction: a piece takes seconds, a tide turns in
+    hours, so the time left wrong is a second-order error)."""
+    x, y = mid_m[..., 0], mid_m[..., 1]
+    if field.steady:
+        return field.velocity(x, y)
+    piece_s = length_m / speed_mps
+    for _ in range(2):
+        at_s = depart_s + np.cumsum(piece_s, axis=-1) - 0.5 * piece_s
+        cu, cv = field.velocity(x, y, at_s)
+        along = cu * tangent[..., 0] + cv * tangent[..., 1]
+        s = ground_speed_mps(along, cu * cu + cv * cv, speed_mps)
+        piece_s = np.where(np.isfinite(s) & (s > 0.0), length_m / np.where(np.isfinite(s), s, 1.0), piece_s)
+    return cu, cv
+
+
+def along_path(
+    points_m: ArrayLike, field: CurrentField, speed_mps: float, depart_s: float = 0.0
+) -> PathKinematics:
+    """The vehicle's motion along each path of ``points_m`` ``(P, M, 3)`` or ``(M, 3)``, set off
+    at mission time ``depart_s``: a field that changes in time (issue 16) is taken at the time
+    the vehicle passes each piece (:func:`current_along`)."""
     if speed_mps <= 0.0 or not np.isfinite(speed_mps):
         raise ValueError(f"speed_mps = {speed_mps}: must be a finite number > 0")
     points = np.asarray(points_m, dtype=float)
@@ -100,7 +138,7 @@ def along_path(points_m: ArrayLike, field: LambField, speed_mps: float) -> PathK
     safe = np.where(length > 0.0, length, 1.0)
     tangent = piece / safe[..., np.newaxis]
     mid = 0.5 * (points[:, 1:] + points[:, :-1])
-    cu, cv = field.velocity(mid[..., 0], mid[..., 1])  # east, north
+    cu, cv = current_along(field, mid, tangent, length, speed_mps, depart_s)  # east, north
     along = cu * tangent[..., 0] + cv * tangent[..., 1]
     s = ground_speed_mps(along, cu * cu + cv * cv, speed_mps)
     feasible = np.isfinite(s) | (length == 0.0)

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from auv_mission.common.currents import LambField
+from auv_mission.common.currents import CurrentField, GriddedField, LambField
 from auv_mission.common.geometry import land_mask
 from auv_mission.common.kinematics import VehicleLimits
 from auv_mission.common.validation import Fields, InputError, check_vector
@@ -45,6 +45,9 @@ MAX_OBSTACLES = 100
 """At most this many obstacles (the grid planner tests every cell and move against each)."""
 MAX_VORTICES = 100
 """At most this many Lamb vortices (every sample of every candidate path sums them, eq. 5)."""
+MAX_GRID_VALUES = 4_000_000
+"""At most this many values in each velocity of a gridded current (times x rows x columns; 32 MB
+as floats): a day of hourly fields on a 400 x 400 grid."""
 MAX_LAND_POLYGONS = 1000
 """At most this many land polygons."""
 MAX_LAND_VERTICES = 200_000
@@ -67,7 +70,7 @@ class PathProblem:
     speed_mps: float
     bounds_m: NDArray[np.float64]
     """``(3, 2)``: [low, high] of x, y and z."""
-    currents: LambField
+    currents: CurrentField
     obstacle_centers_m: NDArray[np.float64]
     obstacle_radii_m: NDArray[np.float64]
     land: tuple[NDArray[np.float64], ...] = ()
@@ -77,6 +80,9 @@ class PathProblem:
     """Optional raster ``(rows, cols)`` of blocked cells, row 0 at the south (module docstring)."""
     map_origin_m: tuple[float, float] = (0.0, 0.0)
     map_cell_m: float = 50.0
+    depart_s: float = 0.0
+    """When the vehicle sets off (mission time): a current that changes in time is taken at the
+    time it passes each point (issue 16; a steady one does not care)."""
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON document of docs/contracts.md that :func:`path_problem_from_dict` reads back
@@ -96,6 +102,8 @@ class PathProblem:
             "cell_m": float(self.cell_m),
             "limits": self.limits.to_dict(),
         }
+        if self.depart_s:
+            out["depart_s"] = float(self.depart_s)
         if self.map_blocked is not None:
             out["map"] = {
                 "origin_m": [float(self.map_origin_m[0]), float(self.map_origin_m[1])],
@@ -171,6 +179,7 @@ def path_problem_from_dict(data: object) -> PathProblem:
         land.append(np.array([check_vector(f"land[{i}][{j}]", p, 2) for j, p in enumerate(ring)]))
     limits = _limits(root.table("limits"))
     blocked, origin, map_cell = _map(root)
+    depart = root.number("depart_s", 0.0)
     root.done()
     problem = PathProblem(
         start_m=start,
@@ -186,6 +195,7 @@ def path_problem_from_dict(data: object) -> PathProblem:
         map_blocked=blocked,
         map_origin_m=origin,
         map_cell_m=map_cell,
+        depart_s=depart,
     )
     _check_ends(problem)
     return problem
@@ -273,12 +283,17 @@ def _map(root: Fields) -> tuple[NDArray[np.bool_] | None, tuple[float, float], f
     return np.array(raw, dtype=bool), (origin[0], origin[1]), cell
 
 
-def currents_from_dict(data: object, name: str = "currents") -> LambField:
-    """The ``currents`` object of docs/contracts.md's path problem, validated."""
+def currents_from_dict(data: object, name: str = "currents") -> CurrentField:
+    """The ``currents`` object of docs/contracts.md's path problem, validated: Lamb vortices
+    (eq. 5) or a ``grid`` (an ocean model's field, :class:`GriddedField`)."""
     return _currents(Fields(data, name))
 
 
-def _currents(t: Fields) -> LambField:
+def _currents(t: Fields) -> CurrentField:
+    if t.raw("grid", None) is not None:
+        grid = _grid(t.table("grid"))
+        t.done()
+        return grid
     centers, radii, strengths = [], [], []
     _check_count(t, "lamb_vortices", MAX_VORTICES)
     for v in t.tables("lamb_vortices"):
@@ -294,6 +309,27 @@ def _currents(t: Fields) -> LambField:
         np.array(strengths, dtype=float),
         (uniform[0], uniform[1]),
     )
+
+
+def _grid(t: Fields) -> GriddedField:
+    """``currents.grid``: axes ``x_m``, ``y_m``, ``times_s`` and velocities ``(times, y, x)``."""
+    arrays = {}
+    for key, dims in (("x_m", 1), ("y_m", 1), ("times_s", 1), ("u_mps", 3), ("v_mps", 3)):
+        raw = t.raw(key)
+        try:
+            value = np.asarray(raw, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(t.name(key), raw, "must be an array of numbers") from None
+        if value.ndim != dims:
+            raise InputError(t.name(key), list(value.shape), f"must have {dims} dimension(s)")
+        if value.size > MAX_GRID_VALUES:
+            raise InputError(t.name(key), value.size, f"at most {MAX_GRID_VALUES} values are allowed")
+        arrays[key] = value
+    t.done()
+    try:
+        return GriddedField(**arrays)
+    except ValueError as exc:
+        raise InputError(t.name("u_mps"), list(arrays["u_mps"].shape), str(exc)) from None
 
 
 def _check_ends(p: PathProblem) -> None:

@@ -109,6 +109,25 @@ class CurrentsConfig(Declared):
     estimate_strength_sigma: Annotated[float, about("relative error of the estimated strengths", ge=0.0)] = (
         0.1
     )
+    netcdf: Annotated[
+        str,
+        about(
+            "a CF NetCDF file of an ocean model's current (HYCOM, Copernicus Marine, ROMS) in place of"
+            " the vortices: what the vehicle plans with (docs/ocean-data.md; a relative path is taken"
+            " from the working directory)"
+        ),
+    ] = ""
+    netcdf_truth: Annotated[
+        str, about("the current the vehicle really meets, from another such file (default: `netcdf`)")
+    ] = ""
+    netcdf_u: Annotated[str, about("the file's east velocity variable (default: found by name)")] = ""
+    netcdf_v: Annotated[str, about("the file's north velocity variable (default: found by name)")] = ""
+    netcdf_depth_m: Annotated[
+        float, about("the depth a file with depth layers is read at (interpolated)", ge=0.0)
+    ] = 0.0
+    netcdf_start_time: Annotated[
+        str, about("the UTC time of mission time 0, ISO 8601 (default: the file's first time)")
+    ] = ""
 
 
 @dataclass(frozen=True)

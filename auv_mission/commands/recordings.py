@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from auv_mission.commands.options import PROG
+from auv_mission.commands.options import PROG, read_json
 from auv_mission.common.bus import DEFAULT_ROUTER
 from auv_mission.common.validation import InputError
 
@@ -38,6 +38,23 @@ def register(commands: Any) -> None:
     fox.add_argument("input", type=Path, metavar="IN.mcap", help="a recorded mission")
     fox.add_argument("output", type=Path, metavar="OUT.mcap", help="the MCAP file to write")
     fox.set_defaults(func=cmd_export)
+    for name, what, suffix in (
+        ("geojson", "GeoJSON (RFC 7946): routes, flown tracks with times, tasks, obstacles", "geojson"),
+        ("kml", "KML for Google Earth: the same as geojson", "kml"),
+        ("waypoints", "CSV of the flown route: latitude, longitude, depth_m, eta_s", "csv"),
+    ):
+        geo = export_to.add_parser(name, help=what)
+        geo.add_argument(
+            "input",
+            type=Path,
+            metavar="IN",
+            help="a recorded mission (.mcap), or a route problem, path problem or path answer (.json)",
+        )
+        geo.add_argument("output", type=Path, metavar=f"OUT.{suffix}", help="the file to write")
+        geo.add_argument("--scenario", type=Path, help="a .json input: the scenario whose map box places it")
+        geo.add_argument("--route", type=Path, metavar="ROUTE.json", help="a route problem input: its answer")
+        geo.add_argument("--vehicle", help="waypoints: the fleet vehicle whose route (default: the first)")
+        geo.set_defaults(func=cmd_export_geo)
 
 
 def _recording(path: Path) -> Any:
@@ -107,6 +124,68 @@ def cmd_replay(args: argparse.Namespace) -> int:
             if key in summary:
                 print(f"{key}: {summary[key]}")
     return code
+
+
+def _geo_layers(args: argparse.Namespace) -> Any:
+    """What ``export geojson|kml|waypoints`` writes, from a recording or a JSON document."""
+    from auv_mission import geo_export
+    from auv_mission.common.geo import LocalFrame
+    from auv_mission.common.path_problem import path_problem_from_dict
+    from auv_mission.common.route_problem import route_problem_from_dict
+    from auv_mission.common.scenario_reader import load_scenario
+
+    if args.input.suffix.lower() != ".json":
+        return geo_export.from_recording(_recording(args.input))
+    document = read_json(args.input, "IN")
+    m = load_scenario(args.scenario).map
+    frame = LocalFrame(m.center_lat_deg, m.center_lon_deg, m.width_m, m.height_m)
+    if not isinstance(document, dict):
+        raise InputError(
+            "IN", str(args.input), "must be a route problem, path problem or path answer (an object)"
+        )
+    if "nodes" in document and "edges" in document:
+        routes = None
+        if args.route is not None:
+            answer = read_json(args.route, "--route")
+            if not isinstance(answer, dict):
+                raise InputError("--route", str(args.route), "must be a route answer (route --json)")
+            team = answer.get("routes")
+            answers = team if isinstance(team, list) else [answer]
+            routes = [list(r.get("nodes", [])) if isinstance(r, dict) else [] for r in answers]
+        return geo_export.from_route_problem(route_problem_from_dict(document), frame, routes)
+    if "points" in document:
+        keep = {k: document[k] for k in ("time_s", "length_m", "feasible", "planner") if k in document}
+        return geo_export.from_path(document["points"], frame, keep)
+    if "start" in document and "goal" in document:
+        p = path_problem_from_dict(document)
+        return geo_export.from_path([p.start_m, p.goal_m], frame, {"problem": "start to goal"})
+    raise InputError(
+        "IN",
+        sorted(document)[:8],
+        "is not a route problem (nodes, edges), path problem or path answer (points)",
+    )
+
+
+def cmd_export_geo(args: argparse.Namespace) -> int:
+    from auv_mission import geo_export
+
+    if args.output.resolve() == args.input.resolve():
+        raise InputError("OUT", str(args.output), "must not be the input file")
+    layers = _geo_layers(args)
+    if args.export_format == "geojson":
+        document = geo_export.geojson(layers)
+        text = json.dumps(document, separators=(",", ":")) + "\n"
+        what = f"{len(document['features'])} features"
+    elif args.export_format == "kml":
+        text = geo_export.kml(layers)
+        what = f"{text.count('<Placemark')} placemarks"
+    else:
+        text = geo_export.waypoints_csv(layers, args.vehicle)
+        what = f"{text.count(chr(10)) - 1} waypoints"
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(text, encoding="utf-8")
+    print(f"wrote {args.output}: {what}")
+    return 0
 
 
 def cmd_export(args: argparse.Namespace) -> int:

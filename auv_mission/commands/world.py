@@ -33,6 +33,21 @@ def register(commands: Any) -> None:
     render.add_argument("--json", action="store_true", help="print one JSON document")
     render.set_defaults(func=cmd_world_render)
 
+    current = world_commands.add_parser(
+        "current", help="print the true current at a place and time (east, north; m/s)"
+    )
+    scenario_options(current)
+    current.add_argument("--lat", type=float, required=True, help="degrees north (negative south)")
+    current.add_argument("--lon", type=float, required=True, help="degrees east")
+    current.add_argument(
+        "--time-s",
+        type=float,
+        default=0.0,
+        help="mission time (s; 0: the file's first time or the scenario's start)",
+    )
+    current.add_argument("--json", action="store_true", help='print {"u_mps": ..., "v_mps": ...}')
+    current.set_defaults(func=cmd_world_current)
+
     problem = world_commands.add_parser("route-problem", help="print the route problem (docs/contracts.md)")
     scenario_options(problem)
     problem.add_argument("--out", type=Path, help="write it to this file instead of stdout")
@@ -79,6 +94,42 @@ def cmd_world_render(args: argparse.Namespace) -> int:
     else:
         print(format_summary(world.summary()))
         print(f"wrote {out}")
+    return 0
+
+
+def cmd_world_current(args: argparse.Namespace) -> int:
+    """The scenario's true current at ``--lat``/``--lon`` and ``--time-s`` (only the current is
+    built: no graph, no obstacles)."""
+    import numpy as np
+
+    from auv_mission.common.geo import LocalFrame
+    from auv_mission.common.scenario_reader import load_scenario
+    from auv_mission.common.validation import InputError, check_number
+    from auv_mission.services.world.model import currents_of
+
+    scenario = load_scenario(args.scenario, args.seed)
+    m = scenario.map
+    frame = LocalFrame(m.center_lat_deg, m.center_lon_deg, m.width_m, m.height_m)
+    west, east, south, north = frame.bounds_deg()
+    lat = check_number("--lat", args.lat, ge=south, le=north)
+    lon = check_number("--lon", args.lon, ge=west, le=east)
+    time_s = check_number("--time-s", args.time_s)
+    if not (np.isfinite(lat) and np.isfinite(lon)):
+        raise InputError("--lat/--lon", [args.lat, args.lon], "must be finite")
+    truth, _ = currents_of(scenario, frame)
+    x, y = frame.to_local(lat, lon)
+    u, v = truth.velocity(x, y, time_s)
+    answer = {"u_mps": float(u), "v_mps": float(v)}
+    if args.json:
+        print(json.dumps(answer))
+    else:
+        speed = float(np.hypot(u, v))
+        towards = float(np.degrees(np.arctan2(u, v)) % 360.0)
+        print(
+            f"current at {lat:.5f}, {lon:.5f}, t = {time_s:g} s ({truth.describe()}): "
+            f"east {answer['u_mps']:+.3f} m/s, north {answer['v_mps']:+.3f} m/s "
+            f"({speed:.3f} m/s towards {towards:.0f} deg)"
+        )
     return 0
 
 

@@ -95,7 +95,7 @@ class PathEvaluator:
     def evaluate(self, points: NDArray[np.float64]) -> PathCosts:
         """Costs of the sampled paths ``(P, M, 3)`` (module docstring)."""
         p, lim = self.problem, self.problem.limits
-        k = along_path(points, p.currents, p.speed_mps)
+        k = along_path(points, p.currents, p.speed_mps, p.depart_s)
         z = points[..., 2]
         v = np.zeros((points.shape[0], len(TERMS)))
         v[:, 0] = (np.maximum(lim.z_min_m - z, 0.0) + np.maximum(z - lim.z_max_m, 0.0)).mean(axis=1)

@@ -220,7 +220,7 @@ class _Grid:
                 ok_mid &= ~_blocked(problem, evaluator, point[:, 0], point[:, 1], cell_m)
             moves = np.zeros((len(start), 2, 3))
             moves[:, 0, :2], moves[:, 1, :2] = start, end
-            k = along_path(moves, problem.currents, problem.speed_mps)
+            k = along_path(moves, problem.currents, problem.speed_mps, problem.depart_s)
             good = ok_mid & k.feasible[:, 0]
             if keep_limits:
                 lim = problem.limits

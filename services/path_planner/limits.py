@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from auv_mission.common.kinematics import along_path
+from auv_mission.common.kinematics import along_path, midpoint_times_s
 from auv_mission.services.path_planner.cost import TERMS, PathEvaluator
 
 ACTIVE = 0.01
@@ -61,7 +61,7 @@ def check(points: NDArray[np.float64], evaluator: PathEvaluator) -> LimitCheck:
     terms = {name: float(v) for name, v in zip(TERMS, costs.violations[0], strict=True)}
     broken = {name for name, v in terms.items() if v > 0.0}
     out: list[dict[str, Any]] = []
-    k = along_path(points, p.currents, p.speed_mps)
+    k = along_path(points, p.currents, p.speed_mps, p.depart_s)
     mid = 0.5 * (points[1:] + points[:-1])
     ok = k.feasible[0]
 
@@ -103,7 +103,7 @@ def check(points: NDArray[np.float64], evaluator: PathEvaluator) -> LimitCheck:
         points[1:-1],
     )
     if "current" in broken:
-        cu, cv = p.currents.velocity(mid[:, 0], mid[:, 1])
+        cu, cv = p.currents.velocity(mid[:, 0], mid[:, 1], midpoint_times_s(points, p.speed_mps, p.depart_s))
         speed = np.hypot(cu, cv)
         worst("current", np.where(ok, -np.inf, speed), speed, p.speed_mps, mid)
     if "land" in broken:

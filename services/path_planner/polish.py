@@ -37,6 +37,7 @@ from scipy.ndimage import distance_transform_edt
 from scipy.optimize import _lbfgsb
 
 from auv_mission.common.deadlines import passed
+from auv_mission.common.kinematics import midpoint_times_s
 from auv_mission.common.path_problem import PathProblem
 from auv_mission.services.path_planner.bspline import basis_matrix
 
@@ -252,7 +253,8 @@ class Polisher:
         k = pts.shape[1] - 1
         a, b = pts[:, :-1].reshape(-1, 3), pts[:, 1:].reshape(-1, 3)
         mid = 0.5 * (a + b)
-        cu, cv, jac = p.currents.velocity_and_jacobian(mid[:, 0], mid[:, 1])  # eq. 5
+        at_s = midpoint_times_s(pts, p.speed_mps, p.depart_s).reshape(-1)  # a changing current's time
+        cu, cv, jac = p.currents.velocity_and_jacobian(mid[:, 0], mid[:, 1], at_s)  # eq. 5
         q = pieces(p.speed_mps, a, b, cu, cv, jac)
         v = q.value.reshape(7, count, k)
         va, vb = q.d_a.reshape(7, count, k, 3), q.d_b.reshape(7, count, k, 3)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from auv_mission.common.currents import LambField
+from auv_mission.common.currents import CurrentField
 from auv_mission.common.kinematics import along_path
 
 MAX_STEP_M = 10.0
@@ -52,7 +52,7 @@ class Terrain:
     each present from mission time ``obstacle_appear_s (K,)`` on (0: from the start).
     """
 
-    currents: LambField
+    currents: CurrentField
     navigable: NDArray[np.bool_]
     cell_m: float
     obstacle_centers_m: NDArray[np.float64]
@@ -210,7 +210,7 @@ def fly(points_m: ArrayLike, terrain: Terrain, speed_mps: float, start_time_s: f
     if not (np.isfinite(speed_mps) and speed_mps > 0.0):
         raise ValueError(f"speed_mps = {speed_mps}: must be a finite number > 0")
     points = densify(points_m)
-    kin = along_path(points, terrain.currents, speed_mps)
+    kin = along_path(points, terrain.currents, speed_mps, float(start_time_s))
     feasible = kin.feasible[0]
     piece_length_m = kin.piece_length_m[0]
     slow_s = piece_length_m / (INFEASIBLE_SPEED_FACTOR * speed_mps)

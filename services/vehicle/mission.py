@@ -70,7 +70,7 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from auv_mission.common.currents import LambField
+from auv_mission.common.currents import CurrentField
 from auv_mission.common.expected_times import straight_leg_times_s, travel_through_current_s
 from auv_mission.common.kinematics import along_path
 from auv_mission.common.messages import PathReply, PathRequest, RouteReply, RouteRequest, SonarContacts
@@ -199,7 +199,8 @@ class Mission:
     _flown: Leg | None = None
     _way_back: Leg | None = None
     """The track flown since the vehicle last set off, for the fleet's separation."""
-    _known: LambField = field(init=False)
+    _known: CurrentField = field(init=False)
+    _priced: bool = field(init=False)
     """The vehicle's estimate of the current (``setup.currents_known``)."""
     _route_expects_s: dict[tuple[int, int], float] = field(default_factory=dict)
     """What the route flown expected of each of its edges when it was planned (step 2's
@@ -209,13 +210,22 @@ class Mission:
         s = self.setup
         self._known = currents_from_dict(s.currents_known)
         self._edge_of = {(min(a, b), max(a, b)): e for e, (a, b) in enumerate(s.problem.edges.tolist())}
-        if s.scenario.mission.current_aware_times and s.problem.travel_s is None:
+        self._priced = s.scenario.mission.current_aware_times and s.problem.travel_s is None
+        self._price_edges(0.0)
+
+    def _price_edges(self, depart_s: float) -> None:
+        """Each edge's ``T_exp`` through the known current (``mission.current_aware_times``), set
+        off at ``depart_s``: once for a steady current, again at each route request for one that
+        changes in time (issue 16: the tide then)."""
+        s = self.setup
+        if self._priced:
             known = self._known
             if s.scenario.mission.directed_times:
-                there, back = straight_leg_times_s(s.problem, known)
+                there, back = straight_leg_times_s(s.problem, known, depart_s=depart_s)
                 problem = dataclasses.replace(s.problem, travel_s=there, travel_back_s=back)
             else:
-                problem = dataclasses.replace(s.problem, travel_s=travel_through_current_s(s.problem, known))
+                times = travel_through_current_s(s.problem, known, depart_s=depart_s)
+                problem = dataclasses.replace(s.problem, travel_s=times, travel_back_s=None)
             self.setup = dataclasses.replace(s, problem=problem)
         p = self.setup.problem
         self._times_s = (p.times_s, p.times_back_s)
@@ -285,11 +295,17 @@ class Mission:
 
     # -- requests ---------------------------------------------------------------------------
     def path_request(
-        self, start: NDArray[np.float64], goal: NDArray[np.float64], time_s: float
+        self,
+        start: NDArray[np.float64],
+        goal: NDArray[np.float64],
+        time_s: float,
+        depart_s: float | None = None,
     ) -> PathRequest:
-        """The ``path.request`` body of one leg, with what the vehicle knows at ``time_s``."""
+        """The ``path.request`` body of one leg, with what the vehicle knows at ``time_s``, to
+        set off at ``depart_s`` (default: ``time_s``)."""
         centers, radii = self._known_obstacles(time_s)
-        return path_request(self.setup, start, goal, centers, radii, self._seed())
+        depart = time_s if depart_s is None else depart_s
+        return path_request(self.setup, start, goal, centers, radii, self._seed(), depart)
 
     def _route_request(self, node: int) -> RouteRequest:
         return route_request(
@@ -337,6 +353,8 @@ class Mission:
             self.emit("out-of-time", self.clock_s, {"node": node, "remaining_s": self.remaining_s})
             return []
         budget = self.plannable_s
+        if not self._known.steady:
+            self._price_edges(self.clock_s)
         try:
             result = self._call("route_planner", self._ask_route(self._route_request(node)), self.clock_s)
         except PlannerError:
@@ -510,10 +528,12 @@ class Mission:
         """Step 3: ask now for the paths of the next ``mission.plan_ahead_edges`` edges after the
         one about to be flown (those not asked for yet), to plan them while it is flown."""
         k = self.setup.scenario.mission.plan_ahead_edges
+        depart_s = self.clock_s + self.estimate_s(route[0], route[1])  # when it sets off on the next
         for u, v in itertools.pairwise(route[1 : k + 2]):
             if (u, v) not in self._asked and (u, v) not in self._ready:
-                request = self.path_request(self._node(u), self._node(v), self.clock_s)
+                request = self.path_request(self._node(u), self._node(v), self.clock_s, depart_s)
                 self._asked[(u, v)] = _Ahead(self._ask_path(request), self.clock_s)
+            depart_s += self.estimate_s(u, v)
 
     def _collect_ahead(self) -> None:
         """After an edge's flight: the paths asked for ahead, their times learned (step 2's
@@ -666,7 +686,10 @@ class Mission:
             return route, False
         u, v = route[0], route[1]
         points = np.asarray(path.points, dtype=np.float64)
-        piece = (points, planned_offsets_s(points, self._known, self.setup.scenario.vehicle.speed_mps))
+        piece = (
+            points,
+            planned_offsets_s(points, self._known, self.setup.scenario.vehicle.speed_mps, self.clock_s),
+        )
         spare_s = max(self.remaining_s - self._rest_s(route) / (1.0 - self._reserve), 0.0)
         spare_s = spare_s if may_reroute else np.inf
         flown, self._flown = self._flown, None
@@ -879,14 +902,14 @@ class Mission:
 
 
 def planned_offsets_s(
-    points_m: NDArray[np.float64], known: LambField, speed_mps: float
+    points_m: NDArray[np.float64], known: CurrentField, speed_mps: float, depart_s: float = 0.0
 ) -> NDArray[np.float64]:
     """When the vehicle is planned to pass each point of a path after setting off, through its
     estimate of the current (eq. 6-11, as the path planner prices it; a piece the current makes
     impossible at a tenth of the water speed, as the simulator flies it)."""
     if len(points_m) < 2:
         return np.zeros(len(points_m))
-    k = along_path(points_m, known, speed_mps)
+    k = along_path(points_m, known, speed_mps, depart_s)
     slow = k.piece_length_m[0] / (INFEASIBLE_SPEED_FACTOR * speed_mps)
     piece = np.where(np.isfinite(k.piece_time_s[0]), k.piece_time_s[0], slow)
     return np.concatenate([[0.0], np.cumsum(piece)])

@@ -46,8 +46,9 @@ def path_request(
     obstacle_centers_m: NDArray[np.float64],
     obstacle_radii_m: NDArray[np.float64],
     seed: int,
+    depart_s: float = 0.0,
 ) -> PathRequest:
-    """The ``path.request`` body of one leg (module docstring).
+    """The ``path.request`` body of one leg (module docstring), to set off at ``depart_s``.
 
     An obstacle round an end of the leg (where the vehicle is or must go) is shrunk to keep that
     end outside it; one centred on an end is left out.
@@ -86,6 +87,7 @@ def path_request(
         map_blocked=blocked,
         map_origin_m=origin,
         map_cell_m=setup.cell_m,
+        depart_s=depart_s,
     )
     return PathRequest(problem=problem.to_dict(), seed=seed, config=config_table(s.path_planner))
 

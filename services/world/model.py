@@ -15,7 +15,7 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from auv_mission.common.currents import LambField
+from auv_mission.common.currents import CurrentField
 from auv_mission.common.geo import LocalFrame
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.scenario import Scenario
@@ -30,6 +30,7 @@ from auv_mission.services.world.graph import (
 )
 from auv_mission.services.world.obstacles import Obstacles, random_obstacles
 from auv_mission.services.world.ocean import estimated_field, true_field
+from auv_mission.services.world.ocean_data import OceanFile, read_currents
 from auv_mission.services.world.seamap import SeaMap, rasterise
 
 
@@ -39,9 +40,9 @@ class World:
     frame: LocalFrame
     coastline: coast.Coastline
     seamap: SeaMap
-    currents: LambField
+    currents: CurrentField
     """The true current the vehicle flies through."""
-    currents_known: LambField
+    currents_known: CurrentField
     """The vehicle's estimate of it, what the planners see."""
     graph: nx.Graph
     start: int
@@ -87,7 +88,11 @@ class World:
                 "cells": self.seamap.counts(),
                 "coastline_polygons": self.coastline.polygon_count,
             },
-            "currents": {"vortices": self.currents.count, "max_speed_mps": round(speed, 3)},
+            "currents": {
+                "field": self.currents.describe(),
+                "vortices": getattr(self.currents, "count", 0),
+                "max_speed_mps": round(speed, 3),
+            },
             "obstacles": {
                 "count": self.obstacles.count,
                 "sudden": int(np.count_nonzero(self.obstacles.appear_time_s > 0)),
@@ -121,6 +126,24 @@ def load_coastline(spec: str) -> coast.Coastline:
     return coast.load(path)
 
 
+def currents_of(scenario: Scenario, frame: LocalFrame) -> tuple[CurrentField, CurrentField]:
+    """The true current and the vehicle's knowledge of it: eq. 5's random vortices and the
+    estimate with errors (:mod:`~auv_mission.services.world.ocean`), or an ocean model's file
+    (``currents.netcdf``, :mod:`~auv_mission.services.world.ocean_data`): the vehicle plans with
+    it, and meets it, or the field of ``currents.netcdf_truth``."""
+    c, m = scenario.currents, scenario.map
+    if not c.netcdf:
+        truth = true_field(c, m.width_m, m.height_m, scenario.rng("currents"))
+        return truth, estimated_field(truth, c, scenario.rng("currents-estimate"))
+
+    def read(path: str, field_name: str) -> CurrentField:
+        source = OceanFile(path, c.netcdf_u, c.netcdf_v, c.netcdf_depth_m, c.netcdf_start_time, field_name)
+        return read_currents(source, frame)
+
+    known = read(c.netcdf, "currents.netcdf")
+    return (read(c.netcdf_truth, "currents.netcdf_truth") if c.netcdf_truth else known), known
+
+
 def build_world(scenario: Scenario) -> World:
     """Everything of the scenario's world (module docstring)."""
     m = scenario.map
@@ -134,8 +157,7 @@ def build_world(scenario: Scenario) -> World:
         )
     land = [ring for level, ring in coastline.to_local(frame) if level == 1]
     seamap = rasterise(frame, land, m.cell_m, m.coast_band_m)
-    currents = true_field(scenario.currents, m.width_m, m.height_m, scenario.rng("currents"))
-    currents_known = estimated_field(currents, scenario.currents, scenario.rng("currents-estimate"))
+    currents, currents_known = currents_of(scenario, frame)
     nodes, edges = generate_nodes_and_edges(scenario.graph, seamap, scenario.rng("graph"))
     tasks = assign_tasks(edges, scenario.tasks, scenario.rng("tasks"), scenario.tasks.fixed_rng())
     graph = task_graph(

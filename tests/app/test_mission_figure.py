@@ -12,6 +12,7 @@ from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
 
 from auv_mission.cli import main
+from auv_mission.common.currents import CurrentField, LambField
 from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.figures import Scene, render_mission
 from auv_mission.inprocess import setup_of
@@ -19,6 +20,13 @@ from auv_mission.recording import read_recording
 from auv_mission.replay import scene
 from auv_mission.services.vehicle.flight import fly
 from auv_mission.services.world.model import build_world
+
+
+def lamb(field: CurrentField) -> LambField:
+    """The field as eq. 5's vortices (what these scenarios make)."""
+    assert isinstance(field, LambField)
+    return field
+
 
 ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = ROOT / "tests" / "golden" / "small-7.mcap"
@@ -56,8 +64,8 @@ def test_the_recording_holds_the_world_the_figure_shows() -> None:
     assert np.array_equal(recorded.values, built.values)
     assert recorded.cell_m == built.cell_m
     assert (recorded.west_deg, recorded.south_deg) == pytest.approx((built.west_deg, built.south_deg))
-    assert np.allclose(recorded.currents.centers_m, built.currents.centers_m)
-    assert np.allclose(recorded.currents.strengths_m2ps, built.currents.strengths_m2ps)
+    assert np.allclose(lamb(recorded.currents).centers_m, lamb(built.currents).centers_m)
+    assert np.allclose(lamb(recorded.currents).strengths_m2ps, lamb(built.currents).strengths_m2ps)
     assert np.allclose(recorded.obstacle_centers_m, built.obstacle_centers_m)
     assert np.array_equal(recorded.obstacle_appear_s, built.obstacle_appear_s)
     assert recorded.fresh_uncertainty_m == built.fresh_uncertainty_m

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from auv_mission.cli import main
+from auv_mission.common.currents import CurrentField, LambField
 from auv_mission.common.scenario import (
     GraphConfig,
     ObstacleSpec,
@@ -23,6 +24,13 @@ from auv_mission.common.scenario_reader import load_scenario, scenario_from_dict
 from auv_mission.common.validation import InputError
 from auv_mission.services.world.graph import Task
 from auv_mission.services.world.model import build_world
+
+
+def lamb(field: CurrentField) -> LambField:
+    """The field as eq. 5's vortices (what these scenarios make)."""
+    assert isinstance(field, LambField)
+    return field
+
 
 # Three nodes in open water of the default box (its west half is Gulf St Vincent).
 NODES3 = [[500.0, 1000.0, 10.0], [1500.0, 4000.0, 20.0], [2500.0, 8000.0, 30.0]]
@@ -537,10 +545,10 @@ def test_listed_scenario_builds_exactly_that_world(listed_path: Path) -> None:
     np.testing.assert_array_equal(world.obstacles.radii_m, [80, 120])
     np.testing.assert_array_equal(world.obstacles.appear_time_s, [0, 900])
 
-    np.testing.assert_array_equal(world.currents.centers_m, [[1500, 5000], [-300, 2000]])
-    np.testing.assert_array_equal(world.currents.radii_m, [600, 900])
-    np.testing.assert_array_equal(world.currents.strengths_m2ps, [40, -25.5])
-    assert world.currents_known.count == 2
+    np.testing.assert_array_equal(lamb(world.currents).centers_m, [[1500, 5000], [-300, 2000]])
+    np.testing.assert_array_equal(lamb(world.currents).radii_m, [600, 900])
+    np.testing.assert_array_equal(lamb(world.currents).strengths_m2ps, [40, -25.5])
+    assert lamb(world.currents_known).count == 2
 
     problem = world.route_problem().to_dict()
     assert problem["start"] == 0
@@ -575,7 +583,7 @@ def test_listed_scenario_is_independent_of_the_seed(listed_path: Path) -> None:
     assert sorted(a.graph.edges) == sorted(b.graph.edges)
     assert a.task_edges() == b.task_edges()
     np.testing.assert_array_equal(a.obstacles.centers_m, b.obstacles.centers_m)
-    np.testing.assert_array_equal(a.currents.centers_m, b.currents.centers_m)
+    np.testing.assert_array_equal(lamb(a.currents).centers_m, lamb(b.currents).centers_m)
 
 
 def test_listed_node_on_land_names_the_node() -> None:

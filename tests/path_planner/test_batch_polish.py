@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from auv_mission.common.currents import LambField
 from auv_mission.common.path_problem import PathProblem, path_problem_from_dict
 from auv_mission.common.scenario import PathPlannerConfig
 from auv_mission.services.path_planner.bspline import fit_inner
@@ -136,10 +137,8 @@ def test_each_setting_gives_an_honest_plan(settings: dict[str, Any]) -> None:
 def test_the_current_and_its_jacobian_in_one_pass() -> None:
     """eq. 5 and its closed-form derivatives: the same current as ``velocity``, the derivatives
     as central differences, divergence-free, finite at a vortex centre."""
-    problem = problem_with_obstacle()
     rng = np.random.default_rng(5)
-    field = replace(
-        problem.currents,
+    field = LambField(
         centers_m=rng.uniform(0.0, 3500.0, (12, 2)),
         radii_m=rng.uniform(150.0, 500.0, 12),
         strengths_m2ps=rng.uniform(-3000.0, 3000.0, 12),

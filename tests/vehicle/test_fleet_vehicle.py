@@ -110,9 +110,9 @@ def test_a_vehicle_told_to_step_aside_goes_out_holds_and_comes_back_by_its_depar
     assert events.of("aside")[0]["to_m"] == [round(float(x), 2) for x in way[-1]]
     assert summary["held_s"] == 600.0
     held = {round(t): p for t, p in states if t <= 600.0}
-    np.testing.assert_allclose(held[60], start + [0.0, -60.0, 0.0], atol=1e-6)  # on the way out
+    np.testing.assert_allclose(held[60], start + np.array([0.0, -60.0, 0.0]), atol=1e-6)  # on the way out
     np.testing.assert_allclose(held[300], way[-1], atol=1e-6)  # aside
-    np.testing.assert_allclose(held[540], start + [0.0, -60.0, 0.0], atol=1e-6)  # on the way back
+    np.testing.assert_allclose(held[540], start + np.array([0.0, -60.0, 0.0]), atol=1e-6)  # on the way back
     np.testing.assert_allclose(held[600], start, atol=1e-6)  # back at its departure
     assert summary["edges"][0]["start_s"] >= 600.0
     back_m, back_s = fleet.reported[0]  # the next waypoint's report: the way back, then the flight

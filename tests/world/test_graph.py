@@ -11,10 +11,17 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from auv_mission.common.currents import CurrentField, LambField
 from auv_mission.common.scenario import GraphConfig, Scenario
 from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.services.world.graph import Task, edge_weight, segments_clear
 from auv_mission.services.world.model import World, build_world
+
+
+def lamb(field: CurrentField) -> LambField:
+    """The field as eq. 5's vortices (what these scenarios make)."""
+    assert isinstance(field, LambField)
+    return field
 
 
 @pytest.fixture(scope="module")
@@ -121,9 +128,9 @@ def _fingerprint(w: World) -> tuple[object, ...]:
         sorted(w.graph.edges()),
         [(e, w.graph.edges[e]["task"]) for e in w.task_edges()],
         (w.start, w.goal),
-        w.currents.centers_m.tobytes(),
-        w.currents.strengths_m2ps.tobytes(),
-        w.currents_known.centers_m.tobytes(),
+        lamb(w.currents).centers_m.tobytes(),
+        lamb(w.currents).strengths_m2ps.tobytes(),
+        lamb(w.currents_known).centers_m.tobytes(),
         w.obstacles.centers_m.tobytes(),
         w.obstacles.appear_time_s.tobytes(),
     )
@@ -138,7 +145,7 @@ def test_streams_are_independent(world: World) -> None:
     """More obstacles must not move the waypoints or the currents."""
     more = build_world(replace(world.scenario, obstacles=replace(world.scenario.obstacles, count=9)))
     np.testing.assert_array_equal(more.nodes_m, world.nodes_m)
-    np.testing.assert_array_equal(more.currents.centers_m, world.currents.centers_m)
+    np.testing.assert_array_equal(lamb(more.currents).centers_m, lamb(world.currents).centers_m)
     assert more.obstacles.count == 9
 
 
