@@ -102,6 +102,7 @@ def setup_of(world: World) -> MissionSetup:
         world.obstacles.centers_m,
         world.obstacles.radii_m,
         world.obstacles.appear_time_s,
+        world.seamap.seabed_m,
     )
     return MissionSetup(
         scenario=world.scenario,
@@ -112,6 +113,7 @@ def setup_of(world: World) -> MissionSetup:
         terrain=terrain,
         navigable=world.seamap.navigable,
         cell_m=world.seamap.cell_m,
+        seabed_m=world.seamap.seabed_m,
     )
 
 

@@ -1,4 +1,5 @@
-"""World benchmark: the current (eq. 5) at 10^6 points, building the default world, weight models.
+"""World benchmark: the current (eq. 5, and a gridded one changing in time) at 10^6 points, the
+default world, weight models.
 
     .venv/bin/python benchmarks/world.py [--repeats N]
 
@@ -18,7 +19,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from auv_mission.common.currents import LambField
+from auv_mission.common.currents import GriddedField, LambField
 from auv_mission.common.geo import LocalFrame
 from auv_mission.common.scenario import WEIGHT_MODELS
 from auv_mission.common.scenario_reader import load_scenario
@@ -74,6 +75,30 @@ def bench_currents(repeats: int) -> None:
     one = LambField(field.centers_m, field.radii_m, field.strengths_m2ps)
     t_single = best_of(max(repeats, 5) * 20, lambda: one.velocity(5000.0, 5000.0))
     print(f"  one point            {t_single * 1e6:8.1f} us")
+    bench_gridded(repeats, field, x, y, t_field)
+
+
+def bench_gridded(repeats: int, lamb: LambField, x: np.ndarray, y: np.ndarray, t_lamb_s: float) -> None:
+    """A gridded field that changes in time (issue 16: an ocean model's hourly output over a
+    day, the Lamb field sampled on a 1/100 degree grid, ~100 x 110 points, 25 times), at the
+    same 10^6 points, each at its own time; goal: within 3x of the Lamb field's time."""
+    xs, ys, hours = np.linspace(-500, 10_500, 110), np.linspace(-500, 10_500, 100), np.arange(25.0)
+    u, v = lamb.on_grid(xs, ys)
+    tide = np.cos(2.0 * np.pi * hours / 12.42)[:, None, None]
+    field = GriddedField(xs, ys, hours * 3600.0, u[None] * tide, v[None] * tide)
+    t = np.random.default_rng(1).uniform(0.0, 24 * 3600.0, len(x))
+    field.velocity(x, y, t)  # warm up
+    t_grid = best_of(repeats, lambda: field.velocity(x, y, t))
+    tracemalloc.start()
+    field.velocity(x, y, t)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    print(
+        f"current, gridded {len(xs)} x {len(ys)} x {len(hours)} times, {len(x):,} points at their own times"
+    )
+    print(f"  time                 {t_grid * 1e3:8.1f} ms  ({t_grid / len(x) * 1e9:.0f} ns per point)")
+    print(f"  ratio to eq. 5       {t_grid / t_lamb_s:8.2f}  (goal: <= 3)")
+    print(f"  peak memory          {peak / 2**20:8.1f} MiB")
 
 
 def bench_world(repeats: int) -> None:

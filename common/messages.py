@@ -135,16 +135,19 @@ class WorldLoaded(Body):
 
 class WorldMap(Body):
     """The map: land polygons (local metres), the raster (0 land, 1 water, between: coast) and
-    which cells are navigable (open water, not the uncertain coastal band); row 0 at the south."""
+    which cells are navigable (open water, not the uncertain coastal band); row 0 at the south.
+    Version 2: the seabed's depth per cell (m, positive down; 0 where it counts as land), with
+    ``map.bathymetry``."""
 
     TYPE = "world.map"
-    VERSION = 1
+    VERSION = 2
     width_m: float
     height_m: float
     cell_m: float
     land: list[np.ndarray]
     values: np.ndarray
     navigable: np.ndarray | None = None
+    seabed_m: np.ndarray | None = None
 
 
 class WorldCurrents(Body):
@@ -165,16 +168,18 @@ class WorldGraph(Body):
 
 
 class WorldTruth(Body):
-    """The true world, for the vehicle simulator only (planners never see it)."""
+    """The true world, for the vehicle simulator only (planners never see it). Version 2: the
+    seabed per cell (as ``world.map``'s), which a vehicle deeper than it hits."""
 
     TYPE = "world.truth"
-    VERSION = 1
+    VERSION = 2
     currents: dict[str, Any]
     navigable: np.ndarray
     cell_m: float
     obstacle_centers_m: np.ndarray
     obstacle_radii_m: np.ndarray
     obstacle_appear_s: np.ndarray
+    seabed_m: np.ndarray | None = None
 
 
 class SonarPing(Body):

@@ -83,6 +83,13 @@ class PathProblem:
     depart_s: float = 0.0
     """When the vehicle sets off (mission time): a current that changes in time is taken at the
     time it passes each point (issue 16; a steady one does not care)."""
+    seabed_m: NDArray[np.float64] | None = None
+    """Optional seabed depth per cell (m, positive down; row 0 at the south) of the raster at
+    ``seabed_origin_m``, ``seabed_cell_m`` wide: the path keeps ``seabed_clearance_m`` above it
+    (issue 16's bathymetry; outside the raster only the depth limits hold)."""
+    seabed_origin_m: tuple[float, float] = (0.0, 0.0)
+    seabed_cell_m: float = 50.0
+    seabed_clearance_m: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON document of docs/contracts.md that :func:`path_problem_from_dict` reads back
@@ -104,6 +111,13 @@ class PathProblem:
         }
         if self.depart_s:
             out["depart_s"] = float(self.depart_s)
+        if self.seabed_m is not None:
+            out["seabed"] = {
+                "origin_m": [float(self.seabed_origin_m[0]), float(self.seabed_origin_m[1])],
+                "cell_m": float(self.seabed_cell_m),
+                "depth_m": np.round(self.seabed_m, 2).tolist(),
+                "clearance_m": float(self.seabed_clearance_m),
+            }
         if self.map_blocked is not None:
             out["map"] = {
                 "origin_m": [float(self.map_origin_m[0]), float(self.map_origin_m[1])],
@@ -111,6 +125,19 @@ class PathProblem:
                 "blocked": self.map_blocked.astype(int).tolist(),
             }
         return out
+
+    def deepest_m(self, x_m: NDArray[np.float64], y_m: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The deepest the path may be at each point: the depth limit, or less over a seabed
+        (its depth less the clearance; land cells of the seabed raster count at depth 0)."""
+        deepest = np.full(np.shape(x_m), self.limits.z_max_m)
+        if self.seabed_m is None:
+            return deepest
+        rows, cols = self.seabed_m.shape
+        col = np.floor((x_m - self.seabed_origin_m[0]) / self.seabed_cell_m).astype(np.intp)
+        row = np.floor((y_m - self.seabed_origin_m[1]) / self.seabed_cell_m).astype(np.intp)
+        inside = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+        floor = self.seabed_m[np.clip(row, 0, rows - 1), np.clip(col, 0, cols - 1)] - self.seabed_clearance_m
+        return np.asarray(np.where(inside, np.minimum(deepest, floor), deepest), dtype=np.float64)
 
     @property
     def has_land(self) -> bool:
@@ -180,6 +207,7 @@ def path_problem_from_dict(data: object) -> PathProblem:
     limits = _limits(root.table("limits"))
     blocked, origin, map_cell = _map(root)
     depart = root.number("depart_s", 0.0)
+    seabed, seabed_origin, seabed_cell, clearance = _seabed(root)
     root.done()
     problem = PathProblem(
         start_m=start,
@@ -196,6 +224,10 @@ def path_problem_from_dict(data: object) -> PathProblem:
         map_origin_m=origin,
         map_cell_m=map_cell,
         depart_s=depart,
+        seabed_m=seabed,
+        seabed_origin_m=seabed_origin,
+        seabed_cell_m=seabed_cell,
+        seabed_clearance_m=clearance,
     )
     _check_ends(problem)
     return problem
@@ -281,6 +313,30 @@ def _map(root: Fields) -> tuple[NDArray[np.bool_] | None, tuple[float, float], f
         if not all(v in (0, 1) and not isinstance(v, float) for v in r):
             raise InputError(f"map.blocked[{i}]", r[:8], "must hold only 0 and 1 (or false/true)")
     return np.array(raw, dtype=bool), (origin[0], origin[1]), cell
+
+
+def _seabed(root: Fields) -> tuple[NDArray[np.float64] | None, tuple[float, float], float, float]:
+    """The optional ``seabed`` raster: ``origin_m``, ``cell_m``, ``depth_m`` (rows of depths, m,
+    positive down, row 0 at the south) and ``clearance_m``."""
+    if root.raw("seabed", None) is None:
+        return None, (0.0, 0.0), 50.0, 0.0
+    t = root.table("seabed")
+    origin = t.vector("origin_m", 2)
+    cell = t.number("cell_m", gt=0.0)
+    clearance = t.number("clearance_m", 0.0, ge=0.0)
+    raw = t.raw("depth_m")
+    t.done()
+    try:
+        depth = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("seabed.depth_m", raw, "must be rows of numbers") from None
+    if depth.ndim != 2 or not depth.size:
+        raise InputError("seabed.depth_m", list(depth.shape), "must be a non-empty list of rows of numbers")
+    if depth.size > MAX_MAP_CELLS:
+        raise InputError("seabed.depth_m", depth.size, f"at most {MAX_MAP_CELLS} cells are allowed")
+    if not np.all(np.isfinite(depth)):
+        raise InputError("seabed.depth_m", "a value", "must be finite (land: a depth of 0)")
+    return depth, (origin[0], origin[1]), cell, clearance
 
 
 def currents_from_dict(data: object, name: str = "currents") -> CurrentField:

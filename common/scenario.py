@@ -58,6 +58,17 @@ class MapConfig(Declared):
             " `auv-mission world extract-coastline`; the box must lie inside its region"
         ),
     ] = "builtin"
+    bathymetry: Annotated[
+        str,
+        about(
+            "a NetCDF seabed grid (GEBCO-style elevation, or depth positive down; docs/ocean-data.md):"
+            " paths keep `seabed_clearance_m` above it, shallower cells count as land (default: none)"
+        ),
+    ] = ""
+    bathymetry_variable: Annotated[str, about("the file's seabed variable (default: found by name)")] = ""
+    seabed_clearance_m: Annotated[
+        float, about("with `bathymetry`: the least height kept above the seabed", ge=0.0)
+    ] = 5.0
 
 
 @dataclass(frozen=True)

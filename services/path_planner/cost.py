@@ -98,7 +98,8 @@ class PathEvaluator:
         k = along_path(points, p.currents, p.speed_mps, p.depart_s)
         z = points[..., 2]
         v = np.zeros((points.shape[0], len(TERMS)))
-        v[:, 0] = (np.maximum(lim.z_min_m - z, 0.0) + np.maximum(z - lim.z_max_m, 0.0)).mean(axis=1)
+        deepest = p.deepest_m(points[..., 0], points[..., 1])  # the depth limit, or the seabed's
+        v[:, 0] = (np.maximum(lim.z_min_m - z, 0.0) + np.maximum(z - deepest, 0.0)).mean(axis=1)
         ok = k.feasible
         v[:, 1] = np.where(ok, np.maximum(k.surge_mps - lim.u_max_mps, 0.0), 0.0).mean(axis=1)
         sway = np.maximum(lim.v_min_mps - k.sway_mps, 0.0) + np.maximum(k.sway_mps - lim.v_max_mps, 0.0)

@@ -77,9 +77,10 @@ def check(points: NDArray[np.float64], evaluator: PathEvaluator) -> LimitCheck:
             out.append(_entry(limit, at[i], values[i], bound, limit in broken))
 
     z = points[:, 2]
-    depth_bound = np.where(lim.z_max_m - z < z - lim.z_min_m, lim.z_max_m, lim.z_min_m)
+    deepest = p.deepest_m(points[:, 0], points[:, 1])  # the depth limit, or the seabed's
+    depth_bound = np.where(deepest - z < z - lim.z_min_m, deepest, lim.z_min_m)
     span_z = max(lim.z_max_m - lim.z_min_m, 1e-9)
-    worst("depth", np.maximum(z - lim.z_max_m, lim.z_min_m - z) / span_z, z, depth_bound, points)
+    worst("depth", np.maximum(z - deepest, lim.z_min_m - z) / span_z, z, depth_bound, points)
     surge, sway = k.surge_mps[0], k.sway_mps[0]
     worst("surge", np.where(ok, (surge - lim.u_max_mps) / lim.u_max_mps, -np.inf), surge, lim.u_max_mps, mid)
     sway_bound = np.where(sway >= 0.0, lim.v_max_mps, lim.v_min_mps)

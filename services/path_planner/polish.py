@@ -194,6 +194,12 @@ class Polisher:
         z_high = min(lim.z_max_m, b[2, 1]) if b[2, 1] > b[2, 0] else lim.z_max_m
         if z_high < z_low:
             z_low, z_high = lim.z_min_m, lim.z_max_m
+        if (
+            problem.seabed_m is not None
+        ):  # over a seabed: no deeper than its shallowest water less the clearance
+            water = problem.seabed_m[problem.seabed_m > problem.seabed_clearance_m]
+            floor = float(water.min()) - problem.seabed_clearance_m if water.size else z_low
+            z_high = max(min(z_high, floor), z_low)
         self.low = np.array([b[0, 0], b[1, 0], z_low])
         self.span = np.maximum(np.array([b[0, 1], b[1, 1], z_high]) - self.low, 1e-9)
         self.half_step = 0.5 * final_spacing_m

@@ -50,6 +50,8 @@ class Terrain:
     ``x in [c*cell_m, (c+1)*cell_m)`` and ``y in [r*cell_m, (r+1)*cell_m)``; outside the raster is
     not navigable. Obstacles are spheres: ``obstacle_centers_m (K, 3)``, ``obstacle_radii_m (K,)``,
     each present from mission time ``obstacle_appear_s (K,)`` on (0: from the start).
+    ``seabed_m`` (with ``map.bathymetry``): the seabed's depth per cell of ``navigable``; a point
+    deeper than it has run aground, as on land.
     """
 
     currents: CurrentField
@@ -58,6 +60,7 @@ class Terrain:
     obstacle_centers_m: NDArray[np.float64]
     obstacle_radii_m: NDArray[np.float64]
     obstacle_appear_s: NDArray[np.float64]
+    seabed_m: NDArray[np.float32] | None = None
 
     def __post_init__(self) -> None:
         navigable = np.asarray(self.navigable, dtype=bool)
@@ -90,6 +93,16 @@ class Terrain:
         r = np.where(inside, row, 0).astype(np.intp)
         c = np.where(inside, col, 0).astype(np.intp)
         return np.asarray(inside & self.navigable[r, c], dtype=bool)
+
+    def aground(self, points_m: ArrayLike) -> NDArray[np.bool_]:
+        """Whether each of the ``(N, 3)`` points lies below the seabed (never without one)."""
+        points = np.asarray(points_m, dtype=float).reshape(-1, 3)
+        if self.seabed_m is None:
+            return np.zeros(len(points), dtype=bool)
+        rows, cols = self.seabed_m.shape
+        col = np.clip(np.floor(points[:, 0] / self.cell_m), 0, cols - 1).astype(np.intp)
+        row = np.clip(np.floor(points[:, 1] / self.cell_m), 0, rows - 1).astype(np.intp)
+        return np.asarray(points[:, 2] > self.seabed_m[row, col], dtype=bool)
 
     def obstacle_hit(self, points_m: ArrayLike, times_s: ArrayLike) -> NDArray[np.intp]:
         """Per point ``(N, 3)`` at mission time ``times_s (N,)``: the first obstacle it is inside, or -1.
@@ -217,7 +230,7 @@ def fly(points_m: ArrayLike, terrain: Terrain, speed_mps: float, start_time_s: f
     piece_time_s = np.where(feasible, kin.piece_time_s[0], slow_s)
     times = float(start_time_s) + np.concatenate([[0.0], np.cumsum(piece_time_s)])
 
-    land = ~terrain.is_navigable(points[1:])
+    land = ~terrain.is_navigable(points[1:]) | terrain.aground(points[1:])  # the shore or the seabed
     hit = terrain.obstacle_hit(points[1:], times[1:])
     collision = land | (hit >= 0)
     outcome = "arrived"

@@ -37,6 +37,9 @@ class MissionSetup:
     navigable: NDArray[np.bool_] | None = None
     """The map's navigable cells (row 0 south), ``cell_m`` apart: paths keep to them."""
     cell_m: float = 50.0
+    seabed_m: NDArray[np.float32] | None = None
+    """The seabed's depth per cell of ``navigable`` (``map.bathymetry``): paths keep
+    ``map.seabed_clearance_m`` above it."""
 
 
 def path_request(
@@ -74,6 +77,10 @@ def path_request(
     blocked, origin = (
         (None, (0.0, 0.0)) if setup.navigable is None else map_window(setup.navigable, setup.cell_m, lo, hi)
     )
+    seabed, seabed_origin = None, (0.0, 0.0)
+    if setup.seabed_m is not None:
+        window, seabed_origin = raster_window(setup.seabed_m, setup.cell_m, lo, hi)
+        seabed = np.asarray(window, dtype=np.float64)
     problem = PathProblem(
         start_m=start,
         goal_m=goal,
@@ -88,6 +95,10 @@ def path_request(
         map_origin_m=origin,
         map_cell_m=setup.cell_m,
         depart_s=depart_s,
+        seabed_m=seabed,
+        seabed_origin_m=seabed_origin,
+        seabed_cell_m=setup.cell_m,
+        seabed_clearance_m=s.map.seabed_clearance_m,
     )
     return PathRequest(problem=problem.to_dict(), seed=seed, config=config_table(s.path_planner))
 
@@ -97,11 +108,20 @@ def map_window(
 ) -> tuple[NDArray[np.bool_], tuple[float, float]]:
     """The non-navigable cells over the box ``lo``-``hi``, one cell more each side (row 0 south),
     and the window's origin: the path problem's ``map``."""
-    rows, cols = navigable.shape
+    window, origin = raster_window(navigable, cell_m, lo, hi)
+    return ~window, origin
+
+
+def raster_window(
+    raster: NDArray[Any], cell_m: float, lo: NDArray[np.float64], hi: NDArray[np.float64]
+) -> tuple[NDArray[Any], tuple[float, float]]:
+    """The cells of ``raster`` over the box ``lo``-``hi``, one cell more each side, and the
+    window's origin (the map's cells, and the seabed's)."""
+    rows, cols = raster.shape
     c0, r0 = (max(int(np.floor(x / cell_m)) - 1, 0) for x in lo)
     c1, r1 = (int(np.ceil(x / cell_m)) + 1 for x in hi)
     c1, r1 = min(c1, cols), min(r1, rows)
-    return ~navigable[r0:r1, c0:c1], (c0 * cell_m, r0 * cell_m)
+    return raster[r0:r1, c0:c1], (c0 * cell_m, r0 * cell_m)
 
 
 def route_request(

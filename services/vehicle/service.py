@@ -193,6 +193,7 @@ def mission_setup(bus: Bus, vehicle: str, scenario_toml: str, scenario: Scenario
         obstacle_centers_m=np.asarray(truth.obstacle_centers_m, dtype=np.float64),
         obstacle_radii_m=np.asarray(truth.obstacle_radii_m, dtype=np.float64),
         obstacle_appear_s=np.asarray(truth.obstacle_appear_s, dtype=np.float64),
+        seabed_m=None if truth.seabed_m is None else np.asarray(truth.seabed_m, dtype=np.float32),
     )
     land: list[NDArray[np.float64]] = [np.asarray(r, dtype=np.float64) for r in world_map.land]
     return MissionSetup(
@@ -204,6 +205,7 @@ def mission_setup(bus: Bus, vehicle: str, scenario_toml: str, scenario: Scenario
         terrain=terrain,
         navigable=None if world_map.navigable is None else np.asarray(world_map.navigable, dtype=bool),
         cell_m=world_map.cell_m,
+        seabed_m=None if world_map.seabed_m is None else np.asarray(world_map.seabed_m, dtype=np.float32),
     )
 
 

@@ -30,8 +30,8 @@ from auv_mission.services.world.graph import (
 )
 from auv_mission.services.world.obstacles import Obstacles, random_obstacles
 from auv_mission.services.world.ocean import estimated_field, true_field
-from auv_mission.services.world.ocean_data import OceanFile, read_currents
-from auv_mission.services.world.seamap import SeaMap, rasterise
+from auv_mission.services.world.ocean_data import OceanFile, read_currents, read_seabed
+from auv_mission.services.world.seamap import SeaMap, rasterise, with_seabed
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,8 +157,14 @@ def build_world(scenario: Scenario) -> World:
         )
     land = [ring for level, ring in coastline.to_local(frame) if level == 1]
     seamap = rasterise(frame, land, m.cell_m, m.coast_band_m)
+    if m.bathymetry:
+        depth = read_seabed(m.bathymetry, m.bathymetry_variable, frame, seamap.cell_m, seamap.shape)
+        seamap = with_seabed(seamap, depth, m.seabed_clearance_m)
     currents, currents_known = currents_of(scenario, frame)
     nodes, edges = generate_nodes_and_edges(scenario.graph, seamap, scenario.rng("graph"))
+    if seamap.seabed_m is not None:  # no waypoint under the seabed: at most the clearance above it
+        row, col, _ = seamap.cell_of(nodes[:, 0], nodes[:, 1])
+        nodes[:, 2] = np.minimum(nodes[:, 2], seamap.seabed_m[row, col] - m.seabed_clearance_m)
     tasks = assign_tasks(edges, scenario.tasks, scenario.rng("tasks"), scenario.tasks.fixed_rng())
     graph = task_graph(
         nodes,

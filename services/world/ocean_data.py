@@ -285,3 +285,103 @@ def _times(dataset: Any, source: OceanFile, dim: str | None) -> NDArray[np.float
     if np.any(np.diff(times) <= 0.0):
         raise InputError(f"{source.field_name}:{dim}", times[:6].tolist(), "times must be strictly ascending")
     return times
+
+
+SEABED_STANDARD_NAMES = {
+    "sea_floor_depth_below_geoid": 1.0,
+    "sea_floor_depth_below_sea_surface": 1.0,
+    "sea_floor_depth_below_mean_sea_level": 1.0,
+    "height_above_mean_sea_level": -1.0,
+    "height_above_reference_ellipsoid": -1.0,
+    "altitude": -1.0,
+}
+"""CF standard names of a seabed grid and their sign (1: depth, positive down; -1: elevation)."""
+SEABED_NAMES = {
+    "elevation": -1.0,
+    "z": -1.0,
+    "height": -1.0,
+    "topo": -1.0,
+    "band1": -1.0,
+    "depth": 1.0,
+    "bathymetry": 1.0,
+    "h": 1.0,
+    "deptho": 1.0,
+}
+"""Variable names of a seabed grid (GEBCO ``elevation``, ETOPO ``z``, ROMS ``h``, Copernicus
+``deptho``) and their sign, when no standard name says; ``positive = "down"`` or ``"up"`` wins."""
+
+
+def read_seabed(
+    path: str, variable: str, frame: LocalFrame, cell_m: float, shape: tuple[int, int]
+) -> NDArray[np.float64]:
+    """The seabed's depth (m, positive down; ``NaN``: no data) at the centres of the map's cells
+    (``shape`` rows x columns, ``cell_m`` wide, row 0 at the south) from a NetCDF grid on
+    latitude and longitude: GEBCO-style elevation (negative below the sea) or depth positive down
+    (module :data:`SEABED_NAMES`), interpolated bilinearly."""
+    import xarray as xr
+    from scipy.interpolate import RegularGridInterpolator
+
+    field_name = "map.bathymetry"
+    if not Path(path).is_file():
+        raise InputError(field_name, path, "no such file")
+    try:
+        dataset = xr.open_dataset(path, engine="netcdf4", mask_and_scale=True)
+    except (OSError, ValueError) as exc:
+        raise InputError(field_name, path, f"cannot be read as NetCDF ({exc})") from None
+    source = OceanFile(path, field_name=field_name)
+    with dataset:
+        name, sign = _seabed_variable(dataset, variable, path)
+        var = dataset[name]
+        dims = _dims(dataset, source, name, var)
+        if dims.depth is not None or dims.time is not None:
+            raise InputError(
+                f"{field_name}:{name}", list(var.dims), "must be a 2-D grid of latitude and longitude"
+            )
+        units = str(var.attrs.get("units", "m")).strip().lower()
+        if units not in {"m", "meter", "meters", "metre", "metres"}:
+            raise InputError(f"{field_name}:{name}.units", units, "must be metres")
+        values = sign * np.asarray(var.transpose(dims.lat, dims.lon).values, dtype=float)
+        lat, lon = _axis(dataset, source, dims.lat), _axis(dataset, source, dims.lon)
+    west, east, south, north = frame.bounds_deg()
+    for dim, axis, low, high in ((dims.lat, lat, south, north), (dims.lon, lon, west, east)):
+        if axis.min() > low or axis.max() < high:
+            raise InputError(
+                f"{field_name}:{dim}",
+                [round(float(axis.min()), 4), round(float(axis.max()), 4)],
+                f"does not cover the map box ({round(low, 4)} to {round(high, 4)})",
+            )
+    ilat, ilon = np.argsort(lat), np.argsort(lon)
+    interpolate = RegularGridInterpolator((lat[ilat], lon[ilon]), values[ilat][:, ilon], bounds_error=False)
+    rows, cols = shape
+    x, y = np.meshgrid((np.arange(cols) + 0.5) * cell_m, (np.arange(rows) + 0.5) * cell_m)
+    cell_lat, cell_lon = frame.to_geographic(x, y)
+    return np.asarray(interpolate(np.column_stack([cell_lat.ravel(), cell_lon.ravel()])).reshape(rows, cols))
+
+
+def _seabed_variable(dataset: Any, variable: str, path: str) -> tuple[str, float]:
+    """The seabed variable and its sign (1: depth, -1: elevation)."""
+    names = list(dataset.data_vars)
+    if variable:
+        if variable not in dataset.variables:
+            raise InputError(
+                "map.bathymetry_variable", variable, f"is not a variable of the file ({', '.join(names)})"
+            )
+        chosen = [variable]
+    else:
+        chosen = [n for n in names if str(dataset[n].attrs.get("standard_name", "")) in SEABED_STANDARD_NAMES]
+        chosen += [n for n in names if n.lower() in SEABED_NAMES]
+    if not chosen:
+        raise InputError(
+            "map.bathymetry",
+            path,
+            "holds no seabed grid: no variable named elevation, z, depth, h or deptho, nor a sea"
+            f" floor standard name (it has {', '.join(names) or 'none'}); name it with"
+            " map.bathymetry_variable",
+        )
+    name = chosen[0]
+    attrs = dataset[name].attrs
+    positive = str(attrs.get("positive", "")).lower()
+    if positive in ("down", "up"):
+        return name, 1.0 if positive == "down" else -1.0
+    standard = str(attrs.get("standard_name", ""))
+    return name, SEABED_STANDARD_NAMES.get(standard, SEABED_NAMES.get(name.lower(), -1.0))

@@ -42,6 +42,8 @@ class SeaMap:
     coast_band_m: float
     values: NDArray[np.float32]
     navigable: NDArray[np.bool_]
+    seabed_m: NDArray[np.float32] | None = None
+    """The seabed's depth at each cell's centre (m, positive down), with ``map.bathymetry``."""
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -110,6 +112,25 @@ def rasterise(
         coast_band_m=coast_band_m,
         values=values,
         navigable=largest_region(values == 1.0),
+    )
+
+
+def with_seabed(seamap: SeaMap, depth_m: NDArray[np.float64], clearance_m: float) -> SeaMap:
+    """``seamap`` over a seabed (issue 16): cells where the seabed is shallower than
+    ``clearance_m`` (or not known) are land; the navigable water is the largest region left."""
+    depth = np.asarray(depth_m, dtype=np.float32)
+    if depth.shape != seamap.shape:
+        raise ValueError(f"seabed raster {depth.shape} is not the map's {seamap.shape}")
+    shallow = ~(depth >= clearance_m)
+    values = seamap.values.copy()
+    values[shallow] = 0.0
+    return SeaMap(
+        seamap.frame,
+        seamap.cell_m,
+        seamap.coast_band_m,
+        values,
+        largest_region(values == 1.0),
+        np.where(shallow, np.float32(0.0), depth),
     )
 
 

@@ -74,6 +74,7 @@ class WorldService:
                 land=land,
                 values=np.asarray(world.seamap.values, dtype=np.float32),
                 navigable=np.asarray(world.seamap.navigable, dtype=bool),
+                seabed_m=world.seamap.seabed_m,
             )
         )
 
@@ -104,6 +105,7 @@ class WorldService:
                 obstacle_centers_m=np.asarray(obstacles.centers_m, dtype=np.float64).reshape(-1, 3),
                 obstacle_radii_m=np.asarray(obstacles.radii_m, dtype=np.float64),
                 obstacle_appear_s=np.asarray(obstacles.appear_time_s, dtype=np.float64),
+                seabed_m=world.seamap.seabed_m,
             )
         )
 
