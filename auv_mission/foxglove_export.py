@@ -56,10 +56,14 @@ def _sdk() -> tuple[Any, Any, Any]:
 class _Exporter:
     """One pass over a recording, one method per message type that Foxglove gets to see."""
 
-    def __init__(self, out: Path) -> None:
+    def __init__(self, out: Path | None = None, context: Any = None) -> None:
+        """Write to the MCAP file ``out``, or (``None``) log to ``context``'s sinks (a live
+        server's: :mod:`auv_mission.live_view`)."""
         foxglove, ch, self.m = _sdk()
-        self.context = foxglove.Context()
-        self.writer = foxglove.open_mcap(out, allow_overwrite=True, context=self.context)
+        self.context = context if context is not None else foxglove.Context()
+        self.writer = (
+            None if out is None else foxglove.open_mcap(out, allow_overwrite=True, context=self.context)
+        )
         self.channels = {
             topic: getattr(ch, schema.split(".")[1] + "Channel")(topic, context=self.context)
             for topic, schema in TOPICS.items()
@@ -198,20 +202,24 @@ class _Exporter:
             lines = [self.line(self.track, self.color(0.05, 0.15, 0.5), 3.0)]
             self.log("/vehicle/track", self.scene("track", ns, lines=lines), ns)
 
+    def handlers(self) -> dict[str, Any]:
+        """The method for each message type Foxglove gets to see (by ``TYPE``)."""
+        return {
+            "world.map": self.world_map,
+            "world.currents": self.world_currents,
+            "world.graph": self.world_graph,
+            "world.truth": self.world_truth,
+            "sonar.contacts": self.sonar_contacts,
+            "route.reply": self.route_reply,
+            "path.reply": self.path_reply,
+            "vehicle.state": self.vehicle_state,
+        }
+
 
 def export(recording: Recording, out: Path) -> dict[str, int]:
     """Write ``out`` (module docstring); returns how many messages went to each topic."""
     exporter = _Exporter(out)
-    handlers = {
-        "world.map": exporter.world_map,
-        "world.currents": exporter.world_currents,
-        "world.graph": exporter.world_graph,
-        "world.truth": exporter.world_truth,
-        "sonar.contacts": exporter.sonar_contacts,
-        "route.reply": exporter.route_reply,
-        "path.reply": exporter.path_reply,
-        "vehicle.state": exporter.vehicle_state,
-    }
+    handlers = exporter.handlers()
     try:
         for rec in sorted(recording.messages, key=lambda r: r.log_time_ns):
             handler = handlers.get(rec.type)
@@ -219,5 +227,6 @@ def export(recording: Recording, out: Path) -> dict[str, int]:
             if handler is not None and message is not None:
                 handler(message.body, rec.log_time_ns, rec.key)
     finally:
-        exporter.writer.close()
+        if exporter.writer is not None:
+            exporter.writer.close()
     return exporter.counts

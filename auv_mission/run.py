@@ -83,8 +83,10 @@ def run_mission(
     commands: dict[str, list[str]] | None = None,
     replicas: dict[str, int] | None = None,
     vehicles: int | None = None,
+    foxglove_port: int | None = None,
 ) -> dict[str, Any]:
     """Fly one mission (module docstring); returns the summary written to ``summary.json``.
+    ``foxglove_port``: serve the mission live to Foxglove there (:mod:`auv_mission.live_view`).
 
     ``commands``: processes to run in some services' place (:attr:`Supervisor.commands`), and
     ``replicas``: how many processes serve a service (:attr:`Supervisor.replicas`), only when this
@@ -103,7 +105,7 @@ def run_mission(
     own = _own_supervisor(endpoint, out, recorder_args, commands or {}, replicas or {}, tuple(fleet))
     _fresh(out)
     started = time.perf_counter()
-    extra: Child | None = None
+    helpers: list[Child] = []
     bus: Bus | None = None
     try:
         if own is not None:
@@ -111,11 +113,8 @@ def run_mission(
         bus = Bus(BusOptions(connect=(endpoint,), vehicle=vehicle))
         if own is not None:
             own.wait_ready()  # its state file says so from then on
-        else:  # a running supervisor: add a recorder for this mission
-            command = serve_command("recorder", endpoint, recorder_args)
-            extra = Child("recorder", command, out / "logs" / "recorder.log")
-            extra.start()
-        bus.wait_for(_wanted(fleet, own is not None))
+        helpers = _helpers(endpoint, out, None if own is not None else recorder_args, foxglove_port)
+        bus.wait_for(_wanted(fleet, own is not None) | ({"foxglove": 1} if foxglove_port is not None else {}))
         ready_s = time.perf_counter() - started
         try:
             if fleet:
@@ -130,8 +129,8 @@ def run_mission(
     finally:
         if bus is not None:
             bus.close()
-        if extra is not None:
-            extra.stop(grace_s=10.0)
+        for child in helpers:
+            child.stop(grace_s=10.0)
         if own is not None:
             own.stop()
     summary["wall_s_total"] = time.perf_counter() - started
@@ -155,6 +154,26 @@ def _wanted(fleet: list[str], own: bool) -> dict[str, int]:
     if fleet:
         wanted |= {"fleet": 1, "vehicle": len(fleet) if own else 1}
     return wanted
+
+
+def _helpers(
+    endpoint: str, out: Path, recorder_args: list[str] | None, foxglove_port: int | None
+) -> list[Child]:
+    """The processes this run starts beside a supervisor: a recorder for this mission (with a
+    supervisor already running: ``recorder_args``) and the live view (``foxglove_port``)."""
+    helpers = []
+    if recorder_args is not None:
+        helpers.append(
+            Child(
+                "recorder", serve_command("recorder", endpoint, recorder_args), out / "logs" / "recorder.log"
+            )
+        )
+    if foxglove_port is not None:
+        command = serve_command("foxglove", endpoint, ["--port", str(foxglove_port)])
+        helpers.append(Child("foxglove", command, out / "logs" / "foxglove.log"))
+    for child in helpers:
+        child.start()
+    return helpers
 
 
 def _own_supervisor(

@@ -215,6 +215,8 @@ class Supervisor:
     replicas: dict[str, int] = field(default_factory=dict)
     """How many processes serve a service (default 1): they share its queries (each answered by
     one of them, the least loaded: :mod:`auv_mission.common.replicas`)."""
+    foxglove_port: int | None = None
+    """Serve the live view (``serve foxglove``, :mod:`auv_mission.live_view`) on this port."""
     vehicles: tuple[str, ...] = ()
     """A fleet: one vehicle process per name (``vehicle.<name>``: ``serve vehicle --vehicle NAME
     --only-vehicle``) in place of the one that serves every vehicle."""
@@ -241,12 +243,17 @@ class Supervisor:
         names = list(self.services)
         if self.recorder_args is not None:
             names.insert(0, "recorder")
+        if self.foxglove_port is not None:
+            names.append("foxglove")
         for name in names:
             if name in self.commands:
                 command = [arg.replace("{endpoint}", self.endpoint) for arg in self.commands[name]]
             else:
-                extra = (self.recorder_args or []) if name == "recorder" else []
-                command = serve_command(name, self.endpoint, extra)
+                extra = {
+                    "recorder": self.recorder_args or [],
+                    "foxglove": ["--port", str(self.foxglove_port)],
+                }
+                command = serve_command(name, self.endpoint, extra.get(name, []))
             if name == "vehicle" and self.vehicles and name not in self.commands:
                 runs = [(f"vehicle.{v}", [*command, "--vehicle", v, "--only-vehicle"]) for v in self.vehicles]
             else:

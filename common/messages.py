@@ -65,6 +65,9 @@ class Body(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 
     TYPE: ClassVar[str]
     VERSION: ClassVar[int]
+    READS: ClassVar[frozenset[int]] = frozenset()
+    """Older versions whose bodies this one reads as they are (a version that only added
+    optional fields): recordings made before it still decode and replay."""
 
     def __post_init__(self) -> None:
         for name in self.__struct_fields__:
@@ -141,6 +144,7 @@ class WorldMap(Body):
 
     TYPE = "world.map"
     VERSION = 2
+    READS = frozenset({1})
     width_m: float
     height_m: float
     cell_m: float
@@ -173,6 +177,7 @@ class WorldTruth(Body):
 
     TYPE = "world.truth"
     VERSION = 2
+    READS = frozenset({1})
     currents: dict[str, Any]
     navigable: np.ndarray
     cell_m: float
@@ -436,6 +441,7 @@ class ClearanceReply(Body):
 
     TYPE = "clearance.reply"
     VERSION = 2
+    READS = frozenset({1})
     decided: bool
     depart_s: float = 0.0
     ignored: list[str] = []
@@ -720,8 +726,9 @@ def decode(payload: bytes | bytearray | memoryview, expect: tuple[str, ...] = ()
         raise MessageError("type", name, f"unknown message type (known: {', '.join(sorted(TYPES))})")
     if expect and name not in expect:
         raise MessageError("type", name, f"expected {' or '.join(expect)}")
-    if envelope.version != kind.VERSION or isinstance(envelope.version, bool):
-        raise MessageError("version", envelope.version, f"{name} is at version {kind.VERSION}")
+    if isinstance(envelope.version, bool) or envelope.version not in {kind.VERSION, *kind.READS}:
+        older = f" (and reads {', '.join(map(str, sorted(kind.READS)))})" if kind.READS else ""
+        raise MessageError("version", envelope.version, f"{name} is at version {kind.VERSION}{older}")
     time_s = envelope.time_s
     if time_s is not None and (
         isinstance(time_s, bool) or not isinstance(time_s, (int, float)) or not math.isfinite(time_s)
@@ -769,7 +776,9 @@ def json_schema(name: str) -> dict[str, Any]:
         "type": "object",
         "properties": {
             "type": {"const": name},
-            "version": {"const": kind.VERSION},
+            "version": {"enum": sorted({kind.VERSION, *kind.READS})}
+            if kind.READS
+            else {"const": kind.VERSION},
             "time_s": {"type": ["number", "null"]},
             "id": {"type": "string"},
             "body": body,

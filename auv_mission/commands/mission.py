@@ -36,6 +36,7 @@ def register(commands: Any) -> None:
     )
     replace_option(run)
     replicas_option(run)
+    foxglove_option(run)
     run.set_defaults(func=cmd_run)
 
     up = commands.add_parser("up", help="start the supervisor: router and the four services")
@@ -47,6 +48,7 @@ def register(commands: Any) -> None:
     )
     replace_option(up)
     replicas_option(up)
+    foxglove_option(up)
     up.add_argument(
         "--detach", action="store_true", help="run in the background (stop with auv-mission down)"
     )
@@ -58,13 +60,15 @@ def register(commands: Any) -> None:
 
     serve = commands.add_parser("serve", help="run one service (what the supervisor and compose start)")
     serve.add_argument(
-        "name", choices=("world", "route_planner", "path_planner", "vehicle", "fleet", "recorder")
+        "name", choices=("world", "route_planner", "path_planner", "vehicle", "fleet", "recorder", "foxglove")
     )
     add_bus_arguments(serve)
     serve.add_argument("--out", type=Path, help="recorder: the MCAP file to write")
     serve.add_argument("--scenario", type=Path, help="recorder: the scenario file to attach")
     serve.add_argument("--seed", type=int, help="recorder: the seed to note")
     serve.add_argument("--mission", default="", help="recorder: the mission id to note")
+    serve.add_argument("--port", type=int, default=8765, help="foxglove: the WebSocket port (default 8765)")
+    serve.add_argument("--host", default="127.0.0.1", help="foxglove: the address to listen on (127.0.0.1)")
     serve.add_argument(
         "--only-vehicle",
         action="store_true",
@@ -92,6 +96,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             commands=replacements(args.replace),
             replicas=parse_replicas(args.replicas),
             vehicles=args.vehicles,
+            foxglove_port=check_port(args.foxglove),
         )
     if "fleet" in summary:
         _print_fleet(summary)
@@ -137,6 +142,24 @@ def _print_mission(summary: dict[str, Any]) -> None:
     )
 
 
+def check_port(port: int | None) -> int | None:
+    """A TCP port (``None``: none asked for); out of range: an error naming ``--foxglove``."""
+    if port is not None and not 1 <= port <= 65535:
+        raise InputError("--foxglove", port, "must be a TCP port, 1-65535")
+    return port
+
+
+def foxglove_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--foxglove",
+        type=int,
+        nargs="?",
+        const=8765,
+        metavar="PORT",
+        help="serve the live mission to Foxglove over its WebSocket protocol (default port 8765)",
+    )
+
+
 def cmd_up(args: argparse.Namespace) -> int:
     import shlex
     import subprocess
@@ -167,6 +190,8 @@ def cmd_up(args: argparse.Namespace) -> int:
             command += ["--replace", f"{name}={shlex.join(argv)}"]
         for name, count in replicas.items():
             command += ["--replicas", f"{name}={count}"]
+        if args.foxglove is not None:
+            command += ["--foxglove", str(args.foxglove)]
         subprocess.Popen(
             command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
         )
@@ -184,7 +209,13 @@ def cmd_up(args: argparse.Namespace) -> int:
         print(f"{PROG}: {name} exited ({code}), restarting in {delay_s:g} s", file=sys.stderr)
 
     supervisor = Supervisor(
-        args.endpoint, log_dir=log_dir, commands=commands, replicas=replicas, on_restart=restarting, kind="up"
+        args.endpoint,
+        log_dir=log_dir,
+        commands=commands,
+        replicas=replicas,
+        foxglove_port=check_port(args.foxglove),
+        on_restart=restarting,
+        kind="up",
     )
     try:
         supervisor.start()
@@ -243,6 +274,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if stop.is_set():  # started after its supervisor died: nothing to serve, no router to reach
         return 0
     try:
+        if args.name == "foxglove":
+            from auv_mission import live_view
+
+            return live_view.main(options, stop, args.host, check_port(args.port) or args.port)
         if args.name == "recorder":
             from auv_mission import recorder
 
