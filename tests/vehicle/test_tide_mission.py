@@ -46,7 +46,11 @@ def write_tide(path: Path) -> Path:
 
 def test_a_mission_through_a_turning_tide_prices_its_edges_at_the_time_it_plans(tmp_path: Path) -> None:
     base = Scenario(seed=4)
-    scenario = replace(base, currents=replace(base.currents, netcdf=str(write_tide(tmp_path / "tide.nc"))))
+    scenario = replace(
+        base,
+        currents=replace(base.currents, netcdf=str(write_tide(tmp_path / "tide.nc"))),
+        mission=replace(base.mission, time_budget_s=3600.0),  # a short mission: the test is about the times
+    )
     summary = fly_in_process(scenario)
     assert summary["success"]
     world = build_world(scenario)
