@@ -35,8 +35,31 @@ def lamb_peak_speed_mps(strength_m2ps: ArrayLike, radius_m: ArrayLike) -> NDArra
     return np.asarray(peak, dtype=np.float64)
 
 
+class _Sampling:
+    """What every field offers on top of its ``velocity``: at points, on a grid."""
+
+    def velocity(
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: ArrayLike = 0.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        raise NotImplementedError
+
+    def velocity_at(self, points_m: ArrayLike, time_s: ArrayLike = 0.0) -> NDArray[np.float64]:
+        """``(N, 2)`` current at ``(N, >=2)`` points (columns x, y; a z column is ignored)."""
+        points = np.asarray(points_m, dtype=float)
+        u, v = self.velocity(points[..., 0], points[..., 1], time_s)
+        return np.stack([u, v], axis=-1)
+
+    def on_grid(
+        self, x_m: ArrayLike, y_m: ArrayLike, time_s: float = 0.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(u, v)`` of shape ``(len(y_m), len(x_m))`` on the grid of 1-D axes ``x_m``, ``y_m``."""
+        x = np.asarray(x_m, dtype=float)[np.newaxis, :]
+        y = np.asarray(y_m, dtype=float)[:, np.newaxis]
+        return self.velocity(x, y, time_s)
+
+
 @dataclass(frozen=True, eq=False)
-class LambField:
+class LambField(_Sampling):
     """Vortex centres ``(K, 2)`` in metres, radii ``(K,)`` in metres, strengths ``(K,)`` in m^2/s."""
 
     centers_m: NDArray[np.float64]
@@ -133,20 +156,6 @@ class LambField:
         jac[1, 1] = cross
         return u, v, jac
 
-    def velocity_at(self, points_m: ArrayLike, time_s: ArrayLike = 0.0) -> NDArray[np.float64]:
-        """``(N, 2)`` current at ``(N, >=2)`` points (columns x, y; a z column is ignored)."""
-        points = np.asarray(points_m, dtype=float)
-        u, v = self.velocity(points[..., 0], points[..., 1])
-        return np.stack([u, v], axis=-1)
-
-    def on_grid(
-        self, x_m: ArrayLike, y_m: ArrayLike, time_s: float = 0.0
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(u, v)`` of shape ``(len(y_m), len(x_m))`` on the grid of 1-D axes ``x_m``, ``y_m``."""
-        x = np.asarray(x_m, dtype=float)[np.newaxis, :]
-        y = np.asarray(y_m, dtype=float)[:, np.newaxis]
-        return self.velocity(x, y)
-
     def max_speed_on_grid(self, x_m: ArrayLike, y_m: ArrayLike) -> float:
         """The largest current speed over the grid of axes ``x_m``, ``y_m``, m/s."""
         u, v = self.on_grid(x_m, y_m)
@@ -218,7 +227,7 @@ def _cells(
 
 
 @dataclass(frozen=True, eq=False)
-class GriddedField:
+class GriddedField(_Sampling):
     """A current given on a regular grid (an ocean model's output, :mod:`~auv_mission.services.
     world.ocean_data`): ascending axes ``x_m (nx,)``, ``y_m (ny,)`` (local metres) and ``times_s
     (nt,)`` (mission time, one time for a steady field), east and north velocities ``(nt, ny,
@@ -309,20 +318,6 @@ class GriddedField:
             jac[k, 0] = np.where(inside_x, ((1.0 - wy) * (c01 - c00) + wy * (c11 - c10)) / hx, 0.0)
             jac[k, 1] = np.where(inside_y, (high - low) / hy, 0.0)
         return speeds[0], speeds[1], jac
-
-    def velocity_at(self, points_m: ArrayLike, time_s: ArrayLike = 0.0) -> NDArray[np.float64]:
-        """``(N, 2)`` current at ``(N, >=2)`` points (columns x, y; a z column is ignored)."""
-        points = np.asarray(points_m, dtype=float)
-        u, v = self.velocity(points[..., 0], points[..., 1], time_s)
-        return np.stack([u, v], axis=-1)
-
-    def on_grid(
-        self, x_m: ArrayLike, y_m: ArrayLike, time_s: float = 0.0
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(u, v)`` of shape ``(len(y_m), len(x_m))`` on the grid of axes ``x_m``, ``y_m``."""
-        x = np.asarray(x_m, dtype=float)[np.newaxis, :]
-        y = np.asarray(y_m, dtype=float)[:, np.newaxis]
-        return self.velocity(x, y, time_s)
 
     def max_speed_on_grid(self, x_m: ArrayLike, y_m: ArrayLike) -> float:
         """The largest speed over the grid of axes ``x_m``, ``y_m`` at any of the field's times

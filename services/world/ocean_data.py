@@ -210,16 +210,7 @@ def _gridded(source: OceanFile, frame: LocalFrame, dataset: Any, u: Any, v: Any,
         depths = _axis(dataset, source, dims.depth)
         uu, vv = _at_depth(uu, depths, source.depth_m), _at_depth(vv, depths, source.depth_m)
     lat, lon = _axis(dataset, source, dims.lat), _axis(dataset, source, dims.lon)
-    west, east, south, north = frame.bounds_deg()
-    if lon.max() > 180.0 and west < 0.0:  # a 0-360 file for a box west of Greenwich
-        west, east = west + 360.0, east + 360.0
-    for name, axis, low, high in ((dims.lat, lat, south, north), (dims.lon, lon, west, east)):
-        if axis.min() > low or axis.max() < high:
-            raise InputError(
-                f"{source.field_name}:{name}",
-                [round(float(axis.min()), 4), round(float(axis.max()), 4)],
-                f"does not cover the map box ({round(low, 4)} to {round(high, 4)})",
-            )
+    west, east, south, north, shift = _covered(source.field_name, dims, lat, lon, frame)
     ilat, ilon = np.argsort(lat), np.argsort(lon)
     lat, lon = lat[ilat], lon[ilon]
     uu, vv = uu[:, ilat][:, :, ilon], vv[:, ilat][:, :, ilon]
@@ -227,12 +218,31 @@ def _gridded(source: OceanFile, frame: LocalFrame, dataset: Any, u: Any, v: Any,
     cols = _span(lon, west, east)
     lat, lon = lat[rows], lon[cols]
     uu, vv = uu[:, rows][:, :, cols], vv[:, rows][:, :, cols]
-    x_m, _ = frame.to_local(np.full_like(lon, frame.center_lat_deg), lon - (360.0 if west > 180.0 else 0.0))
+    x_m, _ = frame.to_local(np.full_like(lon, frame.center_lat_deg), lon - shift)
     _, y_m = frame.to_local(lat, np.full_like(lat, frame.center_lon_deg))
     try:
         return GriddedField(x_m, y_m, times_s, uu, vv)
     except ValueError as exc:
         raise InputError(source.field_name, source.path, str(exc)) from None
+
+
+def _covered(
+    field_name: str, dims: _Dims, lat: NDArray[np.float64], lon: NDArray[np.float64], frame: LocalFrame
+) -> tuple[float, float, float, float, float]:
+    """The map box ``(west, east, south, north)`` in the file's longitudes, and the shift
+    (360 for a 0-360 file and a box west of Greenwich, else 0); an error naming the coordinate
+    when the grid does not cover it."""
+    west, east, south, north = frame.bounds_deg()
+    shift = 360.0 if lon.max() > 180.0 and west < 0.0 else 0.0
+    west, east = west + shift, east + shift
+    for name, axis, low, high in ((dims.lat, lat, south, north), (dims.lon, lon, west, east)):
+        if axis.min() > low or axis.max() < high:
+            raise InputError(
+                f"{field_name}:{name}",
+                [round(float(axis.min()), 4), round(float(axis.max()), 4)],
+                f"does not cover the map box ({round(low, 4)} to {round(high, 4)})",
+            )
+    return west, east, south, north, shift
 
 
 def _span(axis: NDArray[np.float64], low: float, high: float) -> NDArray[np.intp]:
@@ -342,20 +352,14 @@ def read_seabed(
             raise InputError(f"{field_name}:{name}.units", units, "must be metres")
         values = sign * np.asarray(var.transpose(dims.lat, dims.lon).values, dtype=float)
         lat, lon = _axis(dataset, source, dims.lat), _axis(dataset, source, dims.lon)
-    west, east, south, north = frame.bounds_deg()
-    for dim, axis, low, high in ((dims.lat, lat, south, north), (dims.lon, lon, west, east)):
-        if axis.min() > low or axis.max() < high:
-            raise InputError(
-                f"{field_name}:{dim}",
-                [round(float(axis.min()), 4), round(float(axis.max()), 4)],
-                f"does not cover the map box ({round(low, 4)} to {round(high, 4)})",
-            )
+    shift = _covered(field_name, dims, lat, lon, frame)[4]
     ilat, ilon = np.argsort(lat), np.argsort(lon)
     interpolate = RegularGridInterpolator((lat[ilat], lon[ilon]), values[ilat][:, ilon], bounds_error=False)
     rows, cols = shape
     x, y = np.meshgrid((np.arange(cols) + 0.5) * cell_m, (np.arange(rows) + 0.5) * cell_m)
     cell_lat, cell_lon = frame.to_geographic(x, y)
-    return np.asarray(interpolate(np.column_stack([cell_lat.ravel(), cell_lon.ravel()])).reshape(rows, cols))
+    at = np.column_stack([cell_lat.ravel(), cell_lon.ravel() + shift])
+    return np.asarray(interpolate(at).reshape(rows, cols))
 
 
 def _seabed_variable(dataset: Any, variable: str, path: str) -> tuple[str, float]:
