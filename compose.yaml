@@ -14,6 +14,11 @@
 #
 #   docker compose --profile fleet up -d router world route_planner path_planner recorder fleet auv1 auv2 auv3
 #   docker compose run --rm fleet-mission
+#
+# The live view (issue 16): the `live` profile serves whatever flies on the bus to Foxglove over its
+# WebSocket protocol on port 8765 (Foxglove: Open connection, Foxglove WebSocket, ws://HOST:8765):
+#
+#   docker compose --profile live up -d foxglove
 name: auv-mission
 
 x-auv-mission: &auv-mission
@@ -79,6 +84,12 @@ services:
     depends_on: [router, world, route_planner, path_planner, fleet, auv1, auv2, auv3]
     profiles: [job]
     command: ["run", "--scenario", "/app/scenarios/fleet.toml", "--endpoint", "tcp/router:7447", "--out", "/out/fleet"]
+  foxglove:
+    <<: *auv-mission
+    profiles: [live]
+    command: ["serve", "foxglove", "--connect", "tcp/router:7447", "--host", "0.0.0.0", "--port", "8765"]
+    ports:
+      - "8765:8765"
   world-render:
     <<: *auv-mission
     restart: "no"

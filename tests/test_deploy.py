@@ -120,3 +120,13 @@ def test_every_package_folder_is_in_the_wheel() -> None:
             found.add(".".join((name, *inner)))
     assert set(setuptools["packages"]) == found
     assert setuptools["package-dir"] == {name: folder for folder, name in folders.items()}
+
+
+def test_the_live_profile_serves_foxglove_on_its_port() -> None:
+    live = _ours()["foxglove"]
+    assert live["profiles"] == ["live"]
+    command = live["command"]
+    assert command[:2] == ["serve", "foxglove"]
+    port = command[command.index("--port") + 1]
+    assert command[command.index("--host") + 1] == "0.0.0.0"  # reachable from outside the container
+    assert f"{port}:{port}" in live["ports"]
