@@ -259,6 +259,25 @@ class BlockedMap:
 
 
 @dataclass(frozen=True)
+class Seabed:
+    """The ``seabed`` raster: depths (m, positive down) ``depth_m[row][col]``, row 0 at the south,
+    cells ``cell_m`` wide; a path keeps ``clearance_m`` above it (outside the raster: no bound)."""
+
+    origin_m: Vec2
+    cell_m: float
+    depth_m: tuple[tuple[float, ...], ...]
+    clearance_m: float
+
+    def deepest_m(self, x: float, y: float, z_max_m: float) -> float:
+        """The deepest a point at ``(x, y)`` may be: ``z_max_m``, or less over the seabed."""
+        col = math.floor((x - self.origin_m[0]) / self.cell_m)
+        row = math.floor((y - self.origin_m[1]) / self.cell_m)
+        if 0 <= row < len(self.depth_m) and 0 <= col < len(self.depth_m[row]):
+            return min(z_max_m, self.depth_m[row][col] - self.clearance_m)
+        return z_max_m
+
+
+@dataclass(frozen=True)
 class Limits:
     """The vehicle limits of section 3.3 in SI units (defaults: the paper's)."""
 
@@ -290,6 +309,15 @@ class Problem:
     cell_m: float = 25.0
     limits: Limits = field(default_factory=Limits)
     map: BlockedMap | None = None
+    seabed: Seabed | None = None
+    depart_s: float = 0.0
+    """When the vehicle sets off: this planner's current (Lamb vortices) is steady, so it does not
+    matter here (a gridded current that changes in time is refused: :func:`_currents`)."""
+
+    def deepest_m(self, x: float, y: float) -> float:
+        return (
+            self.limits.z_max_m if self.seabed is None else self.seabed.deepest_m(x, y, self.limits.z_max_m)
+        )
 
 
 def _is_finite_number(value: object) -> bool:
@@ -404,6 +432,8 @@ class Table:
 
 
 def _currents(t: Table) -> Currents:
+    if t.raw("grid", None) is not None:
+        raise FieldError(t.path("grid"), "a gridded current", "this planner knows Lamb vortices only")
     vortices = []
     for v in t.tables("lamb_vortices"):
         vortices.append(Vortex(v.vec2("center"), v.number("radius_m", gt=0.0), v.number("strength")))
@@ -448,6 +478,24 @@ def _blocked_map(t: Table) -> BlockedMap | None:
     return BlockedMap(origin, cell, tuple(rows))
 
 
+def _seabed(t: Table) -> Seabed | None:
+    if t.raw("seabed", None) is None:
+        return None
+    b = t.table_of("seabed")
+    origin = b.vec2("origin_m")
+    cell = b.number("cell_m", gt=0.0)
+    clearance = b.number("clearance_m", 0.0, ge=0.0)
+    raw = b.raw("depth_m")
+    b.done()
+    if not (isinstance(raw, list) and raw and all(isinstance(r, list) and r for r in raw)):
+        raise FieldError(b.path("depth_m"), raw, "must be a non-empty list of rows of depths")
+    rows = tuple(
+        tuple(_number(f"{b.path('depth_m')}[{i}][{j}]", v) for j, v in enumerate(r))
+        for i, r in enumerate(raw)
+    )
+    return Seabed(origin, cell, rows, clearance)
+
+
 def _limits(t: Table) -> Limits:
     """The optional ``limits`` map, SI units and radians; every field defaults to the paper's."""
     d = Limits()
@@ -489,8 +537,12 @@ def read_problem(data: object, name: str = "body.problem") -> Problem:
     cell = root.number("cell_m", 25.0, gt=0.0)
     limits = _limits(root.table_of("limits"))
     blocked = _blocked_map(root)
+    seabed = _seabed(root)
+    depart = root.number("depart_s", 0.0)
     root.done()
-    problem = Problem(start, goal, speed, bounds, currents, tuple(obstacles), land, cell, limits, blocked)
+    problem = Problem(
+        start, goal, speed, bounds, currents, tuple(obstacles), land, cell, limits, blocked, seabed, depart
+    )
     _check_ends(problem, name)
     _check_size(name, start, goal, len(obstacles) + len(currents.vortices))
     return problem
@@ -817,9 +869,14 @@ def judge(problem: Problem, points: Sequence[Vec3], pieces: Sequence[Piece]) -> 
     lim = problem.limits
     details: list[str] = []
     v = dict.fromkeys(TERMS, 0.0)
-    v["depth"] = _mean([max(lim.z_min_m - z, 0.0) + max(z - lim.z_max_m, 0.0) for _, _, z in points])
+    deepest = [problem.deepest_m(x, y) for x, y, _ in points]  # the depth limit, or over the seabed
+    v["depth"] = _mean(
+        [max(lim.z_min_m - z, 0.0) + max(z - d, 0.0) for (_, _, z), d in zip(points, deepest, strict=True)]
+    )
     if v["depth"] > 0.0:
-        details.append(f"leaves the depth limits [{lim.z_min_m:g}, {lim.z_max_m:g}] m")
+        details.append(
+            f"leaves the depth limits [{lim.z_min_m:g}, {lim.z_max_m:g}] m or the seabed's clearance"
+        )
     ok = [p for p in pieces if p.feasible]
     n = len(pieces)
     v["surge"] = math.fsum(max(p.surge_mps - lim.u_max_mps, 0.0) for p in ok) / n if n else 0.0
@@ -861,9 +918,10 @@ def binding(
     broken = {t for t in TERMS if verdict.violations[t] > 0.0}
     ok = [i for i, p in enumerate(pieces) if p.feasible]
     if "depth" in broken:
-        i = max(range(len(points)), key=lambda k: max(lim.z_min_m - points[k][2], points[k][2] - lim.z_max_m))
+        deepest = [problem.deepest_m(x, y) for x, y, _ in points]
+        i = max(range(len(points)), key=lambda k: max(lim.z_min_m - points[k][2], points[k][2] - deepest[k]))
         z = points[i][2]
-        add("depth", points[i], z, lim.z_min_m if z < lim.z_min_m else lim.z_max_m)
+        add("depth", points[i], z, lim.z_min_m if z < lim.z_min_m else deepest[i])
     if "surge" in broken and ok:
         i = max(ok, key=lambda k: pieces[k].surge_mps)
         add("surge", mid[i], pieces[i].surge_mps, lim.u_max_mps)

@@ -1,6 +1,6 @@
 """A fleet through the bus (issue 15): three vehicle processes, the fleet service and the shared
-planners fly ``scenarios/fleet.toml``; and one vehicle process killed mid-mission (real processes
-on loopback)."""
+planners fly ``scenarios/fleet.toml`` (with 4800 s of budget: the same ways in less time); and
+one vehicle process killed mid-mission (real processes on loopback)."""
 
 from __future__ import annotations
 
@@ -27,8 +27,19 @@ pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leav
 FLEET = Path(__file__).parents[2] / "scenarios" / "fleet.toml"
 
 
+def shorter(tmp_path: Path, budget_s: float) -> Path:
+    """``scenarios/fleet.toml`` with a shorter budget (the fleet's ways are the same, in half
+    the processes' time)."""
+    text = FLEET.read_text().replace("time_budget_s = 7200.0", f"time_budget_s = {budget_s}")
+    assert f"time_budget_s = {budget_s}" in text
+    path = tmp_path / "fleet.toml"
+    path.write_text(text)
+    return path
+
+
 def test_three_vehicles_through_the_bus_share_the_tasks_and_keep_apart(tmp_path: Path) -> None:
-    summary = run_mission(FLEET, None, tmp_path, free_endpoint(), show_progress=False)
+    out = tmp_path / "run"
+    summary = run_mission(shorter(tmp_path, 4800.0), None, out, free_endpoint(), show_progress=False)
     assert [r["vehicle"] for r in summary["fleet"]] == ["auv1", "auv2", "auv3"]
     assert summary["success"] is True, [
         (r["vehicle"], r["outcome"], r["remaining_s"]) for r in summary["fleet"]
@@ -39,15 +50,15 @@ def test_three_vehicles_through_the_bus_share_the_tasks_and_keep_apart(tmp_path:
     assert summary["separation"]["losses"] == 0
     assert summary["separation"]["min_m"] >= 50.0
     assert summary["recording_complete"] is True
-    written = json.loads((tmp_path / "summary.json").read_text())
+    written = json.loads((out / "summary.json").read_text())
     assert written["fleet"] == summary["fleet"]
     # Each vehicle's own process flew it: one log per vehicle, each with its own mission.
-    assert all((tmp_path / "logs" / f"vehicle.{v}.log").exists() for v in ("auv1", "auv2", "auv3"))
+    assert all((out / "logs" / f"vehicle.{v}.log").exists() for v in ("auv1", "auv2", "auv3"))
     assert set(summary["vehicles"]) == {"auv1", "auv2", "auv3"}
     # One recording holds the fleet: replay draws every vehicle and re-plans every planner query.
-    recording = read_recording(tmp_path / "mission.mcap")
+    recording = read_recording(out / "mission.mcap")
     assert replay.vehicles(recording) == ["auv1", "auv2", "auv3"]
-    assert (tmp_path / "mission.png").stat().st_size > 0
+    assert (out / "mission.png").stat().st_size > 0
     checked = replay.check(recording)
     assert checked.ok, checked.differences[:3]
     assert checked.checked["route_planner"] > 0
@@ -61,7 +72,9 @@ def test_a_vehicle_killed_mid_mission_leaves_its_tasks_to_the_others(tmp_path: P
     endpoint = free_endpoint()
     result: list[dict[str, Any]] = []
     flying = threading.Thread(
-        target=lambda: result.append(run_mission(FLEET, None, tmp_path, endpoint, show_progress=False))
+        target=lambda: result.append(
+            run_mission(shorter(tmp_path, 4800.0), None, tmp_path / "run", endpoint, show_progress=False)
+        )
     )
     flying.start()
     edges: queue.Queue[bytes] = queue.Queue()

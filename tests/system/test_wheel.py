@@ -43,7 +43,19 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     assert len(wheels) == 1, wheels
     venv.EnvBuilder(with_pip=True).create(work / "fresh")
     python = work / "fresh" / "bin" / "python"
-    run(python, "-m", "pip", "install", "-q", wheels[0], "-c", ROOT / "requirements.lock", cwd=work)
+    # --no-compile: no bytecode for the dependencies up front (what runs compiles as it imports).
+    run(
+        python,
+        "-m",
+        "pip",
+        "install",
+        "-q",
+        "--no-compile",
+        wheels[0],
+        "-c",
+        ROOT / "requirements.lock",
+        cwd=work,
+    )
     return work / "fresh" / "bin"
 
 
