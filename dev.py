@@ -51,7 +51,9 @@ def setup() -> None:
         print(f"dev.py: creating {VENV} ...", file=sys.stderr, flush=True)
         venv.EnvBuilder(with_pip=True, clear=True).create(VENV)
     print("dev.py: installing the pinned dependencies (first run only) ...", file=sys.stderr, flush=True)
-    _pip("install", "-r", str(ROOT / "requirements.lock"))
+    # --no-compile: no bytecode for every dependency up front (half the install's time); Python
+    # compiles what it imports, once.
+    _pip("install", "--no-compile", "-r", str(ROOT / "requirements.lock"))
     _pip("install", "--no-deps", "-e", str(ROOT))
     STAMP.write_text(_fingerprint() + "\n")
 

@@ -69,6 +69,8 @@ class _Exporter:
             for topic, schema in TOPICS.items()
         }
         self.counts = dict.fromkeys(TOPICS, 0)
+        self.last: dict[str, tuple[Any, int]] = {}
+        """The latest message of each topic and its log time (the live view sends it again)."""
         self.nodes: np.ndarray | None = None
         self.track: list[list[float]] = []
         self.paths = 0
@@ -111,6 +113,7 @@ class _Exporter:
     def log(self, topic: str, message: Any, ns: int) -> None:
         self.channels[topic].log(message, log_time=ns)
         self.counts[topic] += 1
+        self.last[topic] = (message, ns)
 
     # -- one method per message type -----------------------------------------------------
     def world_map(self, body: Body, ns: int, key: str) -> None:

@@ -6,8 +6,10 @@ the same conversion as ``export foxglove`` (:mod:`auv_mission.foxglove_export`: 
 and Foxglove schemas, in frame ``map``), whose channels log to a WebSocket server of the Foxglove
 SDK (``foxglove.start_server``). Foxglove (the app, or any client of the protocol) connects to
 ``ws://HOST:PORT`` and sees the map, the currents, the graph, the obstacles, the routes, the
-paths and the vehicle while it flies. A message that does not decode, or that the conversion
-cannot draw, is skipped (and counted); the view never stops the mission.
+paths and the vehicle while it flies; one that joins mid-mission gets the latest map, currents,
+graph, obstacles and route when it subscribes (:data:`LATCHED`). A message that does not
+decode, or that the conversion cannot draw, is skipped (and counted); the view never stops the
+mission.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from auv_mission.foxglove_export import _Exporter, _sdk
 
 DEFAULT_PORT = 8765
 """Foxglove's usual WebSocket port."""
+LATCHED = ("/map", "/currents", "/graph", "/obstacles/true", "/route")
+"""Topics sent once a mission (or seldom): a client that subscribes later gets the latest again."""
 
 
 class LiveView:
@@ -32,6 +36,18 @@ class LiveView:
         self.handlers = self.exporter.handlers()
         self.lock = threading.Lock()
         self.skipped = 0
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        """A client subscribed (the Foxglove SDK's ``ServerListener``): a latched topic's latest
+        message is logged again, so a client that joins mid-mission sees the map at once."""
+        topic = str(channel.topic)
+        with self.lock:
+            if topic in LATCHED and topic in self.exporter.last:
+                message, ns = self.exporter.last[topic]
+                self.exporter.channels[topic].log(message, log_time=ns)
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        """Nothing to do (the ``ServerListener`` protocol)."""
 
     def feed(self, key: str, payload: bytes, log_time_ns: int) -> None:
         """One bus message: drawn if Foxglove shows its type, else skipped."""
@@ -56,8 +72,10 @@ def main(
     """Serve the live view on ``host:port`` until ``stop`` is set (module docstring)."""
     foxglove, _, _ = _sdk()
     context = foxglove.Context()
-    server = foxglove.start_server(name="auv-mission", host=host, port=port, context=context)
     view = LiveView(context)
+    server = foxglove.start_server(
+        name="auv-mission", host=host, port=port, context=context, server_listener=view
+    )
     try:
         with Bus(options) as bus:
             feed = bus.subscribe(f"{PREFIX}/**", lambda key, payload: view.feed(key, payload, time.time_ns()))

@@ -46,16 +46,19 @@ async def poses(port: int, wanted: int, timeout_s: float) -> tuple[list[PoseInFr
                         continue
                     for channel in message["channels"]:
                         schemas[channel["topic"]] = channel["schemaName"]
-                        if channel["topic"] == "/vehicle/pose":
-                            subscribe = {"id": 1, "channelId": channel["id"]}
+                        if channel["topic"] in ("/vehicle/pose", "/map"):
+                            sid = 1 if channel["topic"] == "/vehicle/pose" else 2
+                            subscribe = {"id": sid, "channelId": channel["id"]}
                             await ws.send(json.dumps({"op": "subscribe", "subscriptions": [subscribe]}))
                     continue
                 opcode, subscription = frame[0], struct.unpack_from("<I", frame, 1)[0]
+                if opcode == 1 and subscription == 2:  # the map: sent again to a late subscriber
+                    schemas["/map received"] = "yes"
                 if opcode == 1 and subscription == 1:  # Message Data: opcode, id, log time, payload
                     pose = PoseInFrame()
                     pose.ParseFromString(bytes(frame[13:]))
                     got.append(pose)
-                    if len(got) >= wanted:
+                    if len(got) >= wanted and "/map received" in schemas:
                         return got, schemas
     return got, schemas
 
@@ -80,7 +83,8 @@ def test_a_foxglove_client_sees_the_vehicle_fly_during_the_mission(tmp_path: Pat
     assert run.returncode == 0, err
     assert schemas["/vehicle/pose"] == "foxglove.PoseInFrame"
     assert schemas["/map"] == "foxglove.Grid"  # the same schemas as export foxglove
-    assert len(seen) == 5
+    assert schemas["/map received"] == "yes"
+    assert len(seen) >= 5
     for pose in seen:
         assert pose.frame_id == "map"
         assert 0.0 <= pose.pose.position.x <= 10_000.0
