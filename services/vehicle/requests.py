@@ -81,12 +81,13 @@ def path_request(
     if setup.seabed_m is not None:
         window, seabed_origin = raster_window(setup.seabed_m, setup.cell_m, lo, hi)
         seabed = np.asarray(window, dtype=np.float64)
+    currents = currents_from_dict(setup.currents_known)
     problem = PathProblem(
         start_m=start,
         goal_m=goal,
         speed_mps=v.speed_mps,
         bounds_m=np.array([[lo[0], hi[0]], [lo[1], hi[1]], [v.z_min_m, v.z_max_m]]),
-        currents=currents_from_dict(setup.currents_known),
+        currents=currents,
         obstacle_centers_m=obstacle_centers_m[kept].reshape(-1, 3),
         obstacle_radii_m=np.minimum(obstacle_radii_m[kept], 0.95 * ends[kept]),
         land=land,
@@ -94,7 +95,7 @@ def path_request(
         map_blocked=blocked,
         map_origin_m=origin,
         map_cell_m=setup.cell_m,
-        depart_s=depart_s,
+        depart_s=0.0 if currents.steady else depart_s,  # a steady current: the request as before
         seabed_m=seabed,
         seabed_origin_m=seabed_origin,
         seabed_cell_m=setup.cell_m,
