@@ -51,9 +51,9 @@ def setup() -> None:
         print(f"dev.py: creating {VENV} ...", file=sys.stderr, flush=True)
         venv.EnvBuilder(with_pip=True, clear=True).create(VENV)
     print("dev.py: installing the pinned dependencies (first run only) ...", file=sys.stderr, flush=True)
-    # --no-compile: no bytecode for every dependency up front (half the install's time); Python
-    # compiles what it imports, once.
-    _pip("install", "--no-compile", "-r", str(ROOT / "requirements.lock"))
+    # With bytecode compiled here (pip's default): where PYTHONDONTWRITEBYTECODE is set, as on the
+    # CI machines, nothing would be compiled later and every process would compile its imports.
+    _pip("install", "-r", str(ROOT / "requirements.lock"))
     _pip("install", "--no-deps", "-e", str(ROOT))
     STAMP.write_text(_fingerprint() + "\n")
 
