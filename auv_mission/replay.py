@@ -250,7 +250,10 @@ def publish(recording: Recording, endpoint: str, speed: float = 1.0, on_message:
     if not messages:
         return 0
     with Bus(BusOptions(connect=(endpoint,))) as bus:
-        bus.subscribed(messages[0].key, timeout_s=2.0)  # nobody listening after 2 s: publish anyway
+        # Every key's publisher declared and known to match before the first put (a key whose
+        # publisher the session meets only mid-replay would lose its first messages); nobody
+        # listening after 2 s: publish anyway.
+        bus.subscribed(sorted({m.key for m in messages}), timeout_s=2.0)
         t0, started = messages[0].log_time_ns, time.perf_counter()
         for m in messages:
             due = (m.log_time_ns - t0) / 1e9 / speed

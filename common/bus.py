@@ -352,12 +352,14 @@ class Bus:
     def publish_bytes(self, key_expr: str, payload: bytes) -> None:
         self._publisher(key_expr).put(payload)
 
-    def subscribed(self, key_expr: str, timeout_s: float) -> bool:
-        """Wait until some subscriber matches ``key_expr`` (``False`` if none within ``timeout_s``):
-        a new session's first puts are dropped while the router does not yet know who listens."""
-        publisher = self._publisher(key_expr)
+    def subscribed(self, key_expr: str | list[str], timeout_s: float) -> bool:
+        """Wait until some subscriber matches ``key_expr`` (each of a list: their publishers all
+        declared first, then waited for together; ``False`` if not within ``timeout_s``). A
+        publisher's first puts are dropped while its session does not yet know who listens (the
+        router answers a new publisher's interest in its key after a while)."""
+        publishers = [self._publisher(k) for k in ([key_expr] if isinstance(key_expr, str) else key_expr)]
         deadline = time.monotonic() + timeout_s
-        while not publisher.matching_status.matching:
+        while not all(p.matching_status.matching for p in publishers):
             if time.monotonic() > deadline:
                 return False
             time.sleep(0.02)

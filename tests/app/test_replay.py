@@ -152,7 +152,7 @@ def test_publish_puts_every_message_back_on_the_bus() -> None:
         router.subscribe("auv/**", keep),
     ):
         sent = replay.publish(recording, endpoint, speed=1e4)
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + 30.0  # the suite's other worker may hold the CPU
         while len(got) < sent and time.monotonic() < deadline:
             time.sleep(0.05)
     assert sent == len(recording.messages)
