@@ -107,7 +107,11 @@ def test_a_service_instance_tells_its_status() -> None:
         client.wait_for({"path_planner"})
         with pytest.raises(RemoteError):
             client.query(key("auv1", "path_planner", "plan"), Message("path.request", {"problem": {}}), 5.0)
-        (status,) = client.statuses()
+        # The request leaves in_flight just after its final reply went out: a status asked at once
+        # may still count it (for microseconds), so ask until it is done.
+        deadline = time.monotonic() + 5.0
+        while (status := client.statuses()[0]).in_flight and time.monotonic() < deadline:
+            time.sleep(0.05)
     assert status.service == "path_planner"
     assert status.instance.startswith("path_planner-")
     assert status.instance.endswith(f"-{os.getpid()}")
