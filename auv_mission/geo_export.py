@@ -110,12 +110,11 @@ def from_recording(recording: Recording) -> Layers:
     """A recorded mission's layers: the world it flew (from the world's replies), each vehicle's
     routes, flown track (its states) and arrivals (its edge events)."""
     from auv_mission.common.scenario_reader import scenario_from_toml
-    from auv_mission.replay import fleet_summaries, recorded_vehicle, scene, vehicles
+    from auv_mission.replay import fleet_summaries, last_message, recorded_vehicle, scene, vehicles
 
     names = vehicles(recording) or [recorded_vehicle(recording)]
     world = scene(recording, names[0])
-    load = next(m.message for m in recording.messages if m.key.endswith("world/load/request") and m.message)
-    assert load is not None
+    load = last_message(recording, f"auv/{names[0]}/world/load/request")
     scenario = scenario_from_toml(load.body["scenario_toml"], load.body.get("seed"))
     m = scenario.map
     layers = Layers(LocalFrame(m.center_lat_deg, m.center_lon_deg, m.width_m, m.height_m), world.graph)

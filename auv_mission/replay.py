@@ -278,7 +278,7 @@ def recorded_vehicle(recording: Recording) -> str:
     raise InputError("recording", f"{len(recording.messages)} messages", "holds no vehicle's messages")
 
 
-def _last(recording: Recording, key: str) -> Message:
+def last_message(recording: Recording, key: str) -> Message:
     """The last message on ``key`` that decodes; an :class:`InputError` naming the key if none."""
     found = [m.message for m in recording.messages if m.key == key]
     messages = [m for m in found if m is not None]
@@ -291,10 +291,10 @@ def scene(recording: Recording, vehicle: str | None = None) -> Scene:
     """What the mission's map figure shows, from the world's recorded replies (module docstring):
     those to ``vehicle`` (default: :func:`recorded_vehicle`)."""
     world = f"auv/{vehicle or recorded_vehicle(recording)}/world"
-    load = _last(recording, f"{world}/load/request").body
-    loaded = _last(recording, f"{world}/load/reply").body
-    world_map = _last(recording, f"{world}/map/reply").body
-    truth = _last(recording, f"{world}/truth/reply").body
+    load = last_message(recording, f"{world}/load/request").body
+    loaded = last_message(recording, f"{world}/load/reply").body
+    world_map = last_message(recording, f"{world}/map/reply").body
+    truth = last_message(recording, f"{world}/truth/reply").body
     scenario = scenario_from_toml(load["scenario_toml"], load.get("seed"))
     bounds = loaded["summary"]["map"]["bounds_deg"]
     return Scene(
@@ -309,7 +309,7 @@ def scene(recording: Recording, vehicle: str | None = None) -> Scene:
         obstacle_radii_m=np.asarray(truth["obstacle_radii_m"], dtype=np.float64),
         obstacle_appear_s=np.asarray(truth["obstacle_appear_s"], dtype=np.float64),
         fresh_uncertainty_m=scenario.sonar.sigmas * scenario.sonar.position_sigma_m,
-        graph=route_problem_from_dict(_last(recording, f"{world}/graph/reply").body["problem"]),
+        graph=route_problem_from_dict(last_message(recording, f"{world}/graph/reply").body["problem"]),
         weight_model=scenario.tasks.weight_model,
     )
 

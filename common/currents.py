@@ -226,6 +226,21 @@ def _cells(
     return i.astype(np.intp), w
 
 
+_Axis = tuple[NDArray[np.intp], NDArray[np.float64]]
+"""Each point's cell along one axis and its weight toward the cell's far end (:func:`_cells`)."""
+
+
+def _bilinear(
+    corners: list[NDArray[np.float64]], wx: NDArray[np.float64], wy: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The bilinear interpolant of a cell's corners ``(c00, c01, c10, c11)`` (row, column) at
+    weights ``wx``, ``wy``: along x at the cell's low and high row, and the value between them."""
+    c00, c01, c10, c11 = corners
+    low = c00 + wx * (c01 - c00)
+    high = c10 + wx * (c11 - c10)
+    return low, high, low + wy * (high - low)
+
+
 @dataclass(frozen=True, eq=False)
 class GriddedField(_Sampling):
     """A current given on a regular grid (an ocean model's output, :mod:`~auv_mission.services.
@@ -263,9 +278,9 @@ class GriddedField(_Sampling):
 
     def _corners(
         self, x_m: ArrayLike, y_m: ArrayLike, time_s: ArrayLike
-    ) -> tuple[tuple[int, ...], list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.float64]]:
+    ) -> tuple[tuple[int, ...], list[NDArray[np.float64]], _Axis, _Axis]:
         """The four corner values of each point's cell (``u`` then ``v``, blended in time) and
-        its weights across the cell."""
+        its cell and weight along x and along y."""
         x, y, t = np.broadcast_arrays(
             np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float), np.asarray(time_s, dtype=float)
         )
@@ -281,19 +296,15 @@ class GriddedField(_Sampling):
                 cell = (iy + dy) * nx + ix + dx
                 now, then = values[it * nx * ny + cell], values[(it + nt1) * nx * ny + cell]
                 corners.append(now + wt * (then - now))
-        return shape, corners, wx, wy
+        return shape, corners, (ix, wx), (iy, wy)
 
     def velocity(
         self, x_m: ArrayLike, y_m: ArrayLike, time_s: ArrayLike = 0.0
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(u, v)`` in m/s (east, north) at points and times of any (broadcast) shape."""
-        shape, c, wx, wy = self._corners(x_m, y_m, time_s)
-        out = []
-        for c00, c01, c10, c11 in (c[:4], c[4:]):
-            low = c00 + wx * (c01 - c00)
-            high = c10 + wx * (c11 - c10)
-            out.append((low + wy * (high - low)).reshape(shape))
-        return out[0], out[1]
+        shape, c, (_, wx), (_, wy) = self._corners(x_m, y_m, time_s)
+        u, v = (_bilinear(corners, wx, wy)[2].reshape(shape) for corners in (c[:4], c[4:]))
+        return u, v
 
     def velocity_and_jacobian(
         self, x_m: ArrayLike, y_m: ArrayLike, time_s: ArrayLike = 0.0
@@ -302,19 +313,17 @@ class GriddedField(_Sampling):
         Jacobian ``(2, 2, N)`` of the bilinear interpolant (zero outside the grid)."""
         x = np.asarray(x_m, dtype=float).reshape(-1)
         y = np.asarray(y_m, dtype=float).reshape(-1)
-        _, c, wx, wy = self._corners(x, y, time_s)
-        ix, _ = _cells(self.x_m, x)
-        iy, _ = _cells(self.y_m, y)
+        _, c, (ix, wx), (iy, wy) = self._corners(x, y, time_s)
         inside_x = (x >= self.x_m[0]) & (x <= self.x_m[-1])
         inside_y = (y >= self.y_m[0]) & (y <= self.y_m[-1])
         hx = self.x_m[ix + 1] - self.x_m[ix]
         hy = self.y_m[iy + 1] - self.y_m[iy]
         jac = np.empty((2, 2, len(x)))
         speeds = []
-        for k, (c00, c01, c10, c11) in enumerate((c[:4], c[4:])):
-            low = c00 + wx * (c01 - c00)
-            high = c10 + wx * (c11 - c10)
-            speeds.append(low + wy * (high - low))
+        for k, corners in enumerate((c[:4], c[4:])):
+            c00, c01, c10, c11 = corners
+            low, high, value = _bilinear(corners, wx, wy)
+            speeds.append(value)
             jac[k, 0] = np.where(inside_x, ((1.0 - wy) * (c01 - c00) + wy * (c11 - c10)) / hx, 0.0)
             jac[k, 1] = np.where(inside_y, (high - low) / hy, 0.0)
         return speeds[0], speeds[1], jac

@@ -527,8 +527,8 @@ class Coordinator:
             if h in self._tracks:
                 ways.insert(0, self._tracks[h][::-1])
             others = [self.occupancy[n] for n in self.vehicles if n != h]
+            at_s = self._asking[h].ready_s
             for leg in aside_legs(ways, self.margins.clearance_m, self.problem.speed_mps):
-                at_s = self._asking[h].ready_s
                 delay = least_delay(forbidden(leg, at_s, others, self.margins))
                 if np.isfinite(delay):
                     self.occupancy[h].step_aside(leg, at_s + delay, self.margins)

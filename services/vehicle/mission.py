@@ -197,11 +197,13 @@ class Mission:
     _avoid: list[tuple[int, int]] = field(default_factory=list)
     """Edges left out of the next route request only (blocked by other vehicles just now)."""
     _flown: Leg | None = None
-    _way_back: Leg | None = None
     """The track flown since the vehicle last set off, for the fleet's separation."""
+    _way_back: Leg | None = None
+    """The way back from where it last stepped aside (the start of the track it reports next)."""
     _known: CurrentField = field(init=False)
-    _priced: bool = field(init=False)
     """The vehicle's estimate of the current (``setup.currents_known``)."""
+    _priced: bool = field(init=False)
+    """Whether the edges' ``T_exp`` are priced through the known current (:meth:`_price_edges`)."""
     _route_expects_s: dict[tuple[int, int], float] = field(default_factory=dict)
     """What the route flown expected of each of its edges when it was planned (step 2's
     ``T_exp``): the learned time where there was one, else the prior ``T_exp``."""
