@@ -65,6 +65,7 @@ def main(
     several on the bus) into ``out`` until ``stop`` is set: the file is opened first and finished
     last, after the session is closed, so no message arrives once it is finished.
 
+    The subscription comes first: what arrives while the file is opened is written first.
     A recorder its supervisor started again (``AUV_MISSION_RESTARTS`` > 0) writes the next piece,
     ``out`` with ``.N`` before its suffix, and leaves what its predecessor recorded as it is:
     :func:`auv_mission.recording.read_recording` joins the pieces.
@@ -73,6 +74,54 @@ def main(
     piece = int(restarts) if restarts.isdigit() else 0
     out = piece_path(out, piece)
     out.parent.mkdir(parents=True, exist_ok=True)
+    early = _Early()
+    bus = Bus(options)
+    try:
+        # Subscribed before anything else is done (the commit, the file): a recorder started again
+        # after a crash loses only what passed while it started (tests/system/test_faults.py).
+        keys = f"{PREFIX}/{options.vehicle}/**" if only_vehicle else f"{PREFIX}/**"
+        record = bus.subscribe(keys, early.write)
+        with _opened(out, options, scenario_file, seed, mission, piece) as recorder:
+            early.to(recorder)
+            try:
+                with bus.announce("recorder"):
+                    stop.wait()
+            finally:
+                record.undeclare()
+                bus.close()  # before the file is finished: no message arrives after it
+    finally:
+        bus.close()
+    return 0
+
+
+class _Early:
+    """What arrives before the file is open is kept, and written first once it is (in order)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._held: list[tuple[str, bytes, int]] = []
+        self._recorder: McapRecorder | None = None
+
+    def write(self, key: str, payload: bytes) -> None:
+        now_ns = time.time_ns()
+        with self._lock:
+            if self._recorder is None:
+                self._held.append((key, payload, now_ns))
+                return
+        self._recorder.write(key, payload, now_ns)
+
+    def to(self, recorder: McapRecorder) -> None:
+        with self._lock:
+            for key, payload, log_time_ns in self._held:
+                recorder.write(key, payload, log_time_ns)
+            self._held.clear()
+            self._recorder = recorder
+
+
+def _opened(
+    out: Path, options: BusOptions, scenario_file: Path | None, seed: int | None, mission: str, piece: int
+) -> McapRecorder:
+    """The MCAP file, its metadata (the mission, the versions, the commit) and the scenario written."""
     scenario_text = scenario_file.read_bytes() if scenario_file is not None else b""
     metadata = {
         "mission": {
@@ -86,9 +135,4 @@ def main(
         "versions": {**versions(), "commit": commit()},
     }
     attachments = [("scenario.toml", "application/toml", scenario_text)]
-    with McapRecorder(out, metadata, attachments, flush_interval_s=FLUSH_S) as recorder, Bus(options) as bus:
-        keys = f"{PREFIX}/{options.vehicle}/**" if only_vehicle else f"{PREFIX}/**"
-        record = bus.subscribe(keys, lambda key, payload: recorder.write(key, payload, time.time_ns()))
-        with record, bus.announce("recorder"):
-            stop.wait()
-    return 0
+    return McapRecorder(out, metadata, attachments, flush_interval_s=FLUSH_S)

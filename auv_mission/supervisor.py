@@ -50,6 +50,11 @@ RESTART_FIRST_S = 0.5
 RESTART_MAX_S = 30.0
 STABLE_S = 30.0
 """A child that ran this long before it exited is restarted after :data:`RESTART_FIRST_S` again."""
+RECORDER_RESTART_FIRST_S = 0.05
+"""The recorder's first back-off: what passes on the bus while it is down is lost to the
+recording (the services' queries wait out a planner's restart; nothing waits for the recorder)."""
+WATCH_S = 0.05
+"""How often the watcher looks for a child that exited."""
 
 
 def runtime_dir() -> Path:
@@ -263,6 +268,8 @@ class Supervisor:
                 ]
             for child_name, child_command in runs:
                 child = Child(child_name, child_command, log_dir / f"{child_name}.log")
+                if name == "recorder":
+                    child.backoff = Backoff(first_s=RECORDER_RESTART_FIRST_S)
                 child.start()
                 self.children.append(child)
         self._write_state()
@@ -271,7 +278,7 @@ class Supervisor:
 
     def _watch(self) -> None:
         """Start again each child that exited, once its back-off has passed."""
-        while not self._stopping.wait(0.1):
+        while not self._stopping.wait(WATCH_S):
             now = time.monotonic()
             for child in self.children:
                 if child.alive() or self._stopping.is_set():

@@ -195,7 +195,7 @@ def test_a_recorder_killed_mid_mission_writes_a_new_piece_and_replay_joins_them(
     lost = [m for m in whole.messages if kept[(m.key, m.payload)] == 0 or kept.subtract([(m.key, m.payload)])]
     span_s = (max(m.log_time_ns for m in lost) - min(m.log_time_ns for m in lost)) / 1e9 if lost else 0.0
     print(f"recorder killed: {len(lost)} of {len(whole.messages)} messages lost, over {span_s:.2f} s")
-    assert span_s < 3.0  # measured here: 0.84-0.95 s (a flush every 0.25 s, the restart 0.5 s after)
+    assert span_s < 3.0  # measured: 0.64-0.65 s; 0.56-1.15 s beside two busy loops
 
 
 @pytest.mark.parametrize("name", ["world", "vehicle"])
