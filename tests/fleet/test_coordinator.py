@@ -130,8 +130,7 @@ def test_no_task_is_done_twice_and_edges_in_flight_are_closed() -> None:
 
 def test_a_fleet_of_three_in_process_shares_the_tasks() -> None:
     small = load_scenario(Path(__file__).parents[2] / "scenarios" / "small.toml")
-    mission = replace(small.mission, time_budget_s=6000.0)
-    scenario = replace(small, seed=8, mission=mission, fleet=replace(FleetConfig(), count=3))
+    scenario = replace(small, seed=1, fleet=replace(FleetConfig(), count=3))
     out = fly_fleet_in_process(scenario)
     rows = {r["vehicle"]: r for r in out["fleet"]}
     assert set(rows) == {"auv1", "auv2", "auv3"}
