@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import NoReturn
 
-from auv_mission.commands import mission, planners, recordings, status, study, world
+from auv_mission.commands import mission, planners, recordings, security, status, study, world
 from auv_mission.commands.options import PROG
 from auv_mission.common.validation import InputError
 
@@ -28,7 +28,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description="Plan and fly AUV missions (DEFO).")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for part in (world, planners, mission, study, recordings, status):
+    for part in (world, planners, mission, study, recordings, status, security):
         part.register(commands)
     return parser
 

@@ -13,6 +13,7 @@ vehicle process per vehicle, records every vehicle's keys and writes the fleet's
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import queue
 import sys
@@ -84,9 +85,14 @@ def run_mission(
     replicas: dict[str, int] | None = None,
     vehicles: int | None = None,
     foxglove_port: int | None = None,
+    security: str = "",
+    listen: tuple[str, ...] = (),
 ) -> dict[str, Any]:
     """Fly one mission (module docstring); returns the summary written to ``summary.json``.
     ``foxglove_port``: serve the mission live to Foxglove there (:mod:`auv_mission.live_view`).
+    ``security``: a folder of ``auv-mission security init``: this run asks as the ``operator``,
+    its recorder and services take their roles' credentials (a supervisor of its own: its router
+    checks them, listening on ``listen`` if given, else on ``endpoint``).
 
     ``commands``: processes to run in some services' place (:attr:`Supervisor.commands`), and
     ``replicas``: how many processes serve a service (:attr:`Supervisor.replicas`), only when this
@@ -103,6 +109,7 @@ def run_mission(
     if scenario_file is not None:
         recorder_args += ["--scenario", str(scenario_file)]
     own = _own_supervisor(endpoint, out, recorder_args, commands or {}, replicas or {}, tuple(fleet))
+    own = _secured(own, security, vehicle, listen)
     _fresh(out)
     started = time.perf_counter()
     helpers: list[Child] = []
@@ -110,10 +117,10 @@ def run_mission(
     try:
         if own is not None:
             own.start()
-        bus = Bus(BusOptions(connect=(endpoint,), vehicle=vehicle))
+        bus = Bus(BusOptions(connect=(endpoint,), vehicle=vehicle, security=security, role="operator"))
         if own is not None:
             own.wait_ready()  # its state file says so from then on
-        helpers = _helpers(endpoint, out, None if own is not None else recorder_args, foxglove_port)
+        helpers = _helpers(endpoint, out, None if own is not None else recorder_args, foxglove_port, security)
         bus.wait_for(_wanted(fleet, own is not None) | ({"foxglove": 1} if foxglove_port is not None else {}))
         ready_s = time.perf_counter() - started
         try:
@@ -157,7 +164,7 @@ def _wanted(fleet: list[str], own: bool) -> dict[str, int]:
 
 
 def _helpers(
-    endpoint: str, out: Path, recorder_args: list[str] | None, foxglove_port: int | None
+    endpoint: str, out: Path, recorder_args: list[str] | None, foxglove_port: int | None, security: str = ""
 ) -> list[Child]:
     """The processes this run starts beside a supervisor: a recorder for this mission (with a
     supervisor already running: ``recorder_args``) and the live view (``foxglove_port``)."""
@@ -165,11 +172,13 @@ def _helpers(
     if recorder_args is not None:
         helpers.append(
             Child(
-                "recorder", serve_command("recorder", endpoint, recorder_args), out / "logs" / "recorder.log"
+                "recorder",
+                serve_command("recorder", endpoint, recorder_args, security),
+                out / "logs" / "recorder.log",
             )
         )
     if foxglove_port is not None:
-        command = serve_command("foxglove", endpoint, ["--port", str(foxglove_port)])
+        command = serve_command("foxglove", endpoint, ["--port", str(foxglove_port)], security)
         helpers.append(Child("foxglove", command, out / "logs" / "foxglove.log"))
     for child in helpers:
         child.start()
@@ -210,6 +219,13 @@ def _own_supervisor(
     if replicas:
         raise InputError("--replicas", sorted(replicas)[0], f"a supervisor already serves {endpoint}")
     return None
+
+
+def _secured(
+    own: Supervisor | None, security: str, vehicle: str, listen: tuple[str, ...]
+) -> Supervisor | None:
+    """The run's own supervisor under ``security`` (its vehicle process flies ``vehicle``)."""
+    return dataclasses.replace(own, security=security, vehicle=vehicle, listen=listen) if own else None
 
 
 def _fresh(out: Path) -> None:

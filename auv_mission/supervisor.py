@@ -101,9 +101,10 @@ def free_endpoint() -> str:
 
 def endpoint_reachable(endpoint: str) -> bool:
     """Whether something listens on a ``tcp/host:port`` endpoint."""
-    if not endpoint.startswith("tcp/"):
+    scheme, _, address = endpoint.partition("/")
+    if scheme not in ("tcp", "tls"):
         return False
-    host, _, port = endpoint[4:].rpartition(":")
+    host, _, port = address.rpartition(":")
     try:
         with socket.create_connection((host.strip("[]"), int(port)), timeout=0.5):
             return True
@@ -111,9 +112,21 @@ def endpoint_reachable(endpoint: str) -> bool:
         return False
 
 
-def serve_command(name: str, endpoint: str, extra: list[str] | None = None) -> list[str]:
-    """The command line of one child: ``python -m auv_mission serve NAME --connect ENDPOINT ...``."""
-    return [sys.executable, "-m", "auv_mission", "serve", name, "--connect", endpoint, *(extra or [])]
+def serve_command(name: str, endpoint: str, extra: list[str] | None = None, security: str = "") -> list[str]:
+    """The command line of one child: ``python -m auv_mission serve NAME --connect ENDPOINT ...``
+    (``security``: ``--security DIR``, the credentials of its role)."""
+    secure = ["--security", security] if security else []
+    return [
+        sys.executable,
+        "-m",
+        "auv_mission",
+        "serve",
+        name,
+        "--connect",
+        endpoint,
+        *secure,
+        *(extra or []),
+    ]
 
 
 def pid_file(endpoint: str) -> Path:
@@ -225,6 +238,17 @@ class Supervisor:
     vehicles: tuple[str, ...] = ()
     """A fleet: one vehicle process per name (``vehicle.<name>``: ``serve vehicle --vehicle NAME
     --only-vehicle``) in place of the one that serves every vehicle."""
+    security: str = ""
+    """A folder of ``auv-mission security init``: the router loads its ``router.json5`` (the
+    credentials and the access rules) and each child the config of its role (docs/security.md).
+    The vehicle process then serves :attr:`vehicle` alone (its role is that vehicle's);
+    ``{security}`` in a replacement's argument is replaced by the folder."""
+    vehicle: str = "auv1"
+    """Under :attr:`security` without :attr:`vehicles`: the vehicle the vehicle process flies."""
+    listen: tuple[str, ...] = ()
+    """Where the router listens, if not on :attr:`endpoint` alone (under :attr:`security`: that
+    of ``router.json5``, e.g. ``tls/0.0.0.0:7447`` for other machines): the children still
+    connect to :attr:`endpoint`."""
     on_restart: Callable[[str, int, float], None] = lambda name, code, delay_s: None
     """Called with the child's name, its exit code and the delay before it starts again."""
     kind: str = ""
@@ -243,7 +267,12 @@ class Supervisor:
         if unknown:
             raise InputError("--replace", unknown[0], f"is not a service ({', '.join(self.services)})")
         check_replicas(self.replicas, self.services)
-        self.bus = Bus(BusOptions(mode="router", connect=(), listen=(self.endpoint,)))
+        if self.security:
+            check_credentials(self.security, self._roles())
+        router = BusOptions(
+            mode="router", connect=(), listen=(self.endpoint,), security=self.security, role="router"
+        )
+        self.bus = Bus(router)
         log_dir = self.log_dir if self.log_dir is not None else default_log_dir(self.endpoint)
         names = list(self.services)
         if self.recorder_args is not None:
@@ -252,15 +281,20 @@ class Supervisor:
             names.append("foxglove")
         for name in names:
             if name in self.commands:
-                command = [arg.replace("{endpoint}", self.endpoint) for arg in self.commands[name]]
+                command = [
+                    arg.replace("{endpoint}", self.endpoint).replace("{security}", self.security)
+                    for arg in self.commands[name]
+                ]
             else:
                 extra = {
                     "recorder": self.recorder_args or [],
                     "foxglove": ["--port", str(self.foxglove_port)],
                 }
-                command = serve_command(name, self.endpoint, extra.get(name, []))
+                command = serve_command(name, self.endpoint, extra.get(name, []), self.security)
             if name == "vehicle" and self.vehicles and name not in self.commands:
                 runs = [(f"vehicle.{v}", [*command, "--vehicle", v, "--only-vehicle"]) for v in self.vehicles]
+            elif name == "vehicle" and self.security and name not in self.commands:
+                runs = [("vehicle", [*command, "--vehicle", self.vehicle, "--only-vehicle"])]
             else:
                 runs = [
                     (name if n == 1 else f"{name}.{n}", command)
@@ -275,6 +309,15 @@ class Supervisor:
         self._write_state()
         self._watcher = threading.Thread(target=self._watch, name="supervisor-watch")
         self._watcher.start()
+
+    def _roles(self) -> list[str]:
+        """The roles of the children this supervisor starts (its replacements' included)."""
+        from auv_mission.common.security import role_of
+
+        names = [*self.services, *(["recorder"] if self.recorder_args is not None else [])]
+        names += ["foxglove"] if self.foxglove_port is not None else []
+        vehicles = self.vehicles or (self.vehicle,)
+        return sorted({role_of(n, v) for n in names for v in (vehicles if n == "vehicle" else ("",))})
 
     def _watch(self) -> None:
         """Start again each child that exited, once its back-off has passed."""
@@ -344,6 +387,17 @@ class Supervisor:
                 for c in self.children
             },
         }
+
+
+def check_credentials(security: str, roles: list[str]) -> None:
+    """:class:`InputError` naming the first of ``roles`` (or the router) that has no config in the
+    security folder."""
+    from auv_mission.common.bus import security_file
+
+    for role in ["router", *roles]:
+        if not security_file(security, role).is_file():
+            problem = f"has no {role}.json5 (auv-mission security init {security} --vehicles ...)"
+            raise InputError("--security", security, problem)
 
 
 def check_replicas(replicas: dict[str, int], services: tuple[str, ...] = SERVICES) -> None:

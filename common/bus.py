@@ -29,6 +29,7 @@ import importlib.metadata
 import json
 import os
 import queue
+import re
 import socket
 import sys
 import threading
@@ -37,6 +38,7 @@ import traceback
 from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -132,27 +134,61 @@ class RemoteError(RuntimeError):
 
 @dataclass(frozen=True)
 class BusOptions:
-    """Where a session connects or listens; the same options for every service."""
+    """Where a session connects or listens; the same options for every service.
+
+    ``security``: a folder of ``auv-mission security init`` (docs/security.md); the session then
+    starts from the config of its ``role`` there, ``<security>/<role>.json5`` (credentials, and
+    TLS if the folder has it), and ``connect``/``listen``, when given, replace that file's
+    endpoints. Gossip scouting is then off as well as multicast: peers that found each other would
+    talk past the router's checks."""
 
     mode: str = "client"
     connect: tuple[str, ...] = (DEFAULT_ROUTER,)
     listen: tuple[str, ...] = ()
     vehicle: str = "auv1"
+    security: str = ""
+    role: str = ""
 
     def config(self) -> zenoh.Config:
         """The Zenoh configuration (multicast scouting off, patient connect, no shared memory)."""
-        cfg = zenoh.Config()
-        cfg.insert_json5("mode", json.dumps(self.mode))
+        if self.security:
+            path = security_file(self.security, self.role)
+            try:
+                cfg = zenoh.Config.from_file(str(path))
+            except Exception as exc:  # zenoh raises its own error for a missing or broken file
+                raise InputError("--security", self.security, f"{path}: {exc}") from None
+            cfg.insert_json5("scouting/gossip/enabled", "false")
+        else:
+            cfg = zenoh.Config()
+            cfg.insert_json5("mode", json.dumps(self.mode))
         cfg.insert_json5("scouting/multicast/enabled", "false")
         cfg.insert_json5("scouting/delay", "0")
         cfg.insert_json5("transport/shared_memory/enabled", "false")
         if self.connect:
             cfg.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        if self.connect or (self.security and self.mode == "client"):
             cfg.insert_json5("connect/timeout_ms", "-1")
             cfg.insert_json5("connect/exit_on_failure", "false")
         if self.listen:
             cfg.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         return cfg
+
+
+def security_file(folder: str | os.PathLike[str], role: str) -> Path:
+    """The session config of ``role`` in a security folder (``router``: the router's)."""
+    return Path(folder) / f"{role}.json5"
+
+
+def endpoints_in(folder: str | os.PathLike[str], role: str) -> list[str]:
+    """The endpoints a security folder's config of ``role`` connects to (the router's: listens
+    on); ``[]`` if it names none. :class:`InputError` for a file that is missing or not JSON."""
+    path = security_file(folder, role)
+    try:
+        config = json.loads(re.sub(r"^\s*//.*$", "", path.read_text(), flags=re.M))
+    except (OSError, ValueError) as exc:
+        raise InputError("--security", str(folder), f"{path}: {exc}") from None
+    endpoints = (config.get("listen" if role == "router" else "connect") or {}).get("endpoints", [])
+    return [str(e) for e in endpoints]
 
 
 def _decoded_or_none(payload: bytes) -> Message | None:
@@ -163,7 +199,7 @@ def _decoded_or_none(payload: bytes) -> Message | None:
         return None
 
 
-def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+def add_bus_arguments(parser: argparse.ArgumentParser, role: bool = True) -> None:
     """The shared Zenoh options of every ``auv-mission`` command that opens a session."""
     parser.add_argument(
         "--connect",
@@ -174,13 +210,54 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--listen", action="append", metavar="ENDPOINT", help="Zenoh endpoint to listen on")
     parser.add_argument("--mode", choices=("client", "peer", "router"), default="client")
     parser.add_argument("--vehicle", default="auv1", help="the vehicle's name in the keys (default auv1)")
+    security_option(parser)
+    if role:
+        parser.add_argument(
+            "--role", help="the role whose credentials to use under --security (default operator)"
+        )
 
 
-def options_from_args(args: argparse.Namespace) -> BusOptions:
-    connect = args.connect or os.environ.get("AUV_ZENOH_CONNECT", DEFAULT_ROUTER).split(",")
+def security_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--security",
+        metavar="DIR",
+        help=(
+            f"authenticate with the credentials of DIR (auv-mission security init; default ${SECURITY_ENV}): "
+            "docs/security.md"
+        ),
+    )
+
+
+SECURITY_ENV = "AUV_MISSION_SECURITY"
+
+
+def security_from_args(args: argparse.Namespace) -> str:
+    """The security folder of ``--security`` or ``$AUV_MISSION_SECURITY`` (``""``: none);
+    :class:`InputError` if it is not a folder."""
+    folder = getattr(args, "security", None) or os.environ.get(SECURITY_ENV, "")
+    if folder and not Path(folder).is_dir():
+        raise InputError(
+            "--security", folder, "is not a folder (make one with: auv-mission security init DIR)"
+        )
+    return str(folder)
+
+
+def options_from_args(args: argparse.Namespace, role: str = "operator") -> BusOptions:
+    """The options of a command's session; under ``--security`` with the credentials of
+    ``--role`` (or ``role``), and, without ``--connect``, that role's endpoints."""
+    security = security_from_args(args)
+    given = args.connect or [e for e in os.environ.get("AUV_ZENOH_CONNECT", "").split(",") if e]
+    connect = given if given or security else [DEFAULT_ROUTER]
     if args.vehicle in ("", "*", "**") or "/" in args.vehicle:
         raise InputError("--vehicle", args.vehicle, "must be a plain name (no '/', not a wildcard)")
-    return BusOptions(args.mode, tuple(c for c in connect if c), tuple(args.listen or ()), args.vehicle)
+    role = getattr(args, "role", None) or role
+    if security and not security_file(security, role).is_file():
+        raise InputError(
+            "--role", role, f"has no credentials in {security} ({security_file(security, role)})"
+        )
+    return BusOptions(
+        args.mode, tuple(c for c in connect if c), tuple(args.listen or ()), args.vehicle, security, role
+    )
 
 
 Handler = Callable[[Message, str], Message]

@@ -2,8 +2,9 @@
 
 Every service instance serves its keys twice: on the shared key (``auv/*/<service>/<topic>``,
 what any client or a third-party replacement uses) and on its own key (the shared key with
-``/@<instance>`` after it: a verbatim chunk, which no wildcard of the shared key matches, so a
-query there reaches that instance alone). Each instance announces itself with a liveliness token
+``/~<instance>`` after it: one chunk more, which the shared key's wildcard does not match, so a
+query there reaches that instance alone; not a verbatim ``@`` chunk, which no access-control rule
+could cover: :mod:`auv_mission.common.security`). Each instance announces itself with a liveliness token
 (``auv/@alive/<service>/<instance>``) and puts its load, the requests it holds (queued and under
 way), on ``auv/@load/<service>/<instance>`` whenever that changes.
 
@@ -25,7 +26,7 @@ import socket
 import threading
 from dataclasses import dataclass, field
 
-INSTANCE_CHUNK = "@"
+INSTANCE_CHUNK = "~"
 """The first character of the chunk that names an instance in its own key."""
 
 

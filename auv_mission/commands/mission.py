@@ -11,13 +11,15 @@ from typing import Any
 
 from auv_mission.commands.options import (
     PROG,
+    endpoint_option,
+    endpoints,
     replace_option,
     replacements,
     replicas_option,
     scenario_options,
     sigterm_unwinds,
 )
-from auv_mission.common.bus import DEFAULT_ROUTER, SERVICES, add_bus_arguments
+from auv_mission.common.bus import SERVICES, add_bus_arguments
 from auv_mission.common.validation import InputError
 
 
@@ -26,7 +28,7 @@ def register(commands: Any) -> None:
     run = commands.add_parser("run", help="fly one mission through the services (bus, recording, figure)")
     scenario_options(run)
     run.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out/)")
-    run.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"the router (default {DEFAULT_ROUTER})")
+    endpoint_option(run, "the router (one of this run's own unless a supervisor serves there)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument(
         "--vehicles",
@@ -40,7 +42,7 @@ def register(commands: Any) -> None:
     run.set_defaults(func=cmd_run)
 
     up = commands.add_parser("up", help="start the supervisor: router and the four services")
-    up.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"where the router listens ({DEFAULT_ROUTER})")
+    endpoint_option(up, "where the router listens")
     up.add_argument(
         "--log-dir",
         type=Path,
@@ -55,7 +57,7 @@ def register(commands: Any) -> None:
     up.set_defaults(func=cmd_up)
 
     down = commands.add_parser("down", help="stop the supervisor started with up")
-    down.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"its router endpoint ({DEFAULT_ROUTER})")
+    endpoint_option(down, "its router endpoint")
     down.set_defaults(func=cmd_down)
 
     serve = commands.add_parser("serve", help="run one service (what the supervisor and compose start)")
@@ -86,17 +88,20 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.seed is not None and args.seed < 0:
         raise InputError("--seed", args.seed, "must be >= 0")
+    endpoint, listen, security = endpoints(args)
     with sigterm_unwinds():
         summary = run_mission(
             args.scenario,
             args.seed,
             args.out,
-            args.endpoint,
+            endpoint,
             show_progress=not args.quiet,
             commands=replacements(args.replace),
             replicas=parse_replicas(args.replicas),
             vehicles=args.vehicles,
             foxglove_port=check_port(args.foxglove),
+            security=security,
+            listen=listen,
         )
     if "fleet" in summary:
         _print_fleet(summary)
@@ -180,12 +185,14 @@ def cmd_up(args: argparse.Namespace) -> int:
     unknown = sorted(set(commands) - set(SERVICES))
     if unknown:  # said here, not only by a detached child whose output nobody reads
         raise InputError("--replace", unknown[0], f"is not a service ({', '.join(SERVICES)})")
-    if read_pid_file(args.endpoint) is not None or endpoint_reachable(args.endpoint):
-        raise InputError("--endpoint", args.endpoint, "is in use (a supervisor runs there? auv-mission down)")
-    log_dir = args.log_dir or default_log_dir(args.endpoint)
+    endpoint, listen, security = endpoints(args)
+    if read_pid_file(endpoint) is not None or endpoint_reachable(endpoint):
+        raise InputError("--endpoint", endpoint, "is in use (a supervisor runs there? auv-mission down)")
+    log_dir = args.log_dir or default_log_dir(endpoint)
     if args.detach:
-        command = [sys.executable, "-m", "auv_mission", "up", "--endpoint", args.endpoint]
-        command += ["--log-dir", str(log_dir)]
+        command = [sys.executable, "-m", "auv_mission", "up", "--log-dir", str(log_dir)]
+        command += ["--endpoint", args.endpoint] if args.endpoint else []
+        command += ["--security", security] if security else []
         for name, argv in commands.items():
             command += ["--replace", f"{name}={shlex.join(argv)}"]
         for name, count in replicas.items():
@@ -196,12 +203,12 @@ def cmd_up(args: argparse.Namespace) -> int:
             command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
         )
         deadline = time.monotonic() + 60.0
-        while not (read_pid_file(args.endpoint) or {}).get("ready"):
+        while not (read_pid_file(endpoint) or {}).get("ready"):
             if time.monotonic() > deadline:
                 print(f"{PROG}: error: the supervisor did not come up within 60 s", file=sys.stderr)
                 return 1
             time.sleep(0.1)
-        print(f"supervisor up on {args.endpoint} ({pid_file(args.endpoint)}); logs in {log_dir}")
+        print(f"supervisor up on {endpoint} ({pid_file(endpoint)}); logs in {log_dir}")
         return 0
     stop = until_signalled()
 
@@ -209,11 +216,13 @@ def cmd_up(args: argparse.Namespace) -> int:
         print(f"{PROG}: {name} exited ({code}), restarting in {delay_s:g} s", file=sys.stderr)
 
     supervisor = Supervisor(
-        args.endpoint,
+        endpoint,
         log_dir=log_dir,
         commands=commands,
         replicas=replicas,
         foxglove_port=check_port(args.foxglove),
+        security=security,
+        listen=listen,
         on_restart=restarting,
         kind="up",
     )
@@ -221,7 +230,7 @@ def cmd_up(args: argparse.Namespace) -> int:
         supervisor.start()
         supervisor.wait_ready()
         alive = ", ".join(supervisor.alive())
-        print(f"supervisor up on {args.endpoint}: {alive}; logs in {log_dir}", file=sys.stderr)
+        print(f"supervisor up on {endpoint}: {alive}; logs in {log_dir}", file=sys.stderr)
         stop.wait()
     finally:
         supervisor.stop()
@@ -236,28 +245,29 @@ def cmd_down(args: argparse.Namespace) -> int:
 
     from auv_mission.supervisor import left_behind, pid_file, read_pid_file, read_state
 
-    state, live = read_state(args.endpoint)
+    endpoint = endpoints(args)[0]
+    state, live = read_state(endpoint)
     if state is not None and not live:
-        left = left_behind(args.endpoint, state)
+        left = left_behind(endpoint, state)
         for pid in left:
             os.kill(pid, signal.SIGTERM)
-        pid_file(args.endpoint).unlink(missing_ok=True)
+        pid_file(endpoint).unlink(missing_ok=True)
         print(
-            f"the supervisor on {args.endpoint} had died: stopped {len(left)} processes it left",
+            f"the supervisor on {endpoint} had died: stopped {len(left)} processes it left",
             file=sys.stderr,
         )
         return 0
     if state is None:
-        print(f"no supervisor runs on {args.endpoint}", file=sys.stderr)
+        print(f"no supervisor runs on {endpoint}", file=sys.stderr)
         return 0
     os.kill(int(state["pid"]), signal.SIGTERM)
     deadline = time.monotonic() + 20.0
-    while read_pid_file(args.endpoint) is not None and time.monotonic() < deadline:
+    while read_pid_file(endpoint) is not None and time.monotonic() < deadline:
         time.sleep(0.1)
-    if read_pid_file(args.endpoint) is not None:
+    if read_pid_file(endpoint) is not None:
         print(f"{PROG}: error: the supervisor (pid {state['pid']}) did not stop", file=sys.stderr)
         return 1
-    print(f"supervisor on {args.endpoint} stopped", file=sys.stderr)
+    print(f"supervisor on {endpoint} stopped", file=sys.stderr)
     return 0
 
 
@@ -265,9 +275,14 @@ def cmd_serve(args: argparse.Namespace) -> int:
     """One service (or the recorder) until SIGINT/SIGTERM (or its supervisor is gone): its
     ``main(options, stop)``."""
     from auv_mission.common.bus import options_from_args
+    from auv_mission.common.security import role_of
     from auv_mission.supervisor import until_signalled
 
-    options = options_from_args(args)
+    options = options_from_args(args, role_of(args.name, args.vehicle))
+    if options.security and args.name == "vehicle" and not args.only_vehicle:
+        raise InputError(
+            "--only-vehicle", None, "under --security a vehicle process flies its own vehicle alone"
+        )
     if args.name == "recorder" and args.out is None:
         raise InputError("--out", None, "the recorder needs the MCAP file to write")
     stop = until_signalled()

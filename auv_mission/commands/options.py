@@ -84,3 +84,33 @@ def read_json(path: Path, label: str) -> object:
         raise InputError(label, str(path), f"cannot be read ({exc})") from exc
     except json.JSONDecodeError as exc:
         raise InputError(label, str(path), f"is not valid JSON ({exc})") from exc
+
+
+def endpoint_option(parser: argparse.ArgumentParser, help_text: str) -> None:
+    """``--endpoint`` and ``--security DIR`` (the router's endpoint: by default that of the
+    security folder's operator config, else the loopback router)."""
+    from auv_mission.common.bus import DEFAULT_ROUTER, security_option
+
+    parser.add_argument(
+        "--endpoint", help=f"{help_text} (default {DEFAULT_ROUTER}, or where --security's configs connect)"
+    )
+    security_option(parser)
+
+
+def endpoints(args: argparse.Namespace, role: str = "operator") -> tuple[str, tuple[str, ...], str]:
+    """The endpoint a command connects to, where its own router would listen (``()``: there),
+    and the security folder (``""``: none). Under ``--security`` without ``--endpoint``: the
+    endpoint ``role``'s config connects to, and the router's own listen endpoints."""
+    from auv_mission.common.bus import DEFAULT_ROUTER, endpoints_in, security_from_args
+
+    security = security_from_args(args)
+    if args.endpoint:
+        return args.endpoint, (), security
+    if security:
+        connect = endpoints_in(security, role)
+        if not connect:
+            raise InputError(
+                "--endpoint", None, f"{security}/{role}.json5 names no endpoint: give --endpoint"
+            )
+        return connect[0], tuple(endpoints_in(security, "router")), security
+    return DEFAULT_ROUTER, (), security
