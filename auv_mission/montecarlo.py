@@ -34,11 +34,13 @@ from typing import Any
 
 import numpy as np
 
+from auv_mission.common.bus import endpoints_in
 from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import load_scenario
+from auv_mission.common.security import vehicle_role
 from auv_mission.common.validation import InputError
 from auv_mission.run import run_mission
-from auv_mission.supervisor import Supervisor, free_endpoint
+from auv_mission.supervisor import Supervisor, check_credentials, free_endpoint
 
 RUN_COLUMNS = (
     "seed",
@@ -220,8 +222,11 @@ def run_study(
     commands: dict[str, list[str]] | None = None,
     stop: threading.Event | None = None,
     endpoint: str | None = None,
+    security: str = "",
 ) -> list[dict[str, Any]]:
     """Fly the study (module docstring); returns every row of ``runs.csv`` (old and new).
+    ``security``: every supervisor, service and run takes its role's credentials from that folder
+    (docs/security.md); through ``endpoint``, each mission's vehicle ``mc-<seed>`` needs its own.
 
     ``stop`` set: each job ends after the mission it flies (a resumed study flies the rest).
     ``endpoint``: fly through the services serving there instead of a supervisor per job."""
@@ -236,11 +241,11 @@ def run_study(
 
     def worker(_: int) -> None:
         own = endpoint is None
-        where = free_endpoint() if endpoint is None else endpoint
+        where = free_endpoint(scheme) if endpoint is None else endpoint
         supervisor = None
         if own:
             logs = out / "logs" / where.rsplit(":", 1)[-1]
-            supervisor = Supervisor(where, log_dir=logs, commands=commands or {})
+            supervisor = Supervisor(where, log_dir=logs, commands=commands or {}, security=security)
             supervisor.start()
         try:
             if supervisor is not None:
@@ -258,6 +263,7 @@ def run_study(
                     vehicle="auv1" if own else f"mc-{mission_seed}",
                     show_progress=False,
                     figure=False,
+                    security=security,
                 )
                 optimum, conservative = offline_optima(replace(base, seed=mission_seed))
                 summary["tasks_available"] = base.tasks.count
@@ -271,6 +277,11 @@ def run_study(
 
     if commands and endpoint is not None:
         raise InputError("--replace", sorted(commands)[0], f"the services at {endpoint} are not this study's")
+    scheme = "tcp"
+    if security:
+        scheme = "tls" if any(e.startswith("tls/") for e in endpoints_in(security, "router")) else "tcp"
+        vehicles = ["auv1"] if endpoint is None else [f"mc-{s}" for s in todo]
+        check_credentials(security, [vehicle_role(v) for v in vehicles])
     if todo:
         workers = max(1, min(jobs, len(todo)))
         with ThreadPoolExecutor(max_workers=workers) as pool:

@@ -244,12 +244,18 @@ def _announced(events: list[Message | None]) -> list[dict[str, Any]]:
     return [{"nodes": r["nodes"], "reason": r["reason"]} for r in routes]
 
 
-def publish(recording: Recording, endpoint: str, speed: float = 1.0, on_message: Any = None) -> int:
-    """Publish every recorded message on its key at the recorded pace; returns how many."""
+def publish(
+    recording: Recording, endpoint: str, speed: float = 1.0, on_message: Any = None, security: str = ""
+) -> int:
+    """Publish every recorded message on its key at the recorded pace; returns how many.
+    ``security``: as the ``replay`` role of that folder (``security init --with-replay``)."""
     messages: list[RecordedMessage] = sorted(recording.messages, key=lambda m: m.log_time_ns)
     if not messages:
         return 0
-    with Bus(BusOptions(connect=(endpoint,))) as bus:
+    options = BusOptions(
+        connect=(endpoint,), security=security, role="replay", patience_s=30.0 if security else None
+    )
+    with Bus(options) as bus:
         # Every key's publisher declared and known to match before the first put (a key whose
         # publisher the session meets only mid-replay would lose its first messages); nobody
         # listening after 2 s: publish anyway.

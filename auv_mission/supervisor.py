@@ -81,10 +81,10 @@ which every outgoing connection takes its local port. A port the kernel handed o
 be taken by such a connection before the router listens on it (seen with parallel tests)."""
 
 
-def free_endpoint() -> str:
-    """A ``tcp/127.0.0.1:<port>`` endpoint on a port free right now (for tests and studies), drawn
-    at random from :data:`FREE_PORTS` so that neither outgoing connections nor another process
-    drawing at the same time are likely to take it first."""
+def free_endpoint(scheme: str = "tcp") -> str:
+    """A ``tcp/127.0.0.1:<port>`` endpoint (``scheme``: ``tls/...``) on a port free right now (for
+    tests and studies), drawn at random from :data:`FREE_PORTS` so that neither outgoing
+    connections nor another process drawing at the same time are likely to take it first."""
     draw = random.SystemRandom()
     for _ in range(200):
         port = draw.randrange(*FREE_PORTS)
@@ -93,10 +93,10 @@ def free_endpoint() -> str:
                 s.bind(("127.0.0.1", port))
             except OSError:
                 continue
-            return f"tcp/127.0.0.1:{port}"
+            return f"{scheme}/127.0.0.1:{port}"
     with socket.socket() as s:  # that range is full: any port the kernel gives
         s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+        return f"{scheme}/127.0.0.1:{s.getsockname()[1]}"
 
 
 def endpoint_reachable(endpoint: str) -> bool:

@@ -148,6 +148,10 @@ class BusOptions:
     vehicle: str = "auv1"
     security: str = ""
     role: str = ""
+    patience_s: float | None = None
+    """How long to try to reach the router before giving up (:class:`BusError`); ``None``: as
+    long as it takes (a service waits for its router). A router that refuses the credentials
+    looks the same as none: a one-shot command gives itself this long."""
 
     def config(self) -> zenoh.Config:
         """The Zenoh configuration (multicast scouting off, patient connect, no shared memory)."""
@@ -167,8 +171,9 @@ class BusOptions:
         if self.connect:
             cfg.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
         if self.connect or (self.security and self.mode == "client"):
-            cfg.insert_json5("connect/timeout_ms", "-1")
-            cfg.insert_json5("connect/exit_on_failure", "false")
+            timeout_ms = -1 if self.patience_s is None else int(1000 * self.patience_s)
+            cfg.insert_json5("connect/timeout_ms", str(timeout_ms))
+            cfg.insert_json5("connect/exit_on_failure", "false" if timeout_ms < 0 else "true")
         if self.listen:
             cfg.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         return cfg
@@ -183,6 +188,9 @@ def endpoints_in(folder: str | os.PathLike[str], role: str) -> list[str]:
     """The endpoints a security folder's config of ``role`` connects to (the router's: listens
     on); ``[]`` if it names none. :class:`InputError` for a file that is missing or not JSON."""
     path = security_file(folder, role)
+    if not path.is_file():
+        hint = " (security init --with-replay makes it)" if role == "replay" else ""
+        raise InputError("--security", str(folder), f"has no credentials of the role {role}: no {path}{hint}")
     try:
         config = json.loads(re.sub(r"^\s*//.*$", "", path.read_text(), flags=re.M))
     except (OSError, ValueError) as exc:
@@ -347,7 +355,18 @@ class Bus:
 
     def __post_init__(self) -> None:
         if self.session is None:
-            self.session = zenoh.open(self.options.config())
+            try:
+                self.session = zenoh.open(self.options.config())
+            except zenoh.ZError as exc:
+                who = f" as {self.options.role}" if self.options.security else ""
+                hint = (
+                    " (is the router up, and does it know these credentials?)"
+                    if self.options.security
+                    else ""
+                )
+                raise BusError(
+                    f"no session{who} with {', '.join(self.options.connect) or 'the router'}: {exc}{hint}"
+                ) from None
 
     def __enter__(self) -> Bus:
         return self

@@ -130,3 +130,47 @@ def test_the_live_profile_serves_foxglove_on_its_port() -> None:
     port = command[command.index("--port") + 1]
     assert command[command.index("--host") + 1] == "0.0.0.0"  # reachable from outside the container
     assert f"{port}:{port}" in live["ports"]
+
+
+def _secure() -> dict[str, Any]:
+    data = yaml.safe_load((ROOT / "compose.secure.yaml").read_text())
+    assert isinstance(data, dict)
+    return data
+
+
+def test_the_secure_override_gives_every_service_its_credentials_and_no_endpoint(tmp_path: Path) -> None:
+    """compose.secure.yaml over compose.yaml: every process of ours reads the folder that the init
+    command in its header writes, connects where its role's config says, and the vehicle
+    processes fly one vehicle each; the router loads the rules."""
+    from auv_mission.cli import main
+    from auv_mission.common.security import role_of
+
+    base, secure = _compose()["services"], _secure()["services"]
+    init = re.search(r"auv-mission (security init .*)", (ROOT / "compose.secure.yaml").read_text())
+    assert init is not None
+    words = init.group(1).split()
+    words[2] = str(tmp_path / "security")  # the folder
+    mount = words[words.index("--mount") + 1]
+    assert main(words) == 0
+    assert secure["router"]["command"] == ["--config", f"{mount}/router.json5"]
+    assert f"./security:{mount}:ro" in secure["router"]["volumes"]
+    parser = build_parser()
+    for name in _ours():
+        if name == "world-render":  # it opens no session
+            continue
+        override = secure[name]
+        assert override["environment"]["AUV_MISSION_SECURITY"] == mount, name
+        assert override["environment"]["AUV_ZENOH_CONNECT"] == "", name
+        assert f"./security:{mount}:ro" in override["volumes"], name
+        command = override["command"]
+        assert "--connect" not in command, name
+        assert "--endpoint" not in command, name
+        assert command[:2] == base[name]["command"][:2], name
+        args = parser.parse_args(command)
+        if command[0] == "serve":
+            if command[1] == "vehicle":
+                assert args.only_vehicle, name
+            role = role_of(command[1], args.vehicle)
+        else:
+            role = "operator"
+        assert (tmp_path / "security" / f"{role}.json5").is_file(), (name, role)

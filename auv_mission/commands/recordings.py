@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from auv_mission.commands.options import PROG, read_json
-from auv_mission.common.bus import DEFAULT_ROUTER
+from auv_mission.commands.options import PROG, endpoint_option, endpoints, read_json
+from auv_mission.common.security import REPLAY as REPLAY_ROLE
 from auv_mission.common.validation import InputError
 
 
@@ -24,9 +24,7 @@ def register(commands: Any) -> None:
     replay.add_argument(
         "--speed", type=float, default=1.0, help="--publish this many times faster (default 1)"
     )
-    replay.add_argument(
-        "--endpoint", default=DEFAULT_ROUTER, help=f"--publish to this router ({DEFAULT_ROUTER})"
-    )
+    endpoint_option(replay, "--publish to this router")
     replay.add_argument("--summary", type=Path, help="write the mission's summary.json here")
     replay.add_argument("--figure", type=Path, metavar="OUT.png", help="draw the mission (paper Fig. 12)")
     replay.add_argument("--json", action="store_true", help="print the summary as one JSON document")
@@ -99,14 +97,15 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if args.publish:
         from auv_mission.supervisor import endpoint_reachable
 
-        if args.endpoint.startswith("tcp/") and not endpoint_reachable(args.endpoint):
+        endpoint, _, security = endpoints(args, REPLAY_ROLE)
+        if endpoint.startswith(("tcp/", "tls/")) and not endpoint_reachable(endpoint):
             print(
-                f"{PROG}: error: nothing listens on {args.endpoint} (start a router: auv-mission up)",
+                f"{PROG}: error: nothing listens on {endpoint} (start a router: auv-mission up)",
                 file=sys.stderr,
             )
             return 1
-        count = publish(recording, args.endpoint, args.speed)
-        print(f"published {count} messages on {args.endpoint}", file=sys.stderr)
+        count = publish(recording, endpoint, args.speed, security=security)
+        print(f"published {count} messages on {endpoint}", file=sys.stderr)
     if args.json:
         print(json.dumps(summary))
     elif not args.check and not args.publish:

@@ -9,7 +9,7 @@ from typing import Any
 
 import msgspec
 
-from auv_mission.common.bus import DEFAULT_ROUTER
+from auv_mission.commands.options import endpoint_option, endpoints
 
 COLUMNS = (
     ("service", "service"),
@@ -27,7 +27,10 @@ def register(commands: Any) -> None:
     status = commands.add_parser(
         "status", help="list the live service instances on a bus (a table, or --json)"
     )
-    status.add_argument("--endpoint", default=DEFAULT_ROUTER, help=f"the router (default {DEFAULT_ROUTER})")
+    endpoint_option(status, "the router")
+    status.add_argument(
+        "--role", default="operator", help="under --security: whose credentials (default operator)"
+    )
     status.add_argument("--json", action="store_true", help="one JSON list of the instances' status messages")
     status.add_argument(
         "--timeout", type=float, default=2.0, help="how long to wait for answers (s, default 2)"
@@ -59,7 +62,8 @@ def cmd_status(args: argparse.Namespace) -> int:
 
     if args.timeout <= 0:
         raise InputError("--timeout", args.timeout, "must be > 0")
-    options = BusOptions(connect=(args.endpoint,))
+    endpoint, _, security = endpoints(args, args.role)
+    options = BusOptions(connect=(endpoint,), security=security, role=args.role, patience_s=10.0)
     with Bus(options) as bus:
         rows = [msgspec.to_builtins(s) for s in bus.statuses(args.timeout)]
     if args.json:
@@ -67,5 +71,5 @@ def cmd_status(args: argparse.Namespace) -> int:
     elif rows:
         print(table(rows))
     else:
-        print(f"no service instance answered at {args.endpoint}", file=sys.stderr)
+        print(f"no service instance answered at {endpoint}", file=sys.stderr)
     return 0 if rows else 1

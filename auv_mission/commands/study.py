@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from auv_mission.commands.options import PROG, replace_option, replacements
+from auv_mission.common.bus import security_from_args, security_option
 from auv_mission.common.validation import InputError
 
 
@@ -34,6 +35,7 @@ def register(commands: Any) -> None:
         help="fly each mission with a fleet of N vehicles (issue 15): its own table and report",
     )
     replace_option(mc)
+    security_option(mc)
     mc.set_defaults(func=cmd_montecarlo)
 
 
@@ -63,7 +65,16 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
         commands = replacements(args.replace)
         rows = run_study(
-            args.runs, args.seed, args.jobs, args.out, args.scenario, progress, commands, stop, args.endpoint
+            args.runs,
+            args.seed,
+            args.jobs,
+            args.out,
+            args.scenario,
+            progress,
+            commands,
+            stop,
+            args.endpoint,
+            security_from_args(args),
         )
     if stop.is_set():
         print(f"{PROG}: stopped after {len(rows)} missions; the same command flies the rest", file=sys.stderr)
@@ -92,6 +103,9 @@ def _fleet_study(args: argparse.Namespace) -> int:
     from auv_mission.fleet_study import fleet_report, run_fleet_study
     from auv_mission.supervisor import until_signalled
 
+    if security_from_args(args):
+        problem = "a fleet study flies on loopback supervisors of its own, without credentials"
+        raise InputError("--security", security_from_args(args), problem)
     if args.endpoint or args.replace:
         name, value = ("--endpoint", args.endpoint) if args.endpoint else ("--replace", args.replace[0])
         raise InputError(name, value, "a fleet study runs supervisors of its own, with the standard services")

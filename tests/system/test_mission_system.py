@@ -129,6 +129,29 @@ def test_default_mission_succeeds_through_the_bus(default_mission: Path) -> None
     assert summary["planner_calls"], "no planner answered"
 
 
+def test_the_default_mission_under_security_flies_as_without(default_mission: Path, tmp_path: Path) -> None:
+    """``run --security`` (docs/security.md): every process authenticated, every message checked
+    by the router's default-deny rules; the same route, tasks and flown edges as without. Only
+    what the measured CPU moves may differ (each plan's CPU time is charged to the mission clock)."""
+    endpoint = free_endpoint()
+    assert main(["security", "init", str(tmp_path / "security"), "--listen", endpoint]) == 0
+    out = tmp_path / "secured"
+    assert (
+        main(["run", "--seed", "1", "--security", str(tmp_path / "security"), "--out", str(out), "--quiet"])
+        == 0
+    )
+    plain, secured = (json.loads((d / "summary.json").read_text()) for d in (default_mission, out))
+    for field in ("outcome", "success", "tasks_done", "weight", "reroutes"):
+        assert secured[field] == plain[field], field
+    assert [(e["u"], e["v"], e.get("task")) for e in secured["edges"]] == [
+        (e["u"], e["v"], e.get("task")) for e in plain["edges"]
+    ]
+    assert secured["remaining_s"] == pytest.approx(
+        plain["remaining_s"], abs=5.0
+    )  # the CPU charged: ~1 s here
+    assert read_recording(out / "mission.mcap").complete
+
+
 def test_recording_holds_every_message_type_of_the_mission(default_mission: Path) -> None:
     recording = read_recording(default_mission / "mission.mcap")
     assert recording.complete is True, recording.warning
