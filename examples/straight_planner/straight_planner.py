@@ -1044,14 +1044,22 @@ def answer(payload: bytes) -> bytes:
 
 
 # -- the Zenoh binding --------------------------------------------------------------------------------
-def zenoh_config(connect: Sequence[str]) -> zenoh.Config:
-    """A client session to ``connect``: multicast scouting off, patient connect, no shared memory."""
-    cfg = zenoh.Config()
-    cfg.insert_json5("mode", json.dumps("client"))
+def zenoh_config(connect: Sequence[str], config_file: str | None = None) -> zenoh.Config:
+    """A client session to ``connect``: multicast scouting off, patient connect, no shared memory.
+    ``config_file``: start from that Zenoh config (under security, the path planner's
+    credentials: ``path_planner.json5`` of ``auv-mission security init``); ``connect`` then
+    replaces its endpoints only if given."""
+    if config_file:
+        cfg = zenoh.Config.from_file(config_file)
+        cfg.insert_json5("scouting/gossip/enabled", "false")
+    else:
+        cfg = zenoh.Config()
+        cfg.insert_json5("mode", json.dumps("client"))
     cfg.insert_json5("scouting/multicast/enabled", "false")
     cfg.insert_json5("scouting/delay", "0")
     cfg.insert_json5("transport/shared_memory/enabled", "false")
-    cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    if connect:
+        cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
     cfg.insert_json5("connect/timeout_ms", "-1")
     cfg.insert_json5("connect/exit_on_failure", "false")
     return cfg
@@ -1116,17 +1124,25 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         metavar="ENDPOINT",
         help=f"Zenoh endpoint to connect to (repeatable; default $AUV_ZENOH_CONNECT or {DEFAULT_ROUTER})",
     )
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        help="a Zenoh config to start from (under security: the path_planner.json5 of security init)",
+    )
     return parser.parse_args(argv)
 
 
 def endpoints(args: argparse.Namespace) -> list[str]:
-    given = args.connect or os.environ.get("AUV_ZENOH_CONNECT", DEFAULT_ROUTER).split(",")
+    """``--connect``, else $AUV_ZENOH_CONNECT, else (without ``--config``) the default router."""
+    fallback = "" if args.config else DEFAULT_ROUTER
+    given = args.connect or os.environ.get("AUV_ZENOH_CONNECT", fallback).split(",")
     return [e.strip() for e in given if e.strip()]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Serve until SIGINT or SIGTERM; then undeclare everything, close the session, exit 0."""
-    connect = endpoints(parse_args(argv))
+    args = parse_args(argv)
+    connect = endpoints(args)
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:
@@ -1141,7 +1157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def open_session() -> None:
         try:
-            opened.append(zenoh.open(zenoh_config(connect)))
+            opened.append(zenoh.open(zenoh_config(connect, args.config)))
         except BaseException as exc:
             failed.append(exc)
         finally:
@@ -1159,7 +1175,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     session = opened[0]
     try:
         node = StraightPlannerNode(session)
-        print(f"straight_planner: serving {PLAN_KEY} via {', '.join(connect)}", file=sys.stderr, flush=True)
+        where = ", ".join(connect) or args.config
+        print(f"straight_planner: serving {PLAN_KEY} via {where}", file=sys.stderr, flush=True)
         try:
             while not stop.wait(0.5):
                 pass

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import queue
+import subprocess
+import sys
 import time
 import zlib
 from collections.abc import Iterator
@@ -279,3 +281,36 @@ def test_fuzzed_payloads_reach_only_what_the_role_may_ask_and_no_service_restart
             assert all(r.type in ("error", QUERIES[(service, topic)][1]) for r in replies), (service, topic)
     assert after == before  # no denied payload reached a service (the status queries are not counted)
     assert all(child.restarts == 0 for child in secured.supervisor.children)
+
+
+STRAIGHT = ROOT / "examples" / "straight_planner" / "straight_planner.py"
+
+
+@pytest.mark.parametrize(("credentials", "answers"), [("path_planner", True), ("observer", False)])
+def test_a_planner_from_the_contracts_serves_with_the_path_planners_credentials_alone(
+    secured: Secured, credentials: str, answers: bool
+) -> None:
+    """examples/straight_planner/ with ``--config <role>.json5``: beside the project's path planner
+    it answers too; with an observer's credentials its queryable never gets a query."""
+    config = str(Path(secured.folder) / f"{credentials}.json5")
+    planner = subprocess.Popen(
+        [sys.executable, str(STRAIGHT), "--config", config], stderr=subprocess.PIPE, text=True
+    )
+    try:
+        assert planner.stderr is not None
+        assert "serving" in planner.stderr.readline()  # its session is open, its queryable declared
+        time.sleep(0.5)
+        request = encode(Message("path.request", GOOD[("path_planner", "plan")], 0.0))
+        with secured.bus(f"vehicle-{VEHICLE}") as vehicle:
+            replies = vehicle.session.get(
+                key(VEHICLE, "path_planner", "plan"),
+                payload=request,
+                target=zenoh.QueryTarget.ALL,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                timeout=20.0,
+            )
+            bodies = [decode(r.ok.payload.to_bytes()) for r in replies if r.ok is not None]
+    finally:
+        planner.terminate()
+        planner.communicate(timeout=10.0)  # its stderr read to the end and closed
+    assert [b.type for b in bodies] == ["path.reply"] * (2 if answers else 1)
