@@ -100,7 +100,7 @@ def free_endpoint(scheme: str = "tcp") -> str:
 
 
 def endpoint_reachable(endpoint: str) -> bool:
-    """Whether something listens on a ``tcp/host:port`` endpoint."""
+    """Whether something listens on a ``tcp/host:port`` (or ``tls/``) endpoint."""
     scheme, _, address = endpoint.partition("/")
     if scheme not in ("tcp", "tls"):
         return False

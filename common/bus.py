@@ -61,6 +61,8 @@ from auv_mission.common.validation import InputError
 
 PREFIX = "auv"
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
+SECURITY_ENV = "AUV_MISSION_SECURITY"
+"""Where ``--security DIR`` is read from when the option is not given (compose sets it)."""
 
 # The table of keys: (service, topic) -> what travels there.
 QUERIES: dict[tuple[str, str], tuple[str, str]] = {
@@ -207,7 +209,7 @@ def _decoded_or_none(payload: bytes) -> Message | None:
         return None
 
 
-def add_bus_arguments(parser: argparse.ArgumentParser, role: bool = True) -> None:
+def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     """The shared Zenoh options of every ``auv-mission`` command that opens a session."""
     parser.add_argument(
         "--connect",
@@ -219,10 +221,7 @@ def add_bus_arguments(parser: argparse.ArgumentParser, role: bool = True) -> Non
     parser.add_argument("--mode", choices=("client", "peer", "router"), default="client")
     parser.add_argument("--vehicle", default="auv1", help="the vehicle's name in the keys (default auv1)")
     security_option(parser)
-    if role:
-        parser.add_argument(
-            "--role", help="the role whose credentials to use under --security (default operator)"
-        )
+    parser.add_argument("--role", help="under --security: whose credentials (default: the service's own)")
 
 
 def security_option(parser: argparse.ArgumentParser) -> None:
@@ -234,9 +233,6 @@ def security_option(parser: argparse.ArgumentParser) -> None:
             "docs/security.md"
         ),
     )
-
-
-SECURITY_ENV = "AUV_MISSION_SECURITY"
 
 
 def security_from_args(args: argparse.Namespace) -> str:

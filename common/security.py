@@ -234,6 +234,19 @@ def _common(mode: str, endpoints_key: str, endpoints: list[str]) -> dict[str, An
     }
 
 
+def _tls(side: str, tls: dict[str, str]) -> dict[str, Any]:
+    """The ``transport/link`` block of mutual TLS: the authority, and ``side``'s (``listen`` or
+    ``connect``) certificate and key."""
+    return {
+        "tls": {
+            "root_ca_certificate": tls["ca"],
+            f"{side}_certificate": tls["certificate"],
+            f"{side}_private_key": tls["key"],
+            "enable_mtls": True,
+        }
+    }
+
+
 def router_config(
     listen: list[str], passwords_file: str, acl: dict[str, Any], tls: dict[str, str] | None = None
 ) -> dict[str, Any]:
@@ -242,14 +255,7 @@ def router_config(
     config = _common("router", "listen", listen)
     config["transport"]["auth"] = {"usrpwd": {"dictionary_file": passwords_file}}
     if tls is not None:
-        config["transport"]["link"] = {
-            "tls": {
-                "root_ca_certificate": tls["ca"],
-                "listen_certificate": tls["certificate"],
-                "listen_private_key": tls["key"],
-                "enable_mtls": True,
-            }
-        }
+        config["transport"]["link"] = _tls("listen", tls)
     config["access_control"] = acl
     return config
 
@@ -262,14 +268,7 @@ def client_config(
     config = _common("client", "connect", connect)
     config["transport"]["auth"] = {"usrpwd": {"user": role, "password": password}}
     if tls is not None:
-        config["transport"]["link"] = {
-            "tls": {
-                "root_ca_certificate": tls["ca"],
-                "connect_certificate": tls["certificate"],
-                "connect_private_key": tls["key"],
-                "enable_mtls": True,
-            }
-        }
+        config["transport"]["link"] = _tls("connect", tls)
     return config
 
 

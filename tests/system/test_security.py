@@ -7,6 +7,7 @@ are answered where the role may ask and never reach a service where it may not."
 
 from __future__ import annotations
 
+import contextlib
 import json
 import queue
 import subprocess
@@ -223,37 +224,34 @@ def test_no_other_credentials_serve_the_route_planner(mission: dict[str, Any], s
     assert not [n for n in instances if n.endswith("/rogue")]
 
 
-@pytest.mark.parametrize(
-    ("role", "where"),
-    [
-        ("observer", key(VEHICLE, "world", "contacts")),
-        ("operator", key(VEHICLE, "world", "contacts")),
-        (f"vehicle-{VEHICLE}", key(VEHICLE, "world", "contacts")),
-        (f"vehicle-{VEHICLE}", key("probe", "vehicle", "state")),
-        ("path_planner", key(VEHICLE, "vehicle", "events")),
-        ("world", key(VEHICLE, "vehicle", "state")),
-    ],
-)
-def test_only_a_vehicle_publishes_its_own_state_and_only_the_world_its_contacts(
-    secured: Secured, role: str, where: str
-) -> None:
+FORBIDDEN = [
+    ("observer", key(VEHICLE, "world", "contacts")),
+    ("operator", key(VEHICLE, "world", "contacts")),
+    (f"vehicle-{VEHICLE}", key(VEHICLE, "world", "contacts")),
+    (f"vehicle-{VEHICLE}", key("probe", "vehicle", "state")),
+    ("path_planner", key(VEHICLE, "vehicle", "events")),
+    ("world", key(VEHICLE, "vehicle", "state")),
+]
+"""Puts that the rules drop: only the world publishes contacts, only a vehicle its own keys."""
+
+
+def test_only_a_vehicle_publishes_its_own_state_and_only_the_world_its_contacts(secured: Secured) -> None:
     got: queue.Queue[tuple[str, bytes]] = queue.Queue()
-    marker = f"from {role}".encode()
-    with (
-        secured.bus("recorder") as reader,
-        secured.bus(role) as sender,
-        secured.bus(f"vehicle-{VEHICLE}") as own,
-    ):
+    with contextlib.ExitStack() as stack:
+        reader = stack.enter_context(secured.bus("recorder"))
+        own = stack.enter_context(secured.bus(f"vehicle-{VEHICLE}"))
+        senders = [(stack.enter_context(secured.bus(role)), role, where) for role, where in FORBIDDEN]
         reader.subscribe("auv/**", lambda k, p: got.put((k, p)))
         time.sleep(0.5)
         for _ in range(5):
-            sender.publish_bytes(where, marker)
+            for sender, role, where in senders:
+                sender.publish_bytes(where, f"from {role}".encode())
             own.publish_bytes(key(VEHICLE, "vehicle", "state"), b"allowed")  # what may be published arrives
             time.sleep(0.1)
         time.sleep(0.5)
     arrived = [got.get() for _ in range(got.qsize())]
     assert (key(VEHICLE, "vehicle", "state"), b"allowed") in arrived
-    assert (where, marker) not in arrived
+    assert [(r, w) for r, w in FORBIDDEN if (w, f"from {r}".encode()) in arrived] == []
 
 
 def fuzzed(service: str, topic: str) -> list[bytes]:
