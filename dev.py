@@ -106,9 +106,11 @@ def main(argv: list[str]) -> int:
     if action == "test":
         # One pytest worker per core (pytest-xdist): most tests are CPU-bound planning, and the
         # suite fits the CI's 10 minutes only spread over the machine's cores. `-n 0` runs it
-        # in one process.
+        # in one process. Each module stays on one worker (`loadscope`): a module's fixtures
+        # (a supervisor, a mission, a study, a fresh venv) are then made once, not once per
+        # worker that runs one of its tests (1109 tests in 450 s here, against 495 s).
         chosen = any(a.startswith(("-n", "--numprocesses")) for a in rest)
-        workers = [] if chosen else ["-n", "auto"]
+        workers = [] if chosen else ["-n", "auto", "--dist", "loadscope"]
         return _run(PYTHON, "-m", "pytest", *workers, *rest)
     if action == "golden":
         return _golden()
