@@ -10,6 +10,7 @@ fails here. The commands run from a folder outside the checkout, so nothing of i
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -26,8 +27,15 @@ NOT_SOURCE = shutil.ignore_patterns(
 )
 
 
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+"""The fresh venv's processes write the bytecode of what they import (its packages are installed
+without it, which is quicker): the first command compiles, the mission's processes reuse it."""
+
+
 def run(*argv: str | Path, cwd: Path, timeout_s: float = 300.0) -> subprocess.CompletedProcess[str]:
-    done = subprocess.run([str(a) for a in argv], cwd=cwd, capture_output=True, text=True, timeout=timeout_s)
+    done = subprocess.run(
+        [str(a) for a in argv], cwd=cwd, capture_output=True, text=True, timeout=timeout_s, env=ENV
+    )
     assert done.returncode == 0, f"{argv}: exit {done.returncode}\n{done.stdout}\n{done.stderr}"
     return done
 
