@@ -94,8 +94,8 @@ def topic_keys(vehicle: str, service: str, topic: str) -> tuple[str, str]:
 
 
 def serve(vehicle: str, service: str, topics: Iterable[str]) -> list[Grant]:
-    """Declare and answer ``service``'s ``topics`` (shared and own keys), and publish the copies
-    of each request and reply that the recorder sees (``<key>/request``, ``<key>/reply``)."""
+    """Declare and answer ``service``'s ``topics`` (shared and own keys); the copies of each
+    request and reply that the recorder sees are :func:`copies`."""
     keys = tuple(k for t in topics for k in topic_keys(vehicle, service, t))
     return [
         Grant("ingress", ("declare_queryable", "reply"), keys),
