@@ -1,5 +1,6 @@
-"""Who may talk on the bus (docs/security.md): a supervisor under ``security init``'s configs, real
-processes on loopback. A session without credentials is refused; an observer reads the states but
+"""Who may talk on the bus (docs/security.md): ``auv-mission up --security DIR`` with ``security
+init``'s configs, and beside it the recorder and the fleet service with theirs (real processes on
+loopback). A session without credentials is refused; an observer reads the states but
 cannot start a mission, publish a state or read the truth; a path planner's credentials cannot
 take the route planner's place, nor can a rogue with a wrong password; only a vehicle publishes
 its own state and only the world sonar contacts; fuzzed payloads as an observer or an operator
@@ -28,12 +29,14 @@ from auv_mission.common.messages import Message, decode, encode
 from auv_mission.fuzz import GOOD, ask, payloads, prepare
 from auv_mission.recording import read_recording
 from auv_mission.run import run_mission
-from auv_mission.supervisor import Supervisor, free_endpoint
+from auv_mission.supervisor import Child, free_endpoint, read_pid_file, serve_command
 
 pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
 
 ROOT = Path(__file__).resolve().parents[2]
-VEHICLE = "fuzz"
+VEHICLE = "auv1"
+"""The vehicle that ``up`` flies under security."""
+AUV_MISSION = [sys.executable, "-m", "auv_mission"]
 BOGUS = b"a state from the observer"
 FUZZED = 100
 """Fuzzed payloads per queryable a role may ask (tests/system/test_fuzz.py sends 1,000 without
@@ -52,38 +55,49 @@ MAY_ASK = {
 
 @dataclass
 class Secured:
-    supervisor: Supervisor
+    endpoint: str
     folder: str
     recording: Path
-    seen: dict[str, list[tuple[str, bytes]]] = field(default_factory=dict)
+    helpers: list[Child] = field(default_factory=list)
+    """The recorder and the fleet service, started beside ``up`` as a deployment would."""
 
     def bus(self, role: str) -> Bus:
-        return Bus(
-            BusOptions(connect=(self.supervisor.endpoint,), vehicle=VEHICLE, security=self.folder, role=role)
-        )
+        return Bus(BusOptions(connect=(self.endpoint,), vehicle=VEHICLE, security=self.folder, role=role))
+
+    def restarts(self) -> dict[str, int]:
+        """How often ``up``'s supervisor restarted each child (its state file), and -1 for a
+        helper that is gone."""
+        state = read_pid_file(self.endpoint) or {}
+        counts = {name: c["restarts"] for name, c in state.get("children", {}).items()}
+        return counts | {c.name: 0 if c.alive() else -1 for c in self.helpers}
 
 
 @pytest.fixture(scope="module")
 def secured(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Secured]:
+    """``auv-mission up --security DIR --detach`` (the router checks the rules, each service has
+    its role's credentials), and beside it ``serve recorder`` and ``serve fleet`` with theirs."""
     out = tmp_path_factory.mktemp("security")
     endpoint = free_endpoint()
-    folder = out / "security"
-    security.init(folder, [VEHICLE, "probe"], listen=endpoint)
-    recorder = ["--out", str(out / "bus.mcap"), "--mission", "security"]
-    own = Supervisor(
-        endpoint,
-        (*SERVICES, "fleet"),
-        log_dir=out / "logs",
-        recorder_args=recorder,
-        security=str(folder),
-        vehicle=VEHICLE,
-    )
+    folder = str(out / "security")
+    security.init(Path(folder), [VEHICLE, "probe"], listen=endpoint)
+    up = [*AUV_MISSION, "up", "--security", folder, "--detach", "--log-dir", str(out / "logs")]
+    subprocess.run(up, check=True, timeout=120, capture_output=True)
+    secured = Secured(endpoint, folder, out / "bus.mcap")
     try:
-        own.start()
-        own.wait_ready(60.0)
-        yield Secured(own, str(folder), out / "bus.mcap")
+        recorder = ["--out", str(secured.recording), "--mission", "security"]
+        for name, extra in (("recorder", recorder), ("fleet", [])):
+            command = serve_command(name, endpoint, extra, folder)
+            secured.helpers.append(Child(name, command, out / "logs" / f"{name}.log"))
+            secured.helpers[-1].start()
+        with secured.bus("operator") as operator:
+            operator.wait_for({*SERVICES, "recorder", "fleet"}, 60.0)
+        yield secured
     finally:
-        own.stop()
+        for child in secured.helpers:
+            child.stop()
+        subprocess.run(
+            [*AUV_MISSION, "down", "--security", folder], check=True, timeout=60, capture_output=True
+        )
 
 
 def client_config(folder: str, role: str, endpoint: str, **changes: str) -> zenoh.Config:
@@ -99,7 +113,7 @@ def client_config(folder: str, role: str, endpoint: str, **changes: str) -> zeno
 
 
 def test_a_session_without_credentials_or_with_a_wrong_password_is_refused(secured: Secured) -> None:
-    endpoint = secured.supervisor.endpoint
+    endpoint = secured.endpoint
     bare = zenoh.Config()
     bare.insert_json5("mode", '"client"')
     bare.insert_json5("scouting/multicast/enabled", "false")
@@ -138,7 +152,7 @@ def mission(secured: Secured, tmp_path_factory: pytest.TempPathFactory) -> dict[
     seen: queue.Queue[tuple[str, bytes]] = queue.Queue()
     rogue_queries: queue.Queue[str] = queue.Queue()
     found: dict[str, Any] = {}
-    endpoint = secured.supervisor.endpoint
+    endpoint = secured.endpoint
     wrong = client_config(
         secured.folder, "route_planner", endpoint, **{"transport/auth/usrpwd/password": "guess"}
     )
@@ -278,7 +292,7 @@ def test_fuzzed_payloads_reach_only_what_the_role_may_ask_and_no_service_restart
             replies = [ask(fuzzer, key(VEHICLE, service, topic), p)[0] for p in fuzzed(service, topic)]
             assert all(r.type in ("error", QUERIES[(service, topic)][1]) for r in replies), (service, topic)
     assert after == before  # no denied payload reached a service (the status queries are not counted)
-    assert all(child.restarts == 0 for child in secured.supervisor.children)
+    assert set(secured.restarts().values()) == {0}, secured.restarts()
 
 
 STRAIGHT = ROOT / "examples" / "straight_planner" / "straight_planner.py"
