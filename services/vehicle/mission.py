@@ -74,7 +74,6 @@ from auv_mission.common.currents import CurrentField
 from auv_mission.common.expected_times import straight_leg_times_s, travel_through_current_s
 from auv_mission.common.kinematics import along_path
 from auv_mission.common.messages import PathReply, PathRequest, RouteReply, RouteRequest, SonarContacts
-from auv_mission.common.path_problem import currents_from_dict
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.tracks import Contacts, ObstacleTracks
 from auv_mission.services.vehicle.flight import (
@@ -210,7 +209,7 @@ class Mission:
 
     def __post_init__(self) -> None:
         s = self.setup
-        self._known = currents_from_dict(s.currents_known)
+        self._known = s.known_field
         self._edge_of = {(min(a, b), max(a, b)): e for e, (a, b) in enumerate(s.problem.edges.tolist())}
         self._priced = s.scenario.mission.current_aware_times and s.problem.travel_s is None
         self._price_edges(0.0)

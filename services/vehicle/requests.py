@@ -11,12 +11,14 @@ planned. Pure: arrays and dataclasses in, message bodies out.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from auv_mission.common.currents import CurrentField
 from auv_mission.common.messages import PathRequest, RouteRequest
 from auv_mission.common.path_problem import PathProblem, currents_from_dict
 from auv_mission.common.route_problem import RouteProblem
@@ -40,6 +42,12 @@ class MissionSetup:
     seabed_m: NDArray[np.float32] | None = None
     """The seabed's depth per cell of ``navigable`` (``map.bathymetry``): paths keep
     ``map.seabed_clearance_m`` above it."""
+
+    @functools.cached_property
+    def known_field(self) -> CurrentField:
+        """``currents_known`` read once (a gridded field's lists are long): every path request and
+        the mission's pricing use this one."""
+        return currents_from_dict(self.currents_known)
 
 
 def path_request(
@@ -81,7 +89,7 @@ def path_request(
     if setup.seabed_m is not None:
         window, seabed_origin = raster_window(setup.seabed_m, setup.cell_m, lo, hi)
         seabed = np.asarray(window, dtype=np.float64)
-    currents = currents_from_dict(setup.currents_known)
+    currents = setup.known_field
     problem = PathProblem(
         start_m=start,
         goal_m=goal,
