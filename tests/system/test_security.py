@@ -29,7 +29,7 @@ from auv_mission.common.messages import Message, decode, encode
 from auv_mission.fuzz import GOOD, ask, payloads, prepare
 from auv_mission.recording import read_recording
 from auv_mission.run import run_mission
-from auv_mission.supervisor import Child, free_endpoint, read_pid_file, serve_command
+from auv_mission.supervisor import Child, Supervisor, free_endpoint, read_pid_file, serve_command
 
 pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
 
@@ -326,3 +326,40 @@ def test_a_planner_from_the_contracts_serves_with_the_path_planners_credentials_
         planner.terminate()
         planner.communicate(timeout=10.0)  # its stderr read to the end and closed
     assert [b.type for b in bodies] == ["path.reply"] * (2 if answers else 1)
+
+
+def test_over_mutual_tls_a_role_needs_its_certificate_and_its_password(tmp_path: Path) -> None:
+    """``security init --tls``: the router (``up``'s supervisor, the world alone here) lets in a
+    role with its certificate and password; a client without a certificate, or with one that
+    another authority signed, is refused at the handshake; a certificate with another role's
+    password matches no subject, so nothing reaches it."""
+    endpoint = free_endpoint("tls")
+    folder, other = tmp_path / "security", tmp_path / "other"
+    security.init(folder, [VEHICLE], listen=endpoint, tls=True)
+    security.init(other, [VEHICLE], listen=endpoint, tls=True)  # another authority
+    own = Supervisor(endpoint, ("world",), log_dir=tmp_path / "logs", security=str(folder))
+    passwords = dict(line.split(":") for line in (folder / "passwords.txt").read_text().split())
+    try:
+        own.start()
+        own.wait_ready(60.0)
+        with Bus(
+            BusOptions(connect=(endpoint,), security=str(folder), role="observer", patience_s=10.0)
+        ) as bus:
+            assert "world" in bus.alive()  # let in, and the world's token reaches it
+        no_certificate = client_config(str(folder), "observer", endpoint)
+        ca = str(folder / "tls" / "ca.pem")  # it trusts the router, but shows no certificate of its own
+        no_certificate.insert_json5("transport/link/tls", json.dumps({"root_ca_certificate": ca}))
+        for config in (no_certificate, client_config(str(other), "observer", endpoint)):
+            with pytest.raises(zenoh.ZError):
+                zenoh.open(config)
+        borrowed = client_config(str(folder), "observer", endpoint)
+        borrowed.insert_json5("transport/auth/usrpwd/user", '"operator"')
+        borrowed.insert_json5("transport/auth/usrpwd/password", json.dumps(passwords["operator"]))
+        session = zenoh.open(borrowed)  # the handshake passes: both are the folder's
+        try:
+            tokens = list(session.liveliness().get("auv/@alive/*/*", timeout=2.0))
+        finally:
+            session.close()
+        assert tokens == []
+    finally:
+        own.stop()
