@@ -191,7 +191,7 @@ def mission(secured: Secured, tmp_path_factory: pytest.TempPathFactory) -> dict[
         time.sleep(1.0)
     found["seen"] = [seen.get() for _ in range(seen.qsize())]
     found["rogue"] = [rogue_queries.get() for _ in range(rogue_queries.qsize())]
-    found["recording"] = read_recording(secured.recording)  # the supervisor's recorder: the whole bus
+    found["recording"] = read_recording(secured.recording)  # the recorder beside up: the whole bus
     return found
 
 
