@@ -147,6 +147,7 @@ def run_fleet_study(
             services=(*SERVICES, "fleet"),
             vehicles=names,
             log_dir=out / "logs" / where.rsplit(":", 1)[-1],
+            kind="montecarlo",  # its state file: each run_mission knows a supervisor serves there
         )
         supervisor.start()
         try:

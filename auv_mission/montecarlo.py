@@ -245,7 +245,11 @@ def run_study(
         supervisor = None
         if own:
             logs = out / "logs" / where.rsplit(":", 1)[-1]
-            supervisor = Supervisor(where, log_dir=logs, commands=commands or {}, security=security)
+            # kind: its state file tells each run_mission that a supervisor serves there (a
+            # probe of the port could time out under load, and the run would start its own).
+            supervisor = Supervisor(
+                where, log_dir=logs, commands=commands or {}, security=security, kind="montecarlo"
+            )
             supervisor.start()
         try:
             if supervisor is not None:

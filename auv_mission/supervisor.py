@@ -106,7 +106,8 @@ def endpoint_reachable(endpoint: str) -> bool:
         return False
     host, _, port = address.rpartition(":")
     try:
-        with socket.create_connection((host.strip("[]"), int(port)), timeout=0.5):
+        # Refused at once when nothing listens; the timeout only counts on a loaded machine.
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=2.0):
             return True
     except (OSError, ValueError):
         return False
@@ -252,7 +253,7 @@ class Supervisor:
     on_restart: Callable[[str, int, float], None] = lambda name, code, delay_s: None
     """Called with the child's name, its exit code and the delay before it starts again."""
     kind: str = ""
-    """Who runs it (``up``, ``run``): given, the supervisor keeps the endpoint's state file
+    """Who runs it (``up``, ``run``, ``montecarlo``): given, the supervisor keeps the endpoint's state file
     (:func:`pid_file`) while it runs, rewritten when a child starts again, removed on stop."""
     children: list[Child] = field(default_factory=list)
     ready: bool = False

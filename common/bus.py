@@ -354,15 +354,17 @@ class Bus:
             try:
                 self.session = zenoh.open(self.options.config())
             except zenoh.ZError as exc:
-                who = f" as {self.options.role}" if self.options.security else ""
-                hint = (
-                    " (is the router up, and does it know these credentials?)"
-                    if self.options.security
-                    else ""
-                )
-                raise BusError(
-                    f"no session{who} with {', '.join(self.options.connect) or 'the router'}: {exc}{hint}"
-                ) from None
+                raise BusError(self._refused(exc)) from None
+
+    def _refused(self, exc: Exception) -> str:
+        """Why the session did not open, for a person: where it listens or connects, as whom."""
+        o = self.options
+        if not o.connect:
+            return f"no session listening on {', '.join(o.listen) or 'nothing'}: {exc}"
+        who, hint = "", ""
+        if o.security:
+            who, hint = f" as {o.role}", " (is the router up, and does it know these credentials?)"
+        return f"no session{who} with {', '.join(o.connect)}: {exc}{hint}"
 
     def __enter__(self) -> Bus:
         return self
