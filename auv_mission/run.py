@@ -13,7 +13,6 @@ vehicle process per vehicle, records every vehicle's keys and writes the fleet's
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import json
 import queue
 import sys
@@ -108,8 +107,9 @@ def run_mission(
         recorder_args += ["--vehicle", vehicle, "--only-vehicle"]
     if scenario_file is not None:
         recorder_args += ["--scenario", str(scenario_file)]
-    own = _own_supervisor(endpoint, out, recorder_args, commands or {}, replicas or {}, tuple(fleet))
-    own = _secured(own, security, vehicle, listen)
+    own = _own_supervisor(
+        endpoint, out, recorder_args, commands or {}, replicas or {}, tuple(fleet), security, vehicle, listen
+    )
     _fresh(out)
     started = time.perf_counter()
     helpers: list[Child] = []
@@ -192,10 +192,14 @@ def _own_supervisor(
     commands: dict[str, list[str]],
     replicas: dict[str, int],
     fleet: tuple[str, ...] = (),
+    security: str = "",
+    vehicle: str = "auv1",
+    listen: tuple[str, ...] = (),
 ) -> Supervisor | None:
     """The supervisor this run starts (with the recorder), or ``None`` to use the services that
     ``up`` (or a deployment's router) serves at ``endpoint``; refused while another ``run``'s
-    mission flies there, and ``--replace`` only with a supervisor of its own."""
+    mission flies there, and ``--replace`` only with a supervisor of its own. ``security``,
+    ``vehicle``, ``listen``: its :class:`Supervisor` fields of the same names."""
     state = read_pid_file(endpoint)
     if state is not None and state.get("kind") == "run":
         problem = (
@@ -212,6 +216,9 @@ def _own_supervisor(
             commands=commands,
             replicas=replicas,
             vehicles=fleet,
+            security=security,
+            vehicle=vehicle,
+            listen=listen,
             kind="run",
         )
     if commands:
@@ -219,13 +226,6 @@ def _own_supervisor(
     if replicas:
         raise InputError("--replicas", sorted(replicas)[0], f"a supervisor already serves {endpoint}")
     return None
-
-
-def _secured(
-    own: Supervisor | None, security: str, vehicle: str, listen: tuple[str, ...]
-) -> Supervisor | None:
-    """The run's own supervisor under ``security`` (its vehicle process flies ``vehicle``)."""
-    return dataclasses.replace(own, security=security, vehicle=vehicle, listen=listen) if own else None
 
 
 def _fresh(out: Path) -> None:

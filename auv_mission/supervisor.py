@@ -29,7 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from auv_mission.common.bus import SERVICES, Bus, BusOptions
+from auv_mission.common.bus import SERVICES, Bus, BusOptions, role_config
+from auv_mission.common.security import role_of
 from auv_mission.common.validation import InputError
 
 GRACE_S = 5.0
@@ -313,8 +314,6 @@ class Supervisor:
 
     def _roles(self) -> list[str]:
         """The roles of the children this supervisor starts (its replacements' included)."""
-        from auv_mission.common.security import role_of
-
         names = [*self.services, *(["recorder"] if self.recorder_args is not None else [])]
         names += ["foxglove"] if self.foxglove_port is not None else []
         vehicles = self.vehicles or (self.vehicle,)
@@ -393,12 +392,8 @@ class Supervisor:
 def check_credentials(security: str, roles: list[str]) -> None:
     """:class:`InputError` naming the first of ``roles`` (or the router) that has no config in the
     security folder."""
-    from auv_mission.common.bus import security_file
-
     for role in ["router", *roles]:
-        if not security_file(security, role).is_file():
-            problem = f"has no {role}.json5 (auv-mission security init {security} --vehicles ...)"
-            raise InputError("--security", security, problem)
+        role_config(security, role)
 
 
 def check_replicas(replicas: dict[str, int], services: tuple[str, ...] = SERVICES) -> None:

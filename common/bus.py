@@ -29,7 +29,6 @@ import importlib.metadata
 import json
 import os
 import queue
-import re
 import socket
 import sys
 import threading
@@ -158,7 +157,7 @@ class BusOptions:
     def config(self) -> zenoh.Config:
         """The Zenoh configuration (multicast scouting off, patient connect, no shared memory)."""
         if self.security:
-            path = security_file(self.security, self.role)
+            path = role_config(self.security, self.role)
             try:
                 cfg = zenoh.Config.from_file(str(path))
             except Exception as exc:  # zenoh raises its own error for a missing or broken file
@@ -186,19 +185,32 @@ def security_file(folder: str | os.PathLike[str], role: str) -> Path:
     return Path(folder) / f"{role}.json5"
 
 
-def endpoints_in(folder: str | os.PathLike[str], role: str) -> list[str]:
-    """The endpoints a security folder's config of ``role`` connects to (the router's: listens
-    on); ``[]`` if it names none. :class:`InputError` for a file that is missing or not JSON."""
+def role_config(folder: str | os.PathLike[str], role: str, by_role: bool = False) -> Path:
+    """:func:`security_file`, or an :class:`InputError` saying how to make it when the folder has
+    none: naming ``--role`` (``by_role``: the role was chosen) or else ``--security``."""
     path = security_file(folder, role)
     if not path.is_file():
-        hint = " (security init --with-replay makes it)" if role == "replay" else ""
-        raise InputError("--security", str(folder), f"has no credentials of the role {role}: no {path}{hint}")
+        hint = "security init" + (
+            " --with-replay" if role == "replay" else " --vehicles ..." if role.startswith("vehicle-") else ""
+        )
+        field, value = ("--role", role) if by_role else ("--security", str(folder))
+        raise InputError(field, value, f"has no credentials of the role {role}: no {path} ({hint} makes it)")
+    return path
+
+
+def endpoints_in(folder: str | os.PathLike[str], role: str) -> list[str]:
+    """The endpoints a security folder's config of ``role`` connects to (the router's: listens
+    on), as Zenoh reads the file; ``[]`` if it names none. :class:`InputError` for a file that is
+    missing or that Zenoh cannot read."""
+    path = role_config(folder, role)
     try:
-        config = json.loads(re.sub(r"^\s*//.*$", "", path.read_text(), flags=re.M))
-    except (OSError, ValueError) as exc:
+        config = zenoh.Config.from_file(str(path))
+        endpoints = json.loads(
+            config.get_json("listen/endpoints" if role == "router" else "connect/endpoints")
+        )
+    except Exception as exc:  # zenoh raises its own error for a broken file
         raise InputError("--security", str(folder), f"{path}: {exc}") from None
-    endpoints = (config.get("listen" if role == "router" else "connect") or {}).get("endpoints", [])
-    return [str(e) for e in endpoints]
+    return [str(e) for e in endpoints or []]
 
 
 def _decoded_or_none(payload: bytes) -> Message | None:
@@ -255,10 +267,8 @@ def options_from_args(args: argparse.Namespace, role: str = "operator") -> BusOp
     if args.vehicle in ("", "*", "**") or "/" in args.vehicle:
         raise InputError("--vehicle", args.vehicle, "must be a plain name (no '/', not a wildcard)")
     role = getattr(args, "role", None) or role
-    if security and not security_file(security, role).is_file():
-        raise InputError(
-            "--role", role, f"has no credentials in {security} ({security_file(security, role)})"
-        )
+    if security:
+        role_config(security, role, by_role=True)
     return BusOptions(
         args.mode, tuple(c for c in connect if c), tuple(args.listen or ()), args.vehicle, security, role
     )

@@ -122,10 +122,15 @@ def basics() -> list[Grant]:
     ]
 
 
+def announce(process: str) -> Grant:
+    """Declare the liveliness token of ``process`` (``auv/@alive/<process>/<instance>``)."""
+    return Grant("ingress", ("liveliness_token",), (f"{PREFIX}/@alive/{process}/*",))
+
+
 def a_service(service: str) -> list[Grant]:
     """What every service process does: announce itself, answer its status, put its load."""
     return [
-        Grant("ingress", ("liveliness_token",), (f"{PREFIX}/@alive/{service}/*",)),
+        announce(service),
         Grant("ingress", ("declare_queryable",), (f"{PREFIX}/@status/{service}/*",)),
         Grant("ingress", ("reply",), (f"{PREFIX}/@status/**",)),
         Grant("egress", ("query",), (f"{PREFIX}/@status/**",)),
@@ -171,12 +176,9 @@ def grants(role: str) -> list[Grant]:
         if role == "fleet":
             own += asks("*", "route_planner", ["plan"])
     elif role == "recorder":
-        own = [
-            Grant("ingress", ("liveliness_token",), (f"{PREFIX}/@alive/recorder/*",)),
-            *subscribe(f"{PREFIX}/**"),
-        ]
+        own = [announce("recorder"), *subscribe(f"{PREFIX}/**")]
     elif role == "foxglove":
-        own = [Grant("ingress", ("liveliness_token",), (f"{PREFIX}/@alive/foxglove/*",)), *reads_but_truth()]
+        own = [announce("foxglove"), *reads_but_truth()]
     elif role in ("operator", "observer"):
         own = [
             *reads_but_truth(),

@@ -456,18 +456,30 @@ def _land(t: Table) -> tuple[tuple[Vec2, ...], ...]:
     return tuple(rings)
 
 
-def _blocked_map(t: Table) -> BlockedMap | None:
-    if t.raw("map", None) is None:
+def _raster(t: Table, name: str) -> tuple[Table, tuple[float, float], float] | None:
+    """The optional raster map ``name`` (``map``, ``seabed``): its table, ``origin_m`` and ``cell_m``."""
+    if t.raw(name, None) is None:
         return None
-    m = t.table_of("map")
-    origin = m.vec2("origin_m")
-    cell = m.number("cell_m", gt=0.0)
+    r = t.table_of(name)
+    return r, r.vec2("origin_m"), r.number("cell_m", gt=0.0)
+
+
+def _rows(path: str, raw: object, what: str) -> list[list[object]]:
+    """``raw`` as a non-empty list of non-empty rows, or a :class:`FieldError` naming ``path``."""
+    if not (isinstance(raw, list) and raw and all(isinstance(r, list) and r for r in raw)):
+        raise FieldError(path, raw, f"must be a non-empty list of rows of {what}")
+    return raw
+
+
+def _blocked_map(t: Table) -> BlockedMap | None:
+    found = _raster(t, "map")
+    if found is None:
+        return None
+    m, origin, cell = found
     raw = m.raw("blocked")
     m.done()
-    if not (isinstance(raw, list) and raw and all(isinstance(r, list) and r for r in raw)):
-        raise FieldError(m.path("blocked"), raw, "must be a non-empty list of rows of 0/1")
     rows = []
-    for i, r in enumerate(raw):
+    for i, r in enumerate(_rows(m.path("blocked"), raw, "0/1")):
         if len(r) != len(raw[0]):
             raise FieldError(
                 f"{m.path('blocked')}[{i}]", len(r), f"has a different length than row 0 ({len(raw[0])})"
@@ -479,19 +491,16 @@ def _blocked_map(t: Table) -> BlockedMap | None:
 
 
 def _seabed(t: Table) -> Seabed | None:
-    if t.raw("seabed", None) is None:
+    found = _raster(t, "seabed")
+    if found is None:
         return None
-    b = t.table_of("seabed")
-    origin = b.vec2("origin_m")
-    cell = b.number("cell_m", gt=0.0)
+    b, origin, cell = found
     clearance = b.number("clearance_m", 0.0, ge=0.0)
     raw = b.raw("depth_m")
     b.done()
-    if not (isinstance(raw, list) and raw and all(isinstance(r, list) and r for r in raw)):
-        raise FieldError(b.path("depth_m"), raw, "must be a non-empty list of rows of depths")
     rows = tuple(
         tuple(_number(f"{b.path('depth_m')}[{i}][{j}]", v) for j, v in enumerate(r))
-        for i, r in enumerate(raw)
+        for i, r in enumerate(_rows(b.path("depth_m"), raw, "depths"))
     )
     return Seabed(origin, cell, rows, clearance)
 
