@@ -12,6 +12,11 @@ A request whose deadline has passed before it is started (it waited in the queue
 with an error at once, without work (:class:`auv_mission.common.bus.Bus`).
 
 Outside a query (in-process, the command line) there is no deadline.
+
+Every deadline here is read on one clock, :func:`now_s`: the monotonic clock in production. A
+test replaces it (``monkeypatch.setattr(deadlines, "now_s", fake)``) with a clock of its own, e.g.
+one on which the deadline passes at the tenth check, so that "the planner stops at its deadline"
+is decided by the checks a planner makes, not by how fast the machine runs it.
 """
 
 from __future__ import annotations
@@ -26,6 +31,12 @@ REPLY_MARGIN_S = 0.2
 PARAMETER = "timeout_s"
 
 _current = threading.local()
+
+
+def now_s() -> float:
+    """The time on the deadlines' clock (s): ``time.monotonic()``. Looked up at each call, so a
+    test may replace this module attribute with a fake clock (module docstring)."""
+    return time.monotonic()
 
 
 def deadline_from(arrived_s: float, parameter: str | None) -> float | None:
@@ -58,7 +69,7 @@ class DeadlineError(RuntimeError):
 def passed(deadline_s: float | None) -> bool:
     """Whether the monotonic deadline ``deadline_s`` has passed (``None``: never). What the
     algorithms call once per iteration."""
-    return deadline_s is not None and time.monotonic() >= deadline_s
+    return deadline_s is not None and now_s() >= deadline_s
 
 
 def current() -> float | None:
@@ -69,4 +80,4 @@ def current() -> float | None:
 def remaining_s() -> float | None:
     """How long the query this thread answers may still take (s, may be negative), or ``None``."""
     deadline = current()
-    return None if deadline is None else deadline - time.monotonic()
+    return None if deadline is None else deadline - now_s()

@@ -8,11 +8,11 @@ exact team planner (:mod:`team_exact`, started from team DE's team); the result'
 hold one :class:`VehicleRoute` each, its totals are the team's (the weight of the union of the
 routes' edges, the sum of their times, the tasks done) and its ``nodes`` are empty.
 
-Given a deadline (``deadline_s``, a ``time.monotonic()`` instant: the bus request's, from
-:mod:`auv_mission.common.deadlines`), DE returns its best route so far when it passes (its
-message says "stopped at the deadline") and the exact planner's time limit is capped by it; a
-plan whose deadline has passed before it starts, or an exact plan with no route by then, raises
-:class:`DeadlineError`.
+Given a deadline (``deadline_s``, the bus request's, an instant on the clock of
+:mod:`auv_mission.common.deadlines`: ``now_s``, the monotonic clock), DE returns its best route so
+far when it passes (its message says "stopped at the deadline") and the exact planner's time
+limit is capped by it (the time left read on that clock too); a plan whose deadline has passed
+before it starts, or an exact plan with no route by then, raises :class:`DeadlineError`.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_mission.common import deadlines
 from auv_mission.common.deadlines import DeadlineError, passed
 from auv_mission.common.route_problem import RouteProblem
 from auv_mission.common.scenario import RoutePlannerConfig
@@ -163,8 +164,8 @@ def plan_route(
         )
     if planner == "exact":
         limit_s, capped = time_limit_s, False
-        if deadline_s is not None and deadline_s - time.monotonic() < time_limit_s:
-            limit_s, capped = max(deadline_s - time.monotonic(), 0.0), True
+        if deadline_s is not None and deadline_s - deadlines.now_s() < time_limit_s:
+            limit_s, capped = max(deadline_s - deadlines.now_s(), 0.0), True
         exact = solve_exact(graph, limit_s, deadline_s=deadline_s)
         if capped and not exact.route and not exact.optimal:
             raise DeadlineError(
@@ -199,8 +200,8 @@ def _plan_team(
     if planner == "de":
         return team_result(de.routes, team, "de", time.process_time() - started_s, de.generations, de.message)
     limit_s, capped = time_limit_s, False
-    if deadline_s is not None and deadline_s - time.monotonic() < time_limit_s:
-        limit_s, capped = max(deadline_s - time.monotonic(), 0.0), True
+    if deadline_s is not None and deadline_s - deadlines.now_s() < time_limit_s:
+        limit_s, capped = max(deadline_s - deadlines.now_s(), 0.0), True
     exact = solve_team_exact(team, limit_s, start=de.routes)
     if capped and not exact.routes and not exact.optimal:
         raise DeadlineError(
