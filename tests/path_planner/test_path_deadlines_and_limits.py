@@ -1,11 +1,18 @@
 """Bounded work (issue 14): the path planner answers by its deadline, and an oversized request is
-refused at once, naming the field, with little memory (in-process, no Zenoh)."""
+refused before any work, naming the field, with little memory (in-process, no Zenoh).
+
+No check here depends on the machine's speed: the deadlines' clock (:func:`deadlines.now_s`) is a
+fake one on which the deadline passes at a set reading (:class:`CheckClock`), so "the planner
+stops at its deadline" is decided by the checks it makes, and a refusal is "the planner was never
+called". How long a refusal takes is a figure of ``benchmarks/refusals.py``.
+"""
 
 from __future__ import annotations
 
 import copy
 import time
 import tracemalloc
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -26,6 +33,7 @@ from auv_mission.common.path_problem import (
     path_problem_from_dict,
 )
 from auv_mission.common.scenario import PathPlannerConfig
+from auv_mission.services.path_planner import service
 from auv_mission.services.path_planner.grid import MAX_GRID_CELLS, grid_cell_m
 from auv_mission.services.path_planner.planner import STOPPED, DeadlineError, plan_path
 from auv_mission.services.path_planner.service import handlers
@@ -39,6 +47,54 @@ HUGE: dict[str, Any] = {  # the issue's case: 200 km x 200 km at the default 25 
     "goal": [190_000.0, 190_000.0, 20.0],
     "bounds": {"x_m": [0.0, 200_000.0], "y_m": [0.0, 200_000.0], "z_m": [0.0, 100.0]},
 }
+DEADLINE_S = 1.0
+"""The deadline in these tests, on :class:`CheckClock`."""
+
+
+@dataclass
+class CheckClock:
+    """The deadlines' clock in these tests: it reads 0 s (before :data:`DEADLINE_S`) until its
+    ``passes_at``-th reading and 2 s (after it) from then on; with ``passes_at`` ``None`` the
+    deadline never passes. ``reads`` counts the readings."""
+
+    passes_at: int | None = None
+    reads: int = 0
+
+    def __call__(self) -> float:
+        self.reads += 1
+        return 2.0 if self.passed else 0.0
+
+    @property
+    def passed(self) -> bool:
+        """Whether the deadline has passed on this clock (at its last reading)."""
+        return self.passes_at is not None and self.reads >= self.passes_at
+
+
+def on_clock(monkeypatch: pytest.MonkeyPatch, passes_at: int | None) -> CheckClock:
+    """Put every deadline check on a :class:`CheckClock` for this test."""
+    clock = CheckClock(passes_at)
+    monkeypatch.setattr(deadlines, "now_s", clock)
+    return clock
+
+
+def planner_calls(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """The planners the service calls from now on (each call noted, then made)."""
+    calls: list[str] = []
+
+    def noted(problem: Any, rng: Any = None, config: Any = None, *args: Any) -> Any:
+        calls.append(args[1] if len(args) > 1 else "firefly")
+        return plan_path(problem, rng, config, *args)
+
+    monkeypatch.setattr(service, "plan_path", noted)
+    return calls
+
+
+def cut_short(reason: str) -> list[str]:
+    """The stages a result's ``reason`` says the deadline cut short ("stopped at the deadline
+    (swarm, polish cut short)": swarm, polish)."""
+    assert STOPPED in reason, reason
+    stages = reason.split(f"{STOPPED} (", 1)[1].removesuffix(" cut short)")
+    return stages.split(", ")
 
 
 def ask(body: dict[str, Any], deadline_s: float | None = None) -> Message:
@@ -48,33 +104,35 @@ def ask(body: dict[str, Any], deadline_s: float | None = None) -> Message:
         return decode(encode(BUS.answer(encode(Message("path.request", body)), handler, expect, KEY)))
 
 
-def refused(body: dict[str, Any]) -> tuple[Message, float, int]:
-    """The reply to the (already encoded) request, the seconds the service took to make it (the
-    payload's decoding included) and the peak of traced memory (bytes) while it made it again."""
+def refused(body: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> tuple[Message, list[str], int]:
+    """The reply to the (already encoded) request, the planners the service called to make it
+    (none: refused before any work) and the peak of traced memory (bytes) while it made it again
+    (the payload's decoding included)."""
     handler, expect = handlers()["plan"]
     raw = encode(Message("path.request", body))
-    started = time.perf_counter()
+    planned = planner_calls(monkeypatch)
     reply = BUS.answer(raw, handler, expect, KEY)
-    took = time.perf_counter() - started
     tracemalloc.start()
     try:
         BUS.answer(raw, handler, expect, KEY)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    return decode(encode(reply)), took, peak
+    return decode(encode(reply)), planned, peak
 
 
-def test_the_200_km_box_is_refused_at_once_with_little_memory() -> None:
-    reply, took, peak = refused({"problem": HUGE, "config": {"population": 20, "iterations": 10}})
+def test_the_200_km_box_is_refused_at_once_with_little_memory(monkeypatch: pytest.MonkeyPatch) -> None:
+    body = {"problem": HUGE, "config": {"population": 20, "iterations": 10}}
+    reply, planned, peak = refused(body, monkeypatch)
     assert reply.type == "error"
     assert reply.body["field"] == "body.problem.bounds"
     assert "8000 x 8000" in reply.body["error"]
     assert str(MAX_BOX_CELLS) in reply.body["error"]
-    assert took < 1.0
+    assert planned == []  # refused on reading the request, before any planning
     assert peak < 20 * 2**20
     # ...and the service goes on serving.
     assert ask({"problem": BASE, "config": {"population": 20, "iterations": 5}}).type == "path.reply"
+    assert planned == ["firefly"]  # (the spy sees the planner when it is called)
 
 
 def _many(key: str, count: int) -> dict[str, Any]:
@@ -104,12 +162,14 @@ def _many(key: str, count: int) -> dict[str, Any]:
         ("map", MAX_MAP_CELLS + 1, "body.problem.map.blocked"),
     ],
 )
-def test_too_many_items_are_refused_naming_the_field(key: str, count: int, field: str) -> None:
-    reply, took, _ = refused({"problem": _many(key, count)})
+def test_too_many_items_are_refused_naming_the_field(
+    key: str, count: int, field: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    reply, planned, _ = refused({"problem": _many(key, count)}, monkeypatch)
     assert reply.type == "error"
     assert reply.body["field"] == field
     assert "at most" in reply.body["error"]
-    assert took < 1.0
+    assert planned == []
 
 
 def test_the_limits_are_inclusive() -> None:
@@ -125,11 +185,13 @@ def test_the_limits_are_inclusive() -> None:
         ({"config": {"polish_population": MAX_FIREFLIES + 1}}, "body.config.polish_population"),
     ],
 )
-def test_oversized_asks_are_refused_naming_the_field(body: dict[str, Any], field: str) -> None:
-    reply, took, _ = refused({"problem": BASE, **body})
+def test_oversized_asks_are_refused_naming_the_field(
+    body: dict[str, Any], field: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    reply, planned, _ = refused({"problem": BASE, **body}, monkeypatch)
     assert reply.type == "error"
     assert reply.body["field"] == field
-    assert took < 1.0
+    assert planned == []
 
 
 def test_a_wide_box_at_a_coarse_land_cell_gets_a_coarser_planner_grid() -> None:
@@ -145,40 +207,50 @@ def test_a_wide_box_at_a_coarse_land_cell_gets_a_coarser_planner_grid() -> None:
 
 
 @pytest.mark.parametrize("planner_config", [{}, {"batch_polish": "numpy"}, {"batch_polish": "off"}])
-def test_a_close_deadline_gives_a_valid_path_quickly_and_says_so(planner_config: dict[str, Any]) -> None:
+def test_a_close_deadline_gives_a_valid_path_quickly_and_says_so(
+    planner_config: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The deadline passes at the first check after the start: every stage of the search is cut
+    short (none goes on past it), and the path is still a valid one."""
     problem = path_problem_from_dict(BASE)
     config = PathPlannerConfig(**planner_config)
-    started = time.monotonic()
-    result = plan_path(problem, np.random.default_rng(0), config, deadline_s=started + 0.05)
-    assert time.monotonic() - started < 1.0
+    clock = on_clock(monkeypatch, passes_at=2)
+    result = plan_path(problem, np.random.default_rng(0), config, deadline_s=DEADLINE_S)
+    assert clock.passed
     assert STOPPED in result.reason
+    assert {"grid seed", "swarm", "polish"} <= set(cut_short(result.reason))
     assert np.allclose(result.points[0], problem.start_m)
     assert np.allclose(result.points[-1], problem.goal_m)
     steps = np.linalg.norm(np.diff(result.points, axis=0), axis=1)
     assert steps.max() <= 10.0 + 1e-6
 
 
-def test_the_service_passes_the_deadline_and_says_so() -> None:
-    reply = ask({"problem": BASE}, time.monotonic() + 0.2)
+def test_the_service_passes_the_deadline_and_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
+    clock = on_clock(monkeypatch, passes_at=10)
+    reply = ask({"problem": BASE}, DEADLINE_S)
     assert reply.type == "path.reply"
     assert STOPPED in reply.body["reason"]
+    assert clock.passed
 
 
-def test_without_a_deadline_the_result_is_unchanged() -> None:
+def test_without_a_deadline_the_result_is_unchanged(monkeypatch: pytest.MonkeyPatch) -> None:
+    on_clock(monkeypatch, passes_at=None)  # a deadline that never comes
     problem = path_problem_from_dict(BASE)
     config = PathPlannerConfig(population=20, iterations=10, polish_swarm_iterations=10)
     plain = plan_path(problem, np.random.default_rng(3), config)
-    far = plan_path(problem, np.random.default_rng(3), config, deadline_s=time.monotonic() + 3600.0)
+    far = plan_path(problem, np.random.default_rng(3), config, deadline_s=DEADLINE_S)
     assert np.array_equal(plain.points, far.points)
     assert plain.reason == far.reason
     assert STOPPED not in plain.reason
     assert all(np.array_equal(a, b) for a, b in zip(plain.alternatives, far.alternatives, strict=True))
 
 
-def test_a_passed_deadline_is_an_error_reply() -> None:
+def test_a_passed_deadline_is_an_error_reply(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(DeadlineError):
         plan_path(path_problem_from_dict(BASE), deadline_s=time.monotonic() - 1.0)
-    reply = ask({"problem": BASE, "planner": "grid"}, time.monotonic() + 1e-4)
+    on_clock(monkeypatch, passes_at=2)  # the grid planner starts, and its grid is not done by then
+    reply = ask({"problem": BASE, "planner": "grid"}, DEADLINE_S)
     assert reply.type == "error"
     assert reply.body["field"] == "timeout_s"
     assert "deadline passed" in reply.body["error"]
+    assert "grid was built" in reply.body["error"]
