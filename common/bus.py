@@ -86,6 +86,7 @@ PUBLICATIONS: dict[tuple[str, str], str] = {
     ("vehicle", "state"): "vehicle.state",
     ("vehicle", "events"): "mission.event",
     ("vehicle", "summary"): "mission.summary",
+    ("recorder", "events"): "mission.event",
 }
 SERVICES = ("world", "route_planner", "path_planner", "vehicle")
 RETRY_PAUSE_S = 0.1

@@ -16,7 +16,8 @@ The roles (docs/security.md):
 - ``vehicle-<name>``, one per vehicle: serves its own ``start``, publishes its own state, events
   and summary, asks the world (the truth included: it is the simulator), the planners and the
   fleet for its own vehicle only.
-- ``recorder``: reads everything, the truth included (a recording replays the mission).
+- ``recorder``: reads everything, the truth included (a recording replays the mission), and
+  publishes its storage faults on ``auv/<vehicle>/recorder/events`` (which the readers read).
 - ``operator``: starts missions, asks a fleet's summary and the world's map, currents and graph,
   reads everything but the truth.
 - ``observer`` (and ``foxglove``, the live view): reads everything but the truth.
@@ -176,7 +177,11 @@ def grants(role: str) -> list[Grant]:
         if role == "fleet":
             own += asks("*", "route_planner", ["plan"])
     elif role == "recorder":
-        own = [announce("recorder"), *subscribe(f"{PREFIX}/**")]
+        own = [
+            announce("recorder"),
+            *subscribe(f"{PREFIX}/**"),
+            *publish(*(f"{PREFIX}/*/recorder/{t}" for (s, t) in PUBLICATIONS if s == "recorder")),
+        ]
     elif role == "foxglove":
         own = [announce("foxglove"), *reads_but_truth()]
     elif role in ("operator", "observer"):

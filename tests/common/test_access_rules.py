@@ -59,6 +59,18 @@ def test_the_truth_reaches_the_simulator_and_the_recorder_alone() -> None:
         assert states == {"recorder", "foxglove", "operator", "observer"}
 
 
+def test_the_recorders_storage_faults_reach_the_readers_of_vehicle_events() -> None:
+    """``auv/<v>/recorder/events`` (a full disk, ...): the recorder publishes there, and whoever
+    reads a vehicle's events reads them too; the vehicles and the services do not."""
+    for v in VEHICLES:
+        events = f"auv/{v}/recorder/events"
+        assert may("recorder", "ingress", "put", events)
+        vehicle_readers = {r for r in ROLES if may(r, "egress", "put", f"auv/{v}/vehicle/events")}
+        readers = {r for r in ROLES if may(r, "egress", "put", events)}
+        assert readers == vehicle_readers == {"recorder", "foxglove", "operator", "observer"}
+        assert not may(f"vehicle-{v}", "ingress", "put", events)
+
+
 def test_only_an_operator_starts_a_mission_and_only_its_own_vehicle_is_asked_for() -> None:
     assert {r for r in ROLES if may(r, "ingress", "query", "auv/auv1/vehicle/start")} == {"operator"}
     assert may("vehicle-auv1", "ingress", "query", "auv/auv1/route_planner/plan/~route_planner-h-1")
