@@ -26,16 +26,28 @@ from tqdm import tqdm
 from auv_mission.common.bus import SERVICES, Bus, BusOptions, key
 from auv_mission.common.fleet import is_fleet, with_count
 from auv_mission.common.messages import Message, MessageError, MissionStart, MissionStarted, decode
+from auv_mission.common.replicas import instance_pid
 from auv_mission.common.scenario import Scenario
 from auv_mission.common.scenario_reader import load_scenario
 from auv_mission.common.validation import InputError
 from auv_mission.fleet_run import fly_fleet
 from auv_mission.recording import pieces_of
-from auv_mission.supervisor import Child, Supervisor, endpoint_reachable, read_pid_file, serve_command
+from auv_mission.supervisor import (
+    Child,
+    Supervisor,
+    endpoint_reachable,
+    read_pid_file,
+    running,
+    serve_command,
+    wait_for_children,
+)
 
 MISSION_TIMEOUT_S = 1800.0
 VEHICLE_CHECK_S = 1.0
 """How often ``run`` checks that the vehicle process flying its mission is still there."""
+REMOTE_LOST_S = 10.0
+"""A vehicle process on another machine is gone when its token has been missing this long while
+this session had its router all along (a router restarting takes every token with it)."""
 
 
 class VehicleLostError(RuntimeError):
@@ -121,7 +133,9 @@ def run_mission(
         if own is not None:
             own.wait_ready()  # its state file says so from then on
         helpers = _helpers(endpoint, out, None if own is not None else recorder_args, foxglove_port, security)
-        bus.wait_for(_wanted(fleet, own is not None) | ({"foxglove": 1} if foxglove_port is not None else {}))
+        # This run's own recorder (and live view), not any on the bus: another recorder (an
+        # operator's archive) must not start the mission before this one listens.
+        wait_for_children(bus, helpers, others=_wanted(fleet, own is not None))
         ready_s = time.perf_counter() - started
         try:
             if fleet:
@@ -155,9 +169,10 @@ def run_mission(
 
 
 def _wanted(fleet: list[str], own: bool) -> dict[str, int]:
-    """The processes a mission waits for: the services and the recorder; for a fleet the fleet
-    service too, and (under a supervisor of its own) a vehicle process per vehicle."""
-    wanted = dict.fromkeys((*SERVICES, "recorder"), 1)
+    """The services a mission waits for (any instance of each: the recorder it waits for is its
+    own process); for a fleet the fleet service too, and (under a supervisor of its own) a
+    vehicle process per vehicle."""
+    wanted = dict.fromkeys(SERVICES, 1)
     if fleet:
         wanted |= {"fleet": 1, "vehicle": len(fleet) if own else 1}
     return wanted
@@ -284,7 +299,7 @@ def _follow(
     progress = Progress(scenario.mission.time_budget_s)
     start = MissionStart(scenario_toml=text, seed=scenario.seed, mission=mission, vehicles=count)
     bus.ask(key(bus.options.vehicle, "vehicle", "start"), start, MissionStarted, timeout_s=30.0)
-    vehicles = {name for name in bus.instances() if name.startswith("vehicle/")}
+    watch = VehicleWatch(bus, {name for name in bus.instances() if name.startswith("vehicle/")})
     deadline = time.monotonic() + MISSION_TIMEOUT_S
     next_check = time.monotonic() + VEHICLE_CHECK_S
     with tqdm(
@@ -301,9 +316,9 @@ def _follow(
         while time.monotonic() < deadline:
             if time.monotonic() > next_check:
                 next_check = time.monotonic() + VEHICLE_CHECK_S
-                if vehicles and not vehicles & bus.instances():
+                if watch.lost():
                     raise VehicleLostError(
-                        f"the vehicle service flying mission {mission} ({', '.join(sorted(vehicles))}) "
+                        f"the vehicle service flying mission {mission} ({', '.join(sorted(watch.vehicles))}) "
                         "is gone: the mission is lost (its recording holds it up to there)"
                     )
             try:
@@ -323,6 +338,36 @@ def _follow(
             elif message.type == "mission.summary":
                 return dict(message.body["summary"])
     raise TimeoutError(f"mission {mission} did not end within {MISSION_TIMEOUT_S:g} s of wall time")
+
+
+@dataclass
+class VehicleWatch:
+    """Whether the vehicle processes flying a mission are all gone. One on this machine is gone
+    when its process is (its pid is in its instance name); one elsewhere when its token has been
+    missing :data:`REMOTE_LOST_S` while this session had its router all along: a router that
+    dies takes every token with it, and the vehicle flies on."""
+
+    bus: Bus
+    vehicles: set[str]
+    """``vehicle/<instance>`` of the processes that answered the start."""
+    missing_since_s: float | None = None
+
+    def lost(self) -> bool:
+        if not self.vehicles:
+            return False
+        pids = {name: instance_pid(name.partition("/")[2]) for name in self.vehicles}
+        if any(pid is not None and running(pid) for pid in pids.values()):
+            return False
+        remote = {name for name, pid in pids.items() if pid is None}
+        if not remote:
+            return True  # every one of them ran here, and none runs now
+        now = time.monotonic()
+        if not self.bus.linked() or remote & self.bus.instances():
+            self.missing_since_s = None
+            return False
+        if self.missing_since_s is None or self.bus.outage_since(self.missing_since_s):
+            self.missing_since_s = now
+        return now - self.missing_since_s >= REMOTE_LOST_S
 
 
 def _figure(recording: Path, out: Path) -> None:

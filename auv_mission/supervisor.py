@@ -24,16 +24,20 @@ import sys
 import tempfile
 import threading
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 from auv_mission.common.bus import SERVICES, Bus, BusOptions, role_config
+from auv_mission.common.replicas import instance_pid
 from auv_mission.common.security import role_of
 from auv_mission.common.validation import InputError
 
 GRACE_S = 5.0
+WATCHER_ROLE = "observer"
+"""Whose credentials the supervisor's own session takes under security: it only watches tokens."""
 STATEFUL = ("world", "vehicle")
 """Services that hold state: one process each on a bus (they refuse a second)."""
 THREAD_DEFAULTS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
@@ -52,8 +56,9 @@ RESTART_MAX_S = 30.0
 STABLE_S = 30.0
 """A child that ran this long before it exited is restarted after :data:`RESTART_FIRST_S` again."""
 RECORDER_RESTART_FIRST_S = 0.05
-"""The recorder's first back-off: what passes on the bus while it is down is lost to the
-recording (the services' queries wait out a planner's restart; nothing waits for the recorder)."""
+"""The first back-off of the recorder and the router: what passes on the bus while the recorder
+is down is lost to the recording (the services' queries wait out a planner's restart; nothing
+waits for the recorder), and while the router is down nothing moves at all."""
 WATCH_S = 0.05
 """How often the watcher looks for a child that exited."""
 
@@ -131,6 +136,70 @@ def serve_command(name: str, endpoint: str, extra: list[str] | None = None, secu
     ]
 
 
+def router_command(listen: tuple[str, ...], security: str = "") -> list[str]:
+    """The router child's command line: ``python -m auv_mission serve router --listen E ...``."""
+    secure = ["--security", security] if security else []
+    where = [arg for endpoint in listen for arg in ("--listen", endpoint)]
+    return [sys.executable, "-m", "auv_mission", "serve", "router", *where, *secure]
+
+
+def descends_from(pid: int, ancestor: int) -> bool:
+    """Whether process ``pid`` is ``ancestor`` or one of its descendants (Linux's ``/proc``;
+    elsewhere only the process itself): a ``--replace`` command may be a wrapper whose child
+    announces the service."""
+    for _ in range(64):
+        if pid == ancestor:
+            return True
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+            pid = int(stat.rpartition(")")[2].split()[1])
+        except (OSError, ValueError, IndexError):
+            return False
+        if pid <= 1:
+            return False
+    return False
+
+
+def announced(child: Child, instances: set[str]) -> bool:
+    """Whether ``child`` (its process, not just any process of its service) has announced
+    itself among ``instances`` (``<service>/<instance>``, :meth:`Bus.instances`): an instance
+    named as the project names them (``<service>-<host>-<pid>``) whose process is the child or
+    runs under it. A replacement (:attr:`Child.replaced`) may name its instance as it likes
+    (docs/contracts.md): any instance of its service that names no process of this machine is
+    taken for it (the supervisor starts no other process of that service)."""
+    if child.process is None or child.process.poll() is not None:
+        return False
+    service, pid = child.name.partition(".")[0], child.process.pid
+    for name in instances:
+        kind, _, instance = name.partition("/")
+        if kind != service:
+            continue
+        found = instance_pid(instance)
+        if (found is None and child.replaced) or (found is not None and descends_from(found, pid)):
+            return True
+    return False
+
+
+def wait_for_children(
+    bus: Bus, children: list[Child], timeout_s: float = 60.0, others: dict[str, int] | None = None
+) -> None:
+    """Block until each of ``children`` has announced itself (:func:`announced`: its own process,
+    so another recorder or planner on the bus does not count for it), and ``others`` has at least
+    that many instances of each service (services this caller means but did not start);
+    ``TimeoutError`` names the missing ones."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        instances = bus.instances()
+        counts = Counter(name.partition("/")[0] for name in instances)
+        missing = [c.name for c in children if not announced(c, instances)]
+        missing += sorted(n for n, k in (others or {}).items() if counts[n] < k)
+        if not missing:
+            return
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"services not up after {timeout_s:g} s: {', '.join(missing)}")
+        time.sleep(0.1)
+
+
 def pid_file(endpoint: str) -> Path:
     return runtime_dir() / f"supervisor-{_safe(endpoint)}.json"
 
@@ -167,6 +236,8 @@ class Child:
     restart_at: float | None = None
     """When a child that exited is due to start again (monotonic seconds), else ``None``."""
     backoff: Backoff = field(default_factory=Backoff)
+    replaced: bool = False
+    """Started from a ``--replace`` command (its instance may be named as it likes)."""
     _log_file: IO[bytes] | None = None
 
     def start(self) -> None:
@@ -270,12 +341,17 @@ class Supervisor:
             raise InputError("--replace", unknown[0], f"is not a service ({', '.join(self.services)})")
         check_replicas(self.replicas, self.services)
         if self.security:
-            check_credentials(self.security, self._roles())
-        router = BusOptions(
-            mode="router", connect=(), listen=(self.endpoint,), security=self.security, role="router"
-        )
-        self.bus = Bus(router)
+            check_credentials(self.security, [*self._roles(), WATCHER_ROLE])
         log_dir = self.log_dir if self.log_dir is not None else default_log_dir(self.endpoint)
+        router = Child(
+            "router", router_command(self.listen or (self.endpoint,), self.security), log_dir / "router.log"
+        )
+        router.backoff = Backoff(first_s=RECORDER_RESTART_FIRST_S)
+        router.start()
+        self.children.append(router)
+        # A client of its own router, which it watches for its children's tokens: it waits for
+        # the router to listen, and comes back by itself if the router is started again.
+        self.bus = Bus(BusOptions(connect=(self.endpoint,), security=self.security, role=WATCHER_ROLE))
         names = list(self.services)
         if self.recorder_args is not None:
             names.insert(0, "recorder")
@@ -304,6 +380,7 @@ class Supervisor:
                 ]
             for child_name, child_command in runs:
                 child = Child(child_name, child_command, log_dir / f"{child_name}.log")
+                child.replaced = name in self.commands
                 if name == "recorder":
                     child.backoff = Backoff(first_s=RECORDER_RESTART_FIRST_S)
                 child.start()
@@ -341,15 +418,12 @@ class Supervisor:
         return sorted(self.bus.alive()) if self.bus is not None else []
 
     def wait_ready(self, timeout_s: float = 60.0) -> None:
-        """Block until every child announced itself (each replica); raises ``TimeoutError`` naming
-        the missing ones."""
+        """Block until every child announced itself: each process this supervisor started, not
+        a count of instances (another recorder on the bus is not this one's); raises
+        ``TimeoutError`` naming the missing ones."""
         if self.bus is None:
             raise RuntimeError("the supervisor is not started")
-        wanted: dict[str, int] = {}
-        for c in self.children:
-            service = c.name.partition(".")[0]
-            wanted[service] = wanted.get(service, 0) + 1
-        self.bus.wait_for(wanted, timeout_s)
+        wait_for_children(self.bus, self.children, timeout_s)
         self.ready = True
         self._write_state()
 
@@ -357,18 +431,20 @@ class Supervisor:
         return next(c for c in self.children if c.name == name)
 
     def stop(self) -> None:
-        """SIGTERM every child (the recorder last), SIGKILL what is left after the grace period."""
+        """SIGTERM every child (the recorder, then the router last), SIGKILL what is left after
+        the grace period."""
         self._stopping.set()
         if self._watcher is not None:
             self._watcher.join()
             self._watcher = None
-        services = [c for c in self.children if c.name != "recorder"]
-        recorder = [c for c in self.children if c.name == "recorder"]
-        for group in (services, recorder):  # the recorder last, so it sees everything
-            stop_all(group)
+        last = ("recorder", "router")
+        services = [c for c in self.children if c.name not in last]
+        for group in (services, [c for c in self.children if c.name == "recorder"]):
+            stop_all(group)  # the recorder after the services, so it sees everything
         if self.bus is not None:
             self.bus.close()
             self.bus = None
+        stop_all([c for c in self.children if c.name == "router"])  # the others' link, last
         if self.kind:
             pid_file(self.endpoint).unlink(missing_ok=True)
 
@@ -471,7 +547,7 @@ def until_signalled() -> threading.Event:
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
     supervisor = os.environ.get(SUPERVISOR_ENV, "")
-    if supervisor.isdigit() and not _running(int(supervisor)):
+    if supervisor.isdigit() and not running(int(supervisor)):
         print(f"the supervisor (pid {supervisor}) is gone already: stopping", file=sys.stderr)
         stop.set()
     elif supervisor.isdigit() and int(supervisor) == os.getppid():
@@ -497,7 +573,8 @@ def _exit_after(seconds: float) -> None:
     os._exit(1)
 
 
-def _running(pid: int) -> bool:
+def running(pid: int) -> bool:
+    """Whether process ``pid`` runs (as any user)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

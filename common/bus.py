@@ -43,6 +43,7 @@ from typing import Any
 import zenoh
 
 from auv_mission.common import deadlines
+from auv_mission.common.link import CHECK_S, Link, Outage
 from auv_mission.common.messages import (
     B,
     Body,
@@ -92,6 +93,9 @@ SERVICES = ("world", "route_planner", "path_planner", "vehicle")
 RETRY_PAUSE_S = 0.1
 MAX_RETRY_PAUSE_S = 1.0
 """A query nobody answers is sent again after a pause growing from the first to the second."""
+RECONNECT = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}
+"""How a session that lost its router tries again (Zenoh's ``connect/retry``): after 0.1 s,
+then at most every second, so a restarted router has its clients back within about a second."""
 
 
 def key(vehicle: str, service: str, topic: str) -> str:
@@ -176,6 +180,7 @@ class BusOptions:
             timeout_ms = -1 if self.patience_s is None else int(1000 * self.patience_s)
             cfg.insert_json5("connect/timeout_ms", str(timeout_ms))
             cfg.insert_json5("connect/exit_on_failure", "false" if timeout_ms < 0 else "true")
+            cfg.insert_json5("connect/retry", json.dumps(RECONNECT))
         if self.listen:
             cfg.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         return cfg
@@ -359,6 +364,13 @@ class Bus:
     _watchers: list[Any] = field(default_factory=list)
     """The liveliness and load subscribers behind :attr:`_balancer` (declared at the first query)."""
     _watch_lock: threading.Lock = field(default_factory=threading.Lock)
+    link: Link | None = None
+    """A client session's link to its router (:mod:`auv_mission.common.link`): publications
+    made while the router is gone are held and sent once it is back; ``None`` for a router or
+    peer session, or a session given from outside."""
+    _link_stop: threading.Event = field(default_factory=threading.Event)
+    _link_thread: threading.Thread | None = None
+    _link_watch: Any = None
 
     def __post_init__(self) -> None:
         if self.session is None:
@@ -366,6 +378,50 @@ class Bus:
                 self.session = zenoh.open(self.options.config())
             except zenoh.ZError as exc:
                 raise BusError(self._refused(exc)) from None
+            if self.options.mode == "client":
+                self._follow_link()
+
+    def _follow_link(self) -> None:
+        """Watch the router (:class:`Link`): a thread asks every :data:`CHECK_S` whether the
+        session has one, and a liveliness subscriber follows the recorders it waits for."""
+        link = Link(self._has_router, self._put)
+
+        def on_recorder(sample: zenoh.Sample) -> None:
+            link.recorder(str(sample.key_expr).split("/")[-1], sample.kind == zenoh.SampleKind.PUT)
+
+        def watch() -> None:
+            while not self._link_stop.wait(CHECK_S):
+                try:
+                    link.check()
+                except Exception:  # a listener's fault must not end the watch
+                    traceback.print_exc(file=sys.stderr)
+
+        recorders = self.session.liveliness().declare_subscriber(
+            alive_key("recorder"), on_recorder, history=True
+        )
+        self.link, self._link_watch = link, recorders
+        self._link_thread = threading.Thread(target=watch, name="bus-link", daemon=True)
+        self._link_thread.start()
+
+    def _has_router(self) -> bool:
+        try:
+            return bool(list(self.session.info.routers_zid()))
+        except Exception:  # the session is closing
+            return False
+
+    def linked(self) -> bool:
+        """Whether the session reaches its router now (always, for a router or a peer)."""
+        return self.link is None or (self.link.up and self._has_router())
+
+    def on_outage(self, callback: Callable[[Outage], None]) -> Callable[[], None]:
+        """Call ``callback(outage)`` after each time the router was gone (:class:`Outage`: how
+        long, what was held), once what was held meanwhile is sent; returns the function that
+        stops it. Nothing is called for a session without a :attr:`link`."""
+        return self.link.listen(callback) if self.link is not None else (lambda: None)
+
+    def outage_since(self, since_s: float) -> bool:
+        """Whether the router was gone at any moment since the monotonic time ``since_s``."""
+        return self.link is not None and self.link.outage_since(since_s)
 
     def _refused(self, exc: Exception) -> str:
         """Why the session did not open, for a person: where it listens or connects, as whom."""
@@ -384,10 +440,19 @@ class Bus:
         self.close()
 
     def close(self) -> None:
-        """Undeclare the publishers and close the session (idempotent)."""
+        """Send what is held if the router is there, undeclare the publishers and close the
+        session (idempotent)."""
+        self._link_stop.set()
+        if self._link_thread is not None and self._link_thread is not threading.current_thread():
+            self._link_thread.join()
+        self._link_thread = None
+        if self.link is not None and (dropped := self.link.close()):
+            print(f"bus: closed with no router: {dropped} publications not sent", file=sys.stderr)
         with self._lock:
             publishers, self._publishers = list(self._publishers.values()), {}
             watchers, self._watchers = self._watchers, []
+            watchers += [self._link_watch] if self._link_watch is not None else []
+            self._link_watch = None
         for publisher in [*publishers, *watchers]:
             with contextlib.suppress(Exception):  # the session may be closing already
                 publisher.undeclare()
@@ -455,6 +520,13 @@ class Bus:
         return publisher
 
     def publish_bytes(self, key_expr: str, payload: bytes) -> None:
+        """Put ``payload`` on ``key_expr``; held while the router is gone (:attr:`link`)."""
+        if self.link is not None:
+            self.link.publish(key_expr, payload)
+        else:
+            self._put(key_expr, payload)
+
+    def _put(self, key_expr: str, payload: bytes) -> None:
         self._publisher(key_expr).put(payload)
 
     def subscribed(self, key_expr: str | list[str], timeout_s: float) -> bool:

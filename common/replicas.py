@@ -34,15 +34,31 @@ _named: dict[str, int] = {}
 _named_lock = threading.Lock()
 
 
+def _safe_host(host: str | None) -> str:
+    """The host's name as it appears in instance names (this machine's by default)."""
+    host = host if host is not None else socket.gethostname()
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in host) or "host"
+
+
 def instance_name(service: str, host: str | None = None, pid: int | None = None) -> str:
     """``<service>-<host>-<pid>``: unique across machines (the host's name, made key-safe); a
     second instance of the same service in one process (tests) gets ``.2`` after it, and so on."""
-    host = host if host is not None else socket.gethostname()
-    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in host) or "host"
-    name = f"{service}-{safe}-{os.getpid() if pid is None else pid}"
+    name = f"{service}-{_safe_host(host)}-{os.getpid() if pid is None else pid}"
     with _named_lock:
         _named[name] = _named.get(name, 0) + 1
         return name if _named[name] == 1 else f"{name}.{_named[name]}"
+
+
+def instance_pid(instance: str, host: str | None = None) -> int | None:
+    """The process id in an :func:`instance_name` when that instance runs on ``host`` (this
+    machine by default), else ``None``: what lets a supervisor know its own children among the
+    instances on the bus."""
+    head, dot, tail = instance.rpartition(".")
+    name = head if dot and tail.isdigit() else instance
+    rest, dash, pid = name.rpartition("-")
+    if not dash or not pid.isdigit() or not rest.endswith(f"-{_safe_host(host)}"):
+        return None
+    return int(pid)
 
 
 def own_key(key_expr: str, instance: str) -> str:
@@ -73,11 +89,14 @@ class Balancer:
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     def alive(self, service: str, instance: str, present: bool) -> None:
-        """A liveliness sample: ``instance`` of ``service`` came up (or went, ``present`` false)."""
+        """A liveliness sample: ``instance`` of ``service`` came up (or went, ``present`` false).
+        One that announces itself again (its link was cut, or the router restarted) is no longer
+        passed over: the query it missed was the link's, not its own."""
         with self._lock:
             instances = self.live.setdefault(service, set())
             if present:
                 instances.add(instance)
+                self.passed_over.discard(instance)
             else:
                 instances.discard(instance)
                 self.load.pop(instance, None)

@@ -61,9 +61,7 @@ def register(commands: Any) -> None:
     down.set_defaults(func=cmd_down)
 
     serve = commands.add_parser("serve", help="run one service (what the supervisor and compose start)")
-    serve.add_argument(
-        "name", choices=("world", "route_planner", "path_planner", "vehicle", "fleet", "recorder", "foxglove")
-    )
+    serve.add_argument("name", choices=(*SERVICES, "fleet", "recorder", "foxglove", "router"))
     add_bus_arguments(serve)
     serve.add_argument("--out", type=Path, help="recorder: the MCAP file to write")
     serve.add_argument("--scenario", type=Path, help="recorder: the scenario file to attach")
@@ -274,11 +272,18 @@ def cmd_down(args: argparse.Namespace) -> int:
 def cmd_serve(args: argparse.Namespace) -> int:
     """One service (or the recorder) until SIGINT/SIGTERM (or its supervisor is gone): its
     ``main(options, stop)``."""
-    from auv_mission.common.bus import options_from_args
+    from auv_mission.common.bus import DEFAULT_ROUTER, options_from_args, security_from_args
     from auv_mission.common.security import role_of
     from auv_mission.supervisor import until_signalled
 
-    options = options_from_args(args, role_of(args.name, args.vehicle))
+    if args.name == "router":
+        from auv_mission.router import options as router_options
+
+        options = router_options(
+            tuple(args.listen or (DEFAULT_ROUTER,)), tuple(args.connect or ()), security_from_args(args)
+        )
+    else:
+        options = options_from_args(args, role_of(args.name, args.vehicle))
     if options.security and args.name == "vehicle" and not args.only_vehicle:
         raise InputError(
             "--only-vehicle", None, "under --security a vehicle process flies its own vehicle alone"
@@ -289,6 +294,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if stop.is_set():  # started after its supervisor died: nothing to serve, no router to reach
         return 0
     try:
+        if args.name == "router":
+            from auv_mission import router
+
+            return router.main(options, stop)
         if args.name == "foxglove":
             from auv_mission import live_view
 

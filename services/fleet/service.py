@@ -296,17 +296,27 @@ class FleetService:
             if timer is not None:
                 timer.cancel()
             if sample.kind == zenoh.SampleKind.DELETE:
-                timer = threading.Timer(fleet.scenario.fleet.lost_after_s, self._lose, (vehicle, instance))
-                timer.daemon = True
-                self._timers[(vehicle, instance)] = timer
-                timer.start()
+                self._arm(vehicle, instance, fleet.scenario.fleet.lost_after_s)
 
-    def _lose(self, vehicle: str, instance: str) -> None:
+    def _arm(self, vehicle: str, instance: str, after_s: float) -> None:
+        """Count ``vehicle`` lost ``after_s`` from now unless its token comes back (lock held)."""
+        timer = threading.Timer(after_s, self._lose, (vehicle, instance, time.monotonic()))
+        timer.daemon = True
+        self._timers[(vehicle, instance)] = timer
+        timer.start()
+
+    def _lose(self, vehicle: str, instance: str, since_s: float) -> None:
+        """The vehicle's token has been gone since ``since_s``: it is lost, unless this service's
+        own router was gone meanwhile (every token goes with a router): then the count starts
+        again, from when the router is back."""
         with self.lock:
             self._timers.pop((vehicle, instance), None)
             mission = self.member_of.get(vehicle)
             fleet = self.missions.get(mission) if mission is not None else None
             if fleet is None or not fleet.coordinator.vehicles[vehicle].active:
+                return
+            if self.bus.outage_since(since_s):
+                self._arm(vehicle, instance, fleet.scenario.fleet.lost_after_s)
                 return
             print(f"fleet: {vehicle} ({instance}) is lost: its tasks go to the others", file=sys.stderr)
             fleet.coordinator.lost(vehicle)

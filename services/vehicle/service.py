@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from auv_mission.common.bus import DRAIN_S, QUERIES, Bus, BusOptions, Handlers, RemoteError, key
 from auv_mission.common.fleet import is_fleet, own_problem, with_count
+from auv_mission.common.link import Outage, link_detail
 from auv_mission.common.messages import (
     B,
     Body,
@@ -304,6 +305,14 @@ class VehicleService:
         link = BusFleetLink(self.bus, vehicle, timeout_s) if in_fleet else None
         started = time.perf_counter()
         flown: Mission | None = None
+
+        def relinked(outage: Outage) -> None:
+            """The router was gone: say for how long and what was held (the recording's gap)."""
+            at_s = flown.clock_s if flown is not None else 0.0
+            print(f"vehicle {vehicle}: the router was gone {outage.gap_s:.1f} s; flying on", file=sys.stderr)
+            emit("link", at_s, link_detail(outage))
+
+        unlisten = self.bus.on_outage(relinked)
         try:
             setup = mission_setup(self.bus, vehicle, text, scenario)
             if link is not None:
@@ -330,6 +339,7 @@ class VehicleService:
                     link.finished()
         finally:
             planners.close()
+            unlisten()
         summary["mission"] = mission
         summary["wall_s"] = time.perf_counter() - started
         self.bus.publish(

@@ -3,6 +3,8 @@ and bad requests answered with errors that name the field."""
 
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -119,7 +121,8 @@ def test_a_vehicle_counted_lost_that_reports_again_takes_part_again(service: Fle
     two = ask(service, "route", "auv2", route_request("auv2")).nodes
     c = service.missions["m"].coordinator
     instance = service.missions["m"].instances["auv2"]
-    service._lose("auv2", instance)
+    service.bus = Outages(False)  # type: ignore[assignment]
+    service._lose("auv2", instance, time.monotonic())
     assert not c.vehicles["auv2"].active
     assert c._tasks(two) <= c.free()  # its tasks are free for auv1
     taken = ask(
@@ -173,3 +176,26 @@ def test_run_vehicles_sets_the_count_unless_the_scenario_names_the_fleet() -> No
     named = scenario_from_toml('[[fleet.vehicles]]\nname = "a"\n[[fleet.vehicles]]\nname = "b"\n')
     with pytest.raises(InputError, match="name the fleet already"):
         with_count(named, 3)
+
+
+@dataclass
+class Outages:
+    """What the fleet service asks its bus of the router: whether it was gone since a time."""
+
+    gone: bool
+
+    def outage_since(self, since_s: float) -> bool:
+        return self.gone
+
+
+def test_a_vehicle_whose_token_went_with_the_fleets_own_router_is_not_lost(service: FleetService) -> None:
+    """Every token goes with a router that dies: the count starts again once it is back."""
+    c = service.missions["m"].coordinator
+    instance = service.missions["m"].instances["auv2"]
+    service.bus = Outages(True)  # type: ignore[assignment]
+    try:
+        service._lose("auv2", instance, time.monotonic())
+        assert c.vehicles["auv2"].active
+        assert ("auv2", instance) in service._timers  # counted again from now
+    finally:
+        service.close()

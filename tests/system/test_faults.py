@@ -108,16 +108,17 @@ def test_a_vehicle_killed_mid_mission_is_reported_within_seconds(tmp_path: Path)
 
 
 def test_sigterm_to_run_stops_every_process_it_started(tmp_path: Path) -> None:
-    """Before: the five children ran on and answered the next mission on the same port."""
+    """Before: the five children ran on and answered the next mission on the same port (now six:
+    the router is a child too)."""
     endpoint = free_endpoint()
     argv = [*AUV_MISSION, "run", "--out", str(tmp_path), "--endpoint", endpoint, "--quiet"]
     with subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as run:
         with Bus(BusOptions(connect=(endpoint,))) as bus:
-            bus.wait_for({*SERVICES, "recorder"}, timeout_s=60.0)
+            bus.wait_for({*SERVICES, "recorder", "router"}, timeout_s=60.0)
             pids = {int(name.rpartition("-")[2]) for name in bus.instances()}
         run.send_signal(signal.SIGTERM)
         assert run.wait(timeout=30.0) == 128 + signal.SIGTERM
-    assert len(pids) == len(SERVICES) + 1
+    assert len(pids) == len(SERVICES) + 2
     assert all(gone(pid, 10.0) for pid in pids), "a child outlived run"
     assert not endpoint_reachable(endpoint)
 
@@ -143,7 +144,7 @@ def test_no_child_outlives_a_supervisor_that_was_killed(when: str, tmp_path: Pat
         children = [int(c["pid"]) for c in status["children"].values()]
         up.send_signal(signal.SIGKILL)
         up.wait(timeout=10.0)
-    assert len(children) == len(SERVICES)
+    assert len(children) == len(SERVICES) + 1  # and the router
     assert all(gone(pid, ORPHAN_GRACE_S + 5.0) for pid in children), "a child outlived its supervisor"
 
 

@@ -454,4 +454,4 @@ def test_up_detach_serves_a_mission_and_down_stops_everything(tmp_path: Path) ->
     assert down.returncode == 0, down.stderr
     assert not endpoint_reachable(endpoint)
     logs = sorted(p.name for p in (tmp_path / "state" / "auv-mission" / "logs").glob("*/*.log"))
-    assert logs == sorted(f"{name}.log" for name in SERVICES)  # without --log-dir too
+    assert logs == sorted(f"{name}.log" for name in (*SERVICES, "router"))  # without --log-dir too
