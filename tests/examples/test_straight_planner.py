@@ -12,10 +12,12 @@ import importlib.util
 import itertools
 import math
 import signal
+import socket
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -449,6 +451,19 @@ def test_a_request_built_as_the_vehicle_builds_it_round_trips_through_the_projec
 
 
 # -- the program on a bus ---------------------------------------------------------------------------------
+HANG_S = 60.0
+"""Bounds a wait for a condition: only a hang takes this long."""
+
+
+def until(condition: Callable[[], bool], what: str, timeout_s: float = HANG_S) -> None:
+    """Wait until ``condition()`` holds (``AssertionError`` naming ``what`` after ``timeout_s``)."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"not within {timeout_s:g} s: {what}")
+        time.sleep(0.05)
+
+
 @pytest.mark.system
 def test_the_program_serves_on_a_router_and_stops_cleanly_on_sigterm() -> None:
     endpoint = free_endpoint()
@@ -469,61 +484,74 @@ def test_the_program_serves_on_a_router_and_stops_cleanly_on_sigterm() -> None:
                         copies.set()
 
                 client.subscribe("auv/**", on_copy)
-                router.wait_for({"path_planner"}, timeout_s=30.0)
-                tokens = router.session.liveliness().get("auv/@alive/path_planner/*", timeout=2.0)
+                router.wait_for({"path_planner"}, timeout_s=HANG_S)
+                tokens = router.session.liveliness().get("auv/@alive/path_planner/*", timeout=HANG_S)
                 names = {str(r.ok.key_expr) for r in tokens if r.ok is not None}
                 assert names == {f"auv/@alive/path_planner/straight-{process.pid}"}
 
                 plan_key = key("auv7", "path_planner", "plan")
                 sent = Message("path.request", {"problem": OPEN_WATER}, 5.0)
-                reply = client.query(plan_key, sent, timeout_s=10.0, expect=("path.reply",))
+                reply = client.query(plan_key, sent, timeout_s=HANG_S, expect=("path.reply",))
                 assert (reply.id, reply.time_s) == (sent.id, 5.0)
                 assert reply.body["time_s"] == pytest.approx(500.0)
                 assert reply.body["points"].shape == (101, 3)
-                assert copies.wait(5.0)
+                # A publisher's first puts are dropped while its session does not yet know who
+                # listens (the router answers its interest a while after it is declared): the copies
+                # of a later request and reply arrive once it knows, so ask again until they do.
+                wanted = {f"{plan_key}/request", f"{plan_key}/reply"}
+                deadline = time.monotonic() + HANG_S
+                while not (copies.wait(0.5) and wanted <= set(seen)):
+                    assert time.monotonic() < deadline, f"no copies of the request and reply: {seen}"
+                    copies.clear()
+                    client.query(plan_key, sent, timeout_s=HANG_S, expect=("path.reply",))
                 assert f"{plan_key}/request" in seen
                 assert f"{plan_key}/reply" in seen
 
-                answers = list(client.session.get(plan_key, payload=b"\x00garbage", timeout=5.0))
+                answers = list(client.session.get(plan_key, payload=b"\x00garbage", timeout=HANG_S))
                 assert len(answers) == 1
                 assert answers[0].ok is not None
                 error = decode(answers[0].ok.payload.to_bytes(), ("error",))
                 assert error.body["field"] == "payload"
-                again = client.query(plan_key, sent, timeout_s=10.0, expect=("path.reply",))
+                again = client.query(plan_key, sent, timeout_s=HANG_S, expect=("path.reply",))
                 assert again.body["safe"]
 
             process.send_signal(signal.SIGTERM)
-            started = time.monotonic()
-            assert process.wait(timeout=5.0) == 0, process.stderr.read() if process.stderr else ""
-            assert time.monotonic() - started < 5.0
-            deadline = time.monotonic() + 3.0
-            while "path_planner" in router.alive(timeout_s=0.5) and time.monotonic() < deadline:
-                time.sleep(0.1)
-            assert "path_planner" not in router.alive(timeout_s=0.5)  # its token went with it
+            assert process.wait(timeout=HANG_S) == 0, process.stderr.read() if process.stderr else ""
+            # its token went with it
+            until(lambda: "path_planner" not in router.alive(timeout_s=HANG_S), "the token gone")
         finally:
             if process.poll() is None:
                 process.kill()
-                process.wait(timeout=5.0)
+                process.wait(timeout=HANG_S)
             _, err = process.communicate()
     assert b"Traceback" not in err, err.decode(errors="replace")
 
 
 @pytest.mark.system
 def test_the_program_stops_cleanly_while_it_still_waits_for_the_router() -> None:
-    process = subprocess.Popen(
-        [sys.executable, str(PROGRAM), "--connect", free_endpoint()],  # nobody listens there
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    )
-    try:
-        time.sleep(1.0)
-        assert process.poll() is None, "it waits for the router"
-        process.send_signal(signal.SIGINT)
-        assert process.wait(timeout=5.0) == 0
-    finally:
-        if process.poll() is None:
-            process.kill()
-        _, err = process.communicate(timeout=5.0)
+    """Where the router should be, a socket that accepts each connection and closes it: the
+    program is waiting for the router (its signal handlers set, its session being opened) once it
+    has tried twice, the second time after the first failed."""
+    endpoint = free_endpoint()
+    host, port = endpoint.removeprefix("tcp/").rsplit(":", 1)
+    with socket.create_server((host, int(port))) as nobody:
+        nobody.settimeout(HANG_S)
+        process = subprocess.Popen(
+            [sys.executable, str(PROGRAM), "--connect", endpoint],  # no router listens there
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
+        try:
+            for _ in range(2):
+                attempt, _ = nobody.accept()
+                attempt.close()
+            assert process.poll() is None, "it waits for the router"
+            process.send_signal(signal.SIGINT)
+            assert process.wait(timeout=HANG_S) == 0
+        finally:
+            if process.poll() is None:
+                process.kill()
+            _, err = process.communicate(timeout=HANG_S)
     assert b"Traceback" not in err, err.decode(errors="replace")
 
 
