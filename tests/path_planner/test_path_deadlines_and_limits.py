@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import time
 import tracemalloc
+import zlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,6 +34,7 @@ from auv_mission.common.path_problem import (
     path_problem_from_dict,
 )
 from auv_mission.common.scenario import PathPlannerConfig
+from auv_mission.fuzz import payloads
 from auv_mission.services.path_planner import service
 from auv_mission.services.path_planner.grid import MAX_GRID_CELLS, grid_cell_m
 from auv_mission.services.path_planner.planner import STOPPED, DeadlineError, plan_path
@@ -254,3 +256,31 @@ def test_a_passed_deadline_is_an_error_reply(monkeypatch: pytest.MonkeyPatch) ->
     assert reply.body["field"] == "timeout_s"
     assert "deadline passed" in reply.body["error"]
     assert "grid was built" in reply.body["error"]
+
+
+class PlannerReachedError(Exception):
+    """Raised where the planner would start: the payload got past every check of the request."""
+
+
+def test_a_fuzzed_payload_is_refused_naming_the_field_before_any_planning(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The payloads of tests/system/test_fuzz.py, in-process, with a planner that raises
+    :class:`PlannerReachedError`: each payload that does not reach it is refused, an error naming
+    the field, so no refusal costs any planning. (That the service answers the others, planning
+    them: tests/system/test_fuzz.py; how long each refusal takes: ``benchmarks/fuzz.py``.)"""
+
+    def planner(*args: Any, **kwargs: Any) -> Any:
+        raise PlannerReachedError
+
+    monkeypatch.setattr(service, "plan_path", planner)
+    handler, expect = handlers()["plan"]
+    refused = 0
+    for payload in payloads("path_planner", "plan", 1000, zlib.crc32(b"path_planner/plan")):
+        reply = decode(encode(BUS.answer(payload, handler, expect, KEY)))
+        reached = reply.type == "error" and PlannerReachedError.__name__ in reply.body["error"]
+        if not reached:
+            assert reply.type == "error", reply
+            assert reply.body["field"] is not None, reply.body
+            refused += 1
+    assert refused >= 500

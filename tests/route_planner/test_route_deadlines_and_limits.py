@@ -10,6 +10,7 @@ How long a refusal takes is a figure of ``benchmarks/refusals.py``.
 from __future__ import annotations
 
 import time
+import zlib
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -22,6 +23,7 @@ from auv_mission.common.bus import Bus
 from auv_mission.common.messages import Message, decode, encode
 from auv_mission.common.route_problem import MAX_DE_KEYS, MAX_EDGES, MAX_NODES
 from auv_mission.common.scenario import RoutePlannerConfig
+from auv_mission.fuzz import payloads
 from auv_mission.services.route_planner import de, service
 from auv_mission.services.route_planner import planner as route_planner
 from auv_mission.services.route_planner.de import STOPPED
@@ -202,3 +204,31 @@ def test_a_population_too_big_for_the_graph_is_refused(monkeypatch: pytest.Monke
     small = {"population": 4, "generations": 1}
     assert ask({"problem": BIG.to_dict(), "config": small}).type == "route.reply"
     assert planned == ["de"]  # (the spy sees the planner when it is called)
+
+
+class PlannerReachedError(Exception):
+    """Raised where the planner would start: the payload got past every check of the request."""
+
+
+def test_a_fuzzed_payload_is_refused_naming_the_field_before_any_planning(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The payloads of tests/system/test_fuzz.py, in-process, with a planner that raises
+    :class:`PlannerReachedError`: each payload that does not reach it is refused, an error naming
+    the field, so no refusal costs any planning. (That the service answers the others, planning
+    them: tests/system/test_fuzz.py; how long each refusal takes: ``benchmarks/fuzz.py``.)"""
+
+    def planner(*args: Any, **kwargs: Any) -> Any:
+        raise PlannerReachedError
+
+    monkeypatch.setattr(service, "plan_route", planner)
+    handler, expect = handlers()["plan"]
+    refused = 0
+    for payload in payloads("route_planner", "plan", 1000, zlib.crc32(b"route_planner/plan")):
+        reply = decode(encode(BUS.answer(payload, handler, expect, KEY)))
+        reached = reply.type == "error" and PlannerReachedError.__name__ in reply.body["error"]
+        if not reached:
+            assert reply.type == "error", reply
+            assert reply.body["field"] is not None, reply.body
+            refused += 1
+    assert refused >= 500

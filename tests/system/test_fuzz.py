@@ -1,6 +1,10 @@
 """Any payload may arrive: 1,000 fuzzed payloads to every queryable, through the router, and
-garbage on the recorder's topics. Every payload gets a decodable error or a valid reply within a
-second, no service restarts, and a good request is served after (real processes on loopback).
+garbage on the recorder's topics. Every payload gets a decodable error or a valid reply, no
+service restarts, and a good request is served after (real processes on loopback). How fast the
+replies come is a figure of ``benchmarks/fuzz.py`` (the slowest reply and the slowest error), not
+a check here: that the planners refuse bad input before any planning is checked in-process
+(the fuzzed payloads of ``test_*_deadlines_and_limits.py`` in tests/route_planner/ and
+tests/path_planner/).
 
 The payloads, from one seeded generator: random bytes; random msgpack (nested values of every
 kind, non-finite floats, deep nesting), bare or in a right envelope; and a good request of the
@@ -12,14 +16,15 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterator
+import uuid
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from auv_mission.common.bus import QUERIES, SERVICES, Bus, BusOptions, key
-from auv_mission.common.messages import Message, encode
+from auv_mission.common.messages import Message, decode, encode
 from auv_mission.fuzz import GOOD, ask, fuzz, prepare
 from auv_mission.recording import UNDECODABLE, read_recording
 from auv_mission.run import run_mission
@@ -30,11 +35,17 @@ pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leav
 ROOT = Path(__file__).resolve().parents[2]
 VEHICLE = "fuzz"
 PER_QUERYABLE = 1000
-SLOWEST_S = 1.0
-"""An error reply comes within this (s)."""
-VALID_S = 30.0
-"""A valid payload is real planning (a path plan with its polish, on a loaded machine): within the
-planner timeout, `mission.planner_timeout_s`."""
+HANG_S = 60.0
+"""Bounds a wait for a condition: only a hang takes this long."""
+
+
+def until(condition: Callable[[], bool], what: str, timeout_s: float = HANG_S) -> None:
+    """Wait until ``condition()`` holds (``AssertionError`` naming ``what`` after ``timeout_s``)."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"not within {timeout_s:g} s: {what}")
+        time.sleep(0.2)
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +62,7 @@ def services(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Supervisor]:
 
 
 @pytest.mark.parametrize(("service", "topic"), list(QUERIES), ids=lambda s: str(s))
-def test_every_fuzzed_payload_gets_an_error_or_a_valid_reply_in_time(
+def test_every_fuzzed_payload_gets_an_error_or_a_valid_reply(
     services: Supervisor, service: str, topic: str
 ) -> None:
     with Bus(BusOptions(connect=(services.endpoint,), vehicle=VEHICLE)) as bus:
@@ -68,28 +79,40 @@ def test_every_fuzzed_payload_gets_an_error_or_a_valid_reply_in_time(
     assert after.type == QUERIES[(service, topic)][1], after
     assert tally.payloads == tally.errors + tally.valid == PER_QUERYABLE, tally
     assert tally.errors >= PER_QUERYABLE // 2, tally
-    assert tally.slowest_error_s < SLOWEST_S, tally
-    assert tally.slowest_s < VALID_S, tally
+    assert tally.wrong == [], tally
     assert all(child.restarts == 0 for child in services.children), [
         (c.name, c.restarts) for c in services.children
     ]
 
 
 def test_garbage_on_the_recorders_topics_is_recorded_not_fatal(services: Supervisor) -> None:
+    """Garbage, then a summary of a mission of its own name from the same session (so recorded
+    after it): once the recording holds that summary, it holds the garbage before it."""
     rng = np.random.default_rng(5)
+    topics = ("vehicle/state", "vehicle/events", "world/contacts", "x/y")
+    mission = f"garbage-{uuid.uuid4().hex}"
+    summary_key = f"auv/{VEHICLE}/vehicle/summary"
+    path = Path(services.recorder_args[1]) if services.recorder_args else Path()
     with Bus(BusOptions(connect=(services.endpoint,), vehicle=VEHICLE)) as bus:
+        # A publisher's first puts are dropped until its session knows the recorder listens.
+        assert bus.subscribed([*(f"auv/{VEHICLE}/{t}" for t in topics), summary_key], HANG_S)
         for i in range(PER_QUERYABLE):
-            topic = ("vehicle/state", "vehicle/events", "world/contacts", "x/y")[i % 4]
-            bus.publish_bytes(f"auv/{VEHICLE}/{topic}", rng.bytes(int(rng.integers(0, 64))))
-        bus.publish(
-            f"auv/{VEHICLE}/vehicle/summary", Message("mission.summary", {"mission": "m", "summary": {}})
-        )
-        time.sleep(2.5)  # the recorder flushes every second
+            bus.publish_bytes(f"auv/{VEHICLE}/{topics[i % 4]}", rng.bytes(int(rng.integers(0, 64))))
+        bus.publish(summary_key, Message("mission.summary", {"mission": mission, "summary": {}}))
+
+        def summary_recorded() -> bool:  # the recorder writes its chunk every second
+            recorded = read_recording(path).messages
+            return any(
+                m.type == "mission.summary" and decode(m.payload).body["mission"] == mission for m in recorded
+            )
+
+        until(summary_recorded, "the summary sent after the garbage, in the recording")
     assert services.child("recorder").restarts == 0
-    recording = read_recording(Path(services.recorder_args[1]) if services.recorder_args else Path())
+    recording = read_recording(path)
     types = {m.type for m in recording.messages}
     assert UNDECODABLE in types
     assert "mission.summary" in types
+    assert any(m.key == f"auv/{VEHICLE}/x/y" and m.type == UNDECODABLE for m in recording.messages)
 
 
 def test_garbage_on_the_vehicles_topics_does_not_stop_a_run_following_its_mission(
