@@ -117,7 +117,9 @@ def test_a_study_flies_through_services_already_serving_each_mission_its_own_veh
         argv = ["montecarlo", "--runs", "3", "--seed", "1", "--jobs", "2", "--endpoint", shared.endpoint]
         assert main([*argv, "--scenario", str(ROOT / "scenarios/small.toml"), "--out", str(out)]) == 0
         with Bus(BusOptions(connect=(shared.endpoint,))) as bus:
-            served = [s.requests for s in bus.statuses() if s.service == "path_planner"]
+            # Every instance's status: the query ends once all have answered (60 s only bound a hang;
+            # the default 2 s could leave a busy instance out).
+            served = [s.requests for s in bus.statuses(60.0) if s.service == "path_planner"]
     finally:
         shared.stop()
     mine = {r["seed"]: r for r in rows(out / "runs.csv")}
