@@ -3,9 +3,15 @@ into one MCAP file.
 
 Publications, and the requests and replies of every query (the services publish a copy of each on
 ``<key>/request`` and ``<key>/reply``, :mod:`auv_mission.common.bus`), arrive here through one subscription
-and go to :class:`auv_mission.recording.McapRecorder`, which flushes at least every second. The
+and go to :class:`auv_mission.recording.McapRecorder`, which flushes every ``FLUSH_S``. The
 file's metadata holds the scenario (name, seed, file), the versions of the project and its main
 libraries and the git commit; the scenario file itself is an attachment.
+
+A disk that fails (full, read-only, an I/O error, the file deleted) does not stop the recorder:
+it records into memory and writes when it can again (:mod:`auv_mission.recording`). Each storage
+fault, and writing again after one, is printed on stderr and published as a ``mission.event``
+(``kind`` ``fault`` or ``recording``, ``detail.source`` ``recorder``) on
+``auv/<vehicle>/recorder/events``; the recorder's own subscription records it too.
 """
 
 from __future__ import annotations
@@ -14,12 +20,14 @@ import importlib.metadata
 import os
 import platform
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
 
-from auv_mission.common.bus import PREFIX, Bus, BusOptions
-from auv_mission.recording import McapRecorder, piece_path
+from auv_mission.common.bus import PREFIX, Bus, BusOptions, key
+from auv_mission.common.messages import Message, MissionEvent
+from auv_mission.recording import McapRecorder, StorageEvent, piece_path
 from auv_mission.supervisor import RESTARTS_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -73,25 +81,48 @@ def main(
     restarts = os.environ.get(RESTARTS_ENV, "0")
     piece = int(restarts) if restarts.isdigit() else 0
     out = piece_path(out, piece)
-    out.parent.mkdir(parents=True, exist_ok=True)
     early = _Early()
     bus = Bus(options)
+    report = Reporter(bus, key(options.vehicle, "recorder", "events"), mission)
     try:
         # Subscribed before anything else is done (the commit, the file): a recorder started again
         # after a crash loses only what passed while it started (tests/system/test_faults.py).
         keys = f"{PREFIX}/{options.vehicle}/**" if only_vehicle else f"{PREFIX}/**"
         record = bus.subscribe(keys, early.write)
-        with _opened(out, options, scenario_file, seed, mission, piece) as recorder:
+        with _opened(out, options, scenario_file, seed, mission, piece, report) as recorder:
             early.to(recorder)
             try:
                 with bus.announce("recorder"):
                     stop.wait()
             finally:
                 record.undeclare()
+                report.bus = None  # what close() reports goes to stderr alone
                 bus.close()  # before the file is finished: no message arrives after it
     finally:
+        report.bus = None
         bus.close()
     return 0
+
+
+class Reporter:
+    """The recorder's storage events: one line on stderr each, and a ``mission.event`` on
+    ``events_key`` while ``bus`` is set (the recorder receives it too, so it is recorded)."""
+
+    def __init__(self, bus: Bus | None, events_key: str, mission: str) -> None:
+        self.bus = bus
+        self.events_key = events_key
+        self.mission = mission
+
+    def __call__(self, event: StorageEvent) -> None:
+        print(f"recorder: {event.message}", file=sys.stderr, flush=True)
+        bus = self.bus
+        if bus is None:
+            return
+        body = MissionEvent(kind=event.kind, mission=self.mission, detail=event.detail())
+        try:
+            bus.publish(self.events_key, Message(MissionEvent.TYPE, body))
+        except Exception as exc:  # the bus going away must not stop the recording
+            print(f"recorder: could not publish on {self.events_key}: {exc}", file=sys.stderr, flush=True)
 
 
 class _Early:
@@ -102,26 +133,33 @@ class _Early:
         self._held: list[tuple[str, bytes, int]] = []
         self._recorder: McapRecorder | None = None
 
-    def write(self, key: str, payload: bytes) -> None:
+    def write(self, key_expr: str, payload: bytes) -> None:
         now_ns = time.time_ns()
         with self._lock:
             if self._recorder is None:
-                self._held.append((key, payload, now_ns))
+                self._held.append((key_expr, payload, now_ns))
                 return
-        self._recorder.write(key, payload, now_ns)
+        self._recorder.write(key_expr, payload, now_ns)
 
     def to(self, recorder: McapRecorder) -> None:
         with self._lock:
-            for key, payload, log_time_ns in self._held:
-                recorder.write(key, payload, log_time_ns)
+            for key_expr, payload, log_time_ns in self._held:
+                recorder.write(key_expr, payload, log_time_ns)
             self._held.clear()
             self._recorder = recorder
 
 
 def _opened(
-    out: Path, options: BusOptions, scenario_file: Path | None, seed: int | None, mission: str, piece: int
+    out: Path,
+    options: BusOptions,
+    scenario_file: Path | None,
+    seed: int | None,
+    mission: str,
+    piece: int,
+    report: Reporter,
 ) -> McapRecorder:
-    """The MCAP file, its metadata (the mission, the versions, the commit) and the scenario written."""
+    """The MCAP recorder of ``out``, its metadata (the mission, the versions, the commit) and the
+    scenario written (or held, when ``out`` cannot be written yet: ``report`` is told)."""
     scenario_text = scenario_file.read_bytes() if scenario_file is not None else b""
     metadata = {
         "mission": {
@@ -135,4 +173,4 @@ def _opened(
         "versions": {**versions(), "commit": commit()},
     }
     attachments = [("scenario.toml", "application/toml", scenario_text)]
-    return McapRecorder(out, metadata, attachments, flush_interval_s=FLUSH_S)
+    return McapRecorder(out, metadata, attachments, flush_interval_s=FLUSH_S, on_event=report)
