@@ -108,11 +108,11 @@ def planner_calls(monkeypatch: pytest.MonkeyPatch) -> list[str]:
 
 
 def test_a_close_deadline_gives_de_s_best_route_so_far(monkeypatch: pytest.MonkeyPatch) -> None:
-    clock = on_clock(monkeypatch, passes_at=10)
-    work = watch_work(monkeypatch, clock)
+    passes_at = 10
+    work = watch_work(monkeypatch, on_clock(monkeypatch, passes_at))
     result = plan_route(BIG, "de", np.random.default_rng(0), deadline_s=DEADLINE_S)
     assert result.message == STOPPED
-    assert result.generations < clock.passes_at  # at most one per check before the deadline
+    assert result.generations < passes_at  # at most one per check before the deadline
     assert result.generations < RoutePlannerConfig().generations
     assert work.after_deadline  # DE worked before the deadline ...
     assert not any(work.after_deadline)  # ... and began nothing after it

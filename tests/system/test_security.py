@@ -152,18 +152,22 @@ def summaries_in(path: Path) -> int:
     return sum(m.type == "mission.summary" for m in read_recording(path).messages)
 
 
-def client_config(
-    folder: str, role: str, endpoint: str, patience_s: float = REFUSED_S, **changes: str
-) -> zenoh.Config:
+def client_config(folder: str, role: str, endpoint: str, **changes: str) -> zenoh.Config:
     """``role``'s config file as it is, or with ``changes`` (JSON5 paths -> values), that gives up
-    after ``patience_s`` (``zenoh.open`` then raises): what a refused session waits, so a
-    session that must be let in gets :data:`HANG_S`."""
+    after :data:`REFUSED_S` (``zenoh.open`` then raises): what a refused session waits; a session
+    that must be let in is made :func:`patient`."""
     config = zenoh.Config.from_file(str(Path(folder) / f"{role}.json5"))
     config.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    config.insert_json5("connect/timeout_ms", str(int(1000 * patience_s)))
+    config.insert_json5("connect/timeout_ms", str(int(1000 * REFUSED_S)))
     config.insert_json5("connect/exit_on_failure", "true")
     for path, value in changes.items():
         config.insert_json5(path, json.dumps(value))
+    return config
+
+
+def patient(config: zenoh.Config) -> zenoh.Config:
+    """``config`` for a session that must be let in: it gives up after :data:`HANG_S` only."""
+    config.insert_json5("connect/timeout_ms", str(int(1000 * HANG_S)))
     return config
 
 
@@ -181,7 +185,7 @@ def test_a_session_without_credentials_or_with_a_wrong_password_is_refused(secur
     ):
         with pytest.raises(zenoh.ZError):
             zenoh.open(config)
-    let_in = client_config(secured.folder, "operator", endpoint, patience_s=HANG_S)
+    let_in = patient(client_config(secured.folder, "operator", endpoint))
     zenoh.open(let_in).close()  # the right password is let in
 
 
@@ -445,7 +449,7 @@ def test_over_mutual_tls_a_role_needs_its_certificate_and_its_password(tmp_path:
         for config in (no_certificate, client_config(str(other), "observer", endpoint)):
             with pytest.raises(zenoh.ZError):
                 zenoh.open(config)
-        borrowed = client_config(str(folder), "observer", endpoint, patience_s=HANG_S)
+        borrowed = patient(client_config(str(folder), "observer", endpoint))
         borrowed.insert_json5("transport/auth/usrpwd/user", '"operator"')
         borrowed.insert_json5("transport/auth/usrpwd/password", json.dumps(passwords["operator"]))
         session = zenoh.open(borrowed)  # the handshake passes: both are the folder's
