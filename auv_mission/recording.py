@@ -144,25 +144,25 @@ class StorageEvent:
     @property
     def message(self) -> str:
         """One line for a log, naming the path and the OS error."""
-        held = f"{self.held_messages} messages ({self.held_bytes} bytes)"
+        held = f"{self.held_messages} messages ({self.held_bytes} bytes in memory)"
         again = f"trying again every {self.retry_s:g} s"
         if self.reason == "create":
-            return f"cannot create {self.path}: {self.error}; holding {held} in memory, {again}"
+            return f"cannot create {self.path}: {self.error}; holding {held}, {again}"
         if self.reason == "write":
             return (
                 f"cannot write {self.path}: {self.error}; it keeps its first {self.file_bytes} bytes "
-                f"(every chunk written before); holding {held} in memory, {again}"
+                f"(every chunk written before); holding {held}, {again}"
             )
         if self.reason == "deleted":
             return (
                 f"{self.path} was deleted while being written: the {self.lost_messages} messages "
-                f"({self.lost_bytes} bytes) it held are gone; writing it again from the {held} "
+                f"({self.lost_bytes} bytes) it held are gone; writing it again, from the {held} "
                 "not yet written"
             )
         if self.reason == "cap":
             return (
-                f"cannot write {self.path} and holding {self.held_bytes} bytes, the most it may hold: "
-                "new messages are dropped until it can write again"
+                f"cannot write {self.path} and holding {self.held_bytes} bytes in memory, the most it "
+                "may hold: new messages are dropped until it can write again"
             )
         if self.reason == "close":
             return (
@@ -170,8 +170,8 @@ class StorageEvent:
                 f"last written chunk ({self.file_bytes} bytes, no footer)"
             )
         return (
-            f"writing {self.path} again after {self.since_s:.1f} s: wrote the {self.written_bytes} bytes "
-            f"of {held} it held; {self.dropped_messages} messages dropped meanwhile"
+            f"writing {self.path} again after {self.since_s:.1f} s: wrote the {held} it held "
+            f"({self.written_bytes} bytes of MCAP); {self.dropped_messages} messages dropped meanwhile"
         )
 
     def detail(self) -> dict[str, Any]:
