@@ -277,8 +277,9 @@ class McapRecorder:
     raises on a bad disk and reports what it could not write. Writes after :meth:`close` are
     dropped and counted in :attr:`dropped_after_close` (a late callback must not raise).
     ``on_event`` is called with each :class:`StorageEvent`, outside the recorder's lock (it may
-    call :meth:`write`); without it the events are logged. ``files``: the file operations
-    (:class:`Files`).
+    call :meth:`write`) and only from the constructor, :meth:`flush` (the flush thread) and
+    :meth:`close`, never from :meth:`write` (a Zenoh callback); without it the events are logged.
+    ``files``: the file operations (:class:`Files`).
     """
 
     def __init__(
@@ -304,7 +305,8 @@ class McapRecorder:
         self._on_event = on_event
         self._files = files if files is not None else Files()
         self._lock = threading.Lock()
-        self._report_lock = threading.RLock()
+        self._report_lock = threading.Lock()
+        self._queued: list[StorageEvent] = []
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple[str, str], int] = {}
         self._counts: dict[str, int] = {}
@@ -400,7 +402,6 @@ class McapRecorder:
             type_name = decode(data).type
         except MessageError:
             type_name = UNDECODABLE
-        events: list[StorageEvent] = []
         with self._lock:
             if self._closed:
                 self._dropped += 1
@@ -409,9 +410,9 @@ class McapRecorder:
                 self._dropped_over_cap += 1
                 trouble = self._trouble_now()
                 trouble.dropped_messages += 1
-                if not trouble.cap_reported:
+                if not trouble.cap_reported:  # told at the next flush: never from a bus callback
                     trouble.cap_reported = True
-                    events.append(self._event(FAULT, "cap"))
+                    self._queued.append(self._event(FAULT, "cap"))
             else:
                 self._add(key, type_name, data, log_time_ns)
                 self._held.append((key, type_name, data, log_time_ns))
@@ -420,7 +421,6 @@ class McapRecorder:
                 self._unsealed_payload_bytes += len(data)
                 self._messages_written += 1
                 self._counts[type_name] = self._counts.get(type_name, 0) + 1
-        self._report(events)
 
     def _add(self, key: str, type_name: str, data: bytes, log_time_ns: int) -> None:
         """The message into the Writer (into the spool: memory only); lock held."""
@@ -487,8 +487,13 @@ class McapRecorder:
                 return
             self._writer.flush()
             self._seal()
-            events = self._drain()
+            events = self._take_queued() + self._drain()
         self._report(events)
+
+    def _take_queued(self) -> list[StorageEvent]:
+        """The events :meth:`write` found (lock held), to report with the next flush's."""
+        queued, self._queued = self._queued, []
+        return queued
 
     def _seal(self) -> None:
         self._spool.seal(self._unsealed_messages, self._unsealed_payload_bytes)
@@ -518,7 +523,7 @@ class McapRecorder:
             lost_bytes, lost_messages = self._spool.file_bytes, self._file_messages
             self._lost_messages += lost_messages
             self._close_fd()
-            self._trouble_now()
+            self._trouble_now().errno = None  # a new file that cannot be written is told again
             fields = {"error": "the file was deleted while being written", "errno": errnos.ENOENT}
             events.append(
                 self._event(FAULT, "deleted", lost_bytes=lost_bytes, lost_messages=lost_messages, **fields)
@@ -647,7 +652,7 @@ class McapRecorder:
             self._closed = True
             self._writer.flush()
             self._seal()
-            events = self._drain()
+            events = self._take_queued() + self._drain()
             self._writer.finish()
             self._seal()
             events += self._drain(check_deleted=False)

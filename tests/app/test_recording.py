@@ -617,6 +617,24 @@ def test_a_file_deleted_mid_recording_is_written_again_from_what_is_held(tmp_pat
     assert library_read(path) == (rec.sent[25:], None)
 
 
+def test_a_deleted_file_that_cannot_be_made_again_is_told_and_made_when_it_can(tmp_path: Path) -> None:
+    path = tmp_path / "again.mcap"
+    rec = Recorder(path)
+    assert rec.recorder is not None
+    rec.send(_payloads(5))
+    rec.recorder.flush()
+    path.unlink()
+    rec.files.readonly = True
+    rec.send(_payloads(5, first=5))
+    rec.recorder.flush()
+    rec.recorder.flush()
+    assert [(e.reason, e.errno) for e in rec.events] == [("deleted", errno.ENOENT), ("create", errno.EROFS)]
+    rec.files.readonly = False
+    rec.recorder.close()
+    assert _kinds(rec.events)[-1] == (RECORDING, "resumed")
+    assert [(m.key, m.payload) for m in read_recording(path).messages] == rec.sent[5:]
+
+
 def test_what_is_held_is_capped_and_what_is_dropped_is_counted(tmp_path: Path) -> None:
     path = tmp_path / "capped.mcap"
     rec = Recorder(path, max_held_bytes=40_000)
@@ -628,6 +646,8 @@ def test_what_is_held_is_capped_and_what_is_dropped_is_counted(tmp_path: Path) -
     assert _kinds(rec.events) == [(FAULT, "write")]
     rec.send([("auv/auv1/x/blob", rng.bytes(1000)) for _ in range(40)])
     assert rec.recorder.held_bytes <= 40_000
+    assert _kinds(rec.events) == [(FAULT, "write")]  # told at the next flush, not from write()
+    rec.recorder.flush()
     assert _kinds(rec.events) == [(FAULT, "write"), (FAULT, "cap")]  # once, not once per drop
     dropped = rec.recorder.dropped_messages
     assert dropped >= 15
