@@ -43,7 +43,7 @@ from typing import Any
 import zenoh
 
 from auv_mission.common import deadlines
-from auv_mission.common.link import CHECK_S, Link, Outage
+from auv_mission.common.link import CHECK_S, RESENT, Link, Outage, Seen
 from auv_mission.common.messages import (
     B,
     Body,
@@ -371,6 +371,9 @@ class Bus:
     _link_stop: threading.Event = field(default_factory=threading.Event)
     _link_thread: threading.Thread | None = None
     _link_watch: Any = None
+    _pending: dict[int, Any] = field(default_factory=dict)
+    """The cancellation tokens of the queries under way: the router gone, their answers are
+    gone too, and each is sent again once it is back."""
 
     def __post_init__(self) -> None:
         if self.session is None:
@@ -385,6 +388,7 @@ class Bus:
         """Watch the router (:class:`Link`): a thread asks every :data:`CHECK_S` whether the
         session has one, and a liveliness subscriber follows the recorders it waits for."""
         link = Link(self._has_router, self._put)
+        link.listen_lost(self._cancel_queries)
 
         def on_recorder(sample: zenoh.Sample) -> None:
             link.recorder(str(sample.key_expr).split("/")[-1], sample.kind == zenoh.SampleKind.PUT)
@@ -402,6 +406,13 @@ class Bus:
         self.link, self._link_watch = link, recorders
         self._link_thread = threading.Thread(target=watch, name="bus-link", daemon=True)
         self._link_thread.start()
+
+    def _cancel_queries(self) -> None:
+        with self._lock:
+            tokens = list(self._pending.values())
+        for token in tokens:
+            with contextlib.suppress(Exception):
+                token.cancel()
 
     def _has_router(self) -> bool:
         try:
@@ -526,8 +537,8 @@ class Bus:
         else:
             self._put(key_expr, payload)
 
-    def _put(self, key_expr: str, payload: bytes) -> None:
-        self._publisher(key_expr).put(payload)
+    def _put(self, key_expr: str, payload: bytes, resent: bool = False) -> None:
+        self._publisher(key_expr).put(payload, attachment=RESENT if resent else None)
 
     def subscribed(self, key_expr: str | list[str], timeout_s: float) -> bool:
         """Wait until some subscriber matches ``key_expr`` (each of a list: their publishers all
@@ -546,12 +557,18 @@ class Bus:
         self.publish_bytes(key_expr, encode(message))
 
     def subscribe(self, key_expr: str, callback: Callable[[str, bytes], None]) -> Any:
-        """Call ``callback(key, payload)`` for every publication on ``key_expr``; returns the
-        subscriber (a context manager: leaving it undeclares the subscription)."""
+        """Call ``callback(key, payload)`` for every publication on ``key_expr``, once: a copy a
+        publisher sent again after a router outage is passed on only if the first never came
+        (:class:`auv_mission.common.link.Seen`); returns the subscriber (a context manager:
+        leaving it undeclares the subscription)."""
+        seen = Seen()
 
         def on_sample(sample: zenoh.Sample) -> None:
             try:
-                callback(str(sample.key_expr), sample.payload.to_bytes())
+                where, payload = str(sample.key_expr), sample.payload.to_bytes()
+                resent = sample.attachment is not None and sample.attachment.to_bytes() == RESENT
+                if seen.fresh(where, payload, resent):
+                    callback(where, payload)
             except Exception:  # a bad sample must not kill the session's callback thread
                 traceback.print_exc(file=sys.stderr)
 
@@ -715,8 +732,9 @@ class Bus:
         the deadline (it died mid-request) is passed over and the query goes to the next at once.
         While nobody answers (no service declared yet, or one being restarted: Zenoh then returns
         at once with no reply) the request is sent again after a pause that grows from 0.1 s to
-        1 s; each attempt waits only for what is left of the deadline. :class:`BusError` when it
-        passes without an answer.
+        1 s; each attempt waits only for what is left of the deadline. An attempt under way when
+        the router dies is cut short (its answer died with the router) and sent again as soon as
+        the router is back. :class:`BusError` when the deadline passes without an answer.
         """
         payload = encode(message)
         deadline = time.monotonic() + timeout_s
@@ -727,12 +745,19 @@ class Bus:
         last, attempts, pause = "no service answered", 0, RETRY_PAUSE_S
         while (left := deadline - time.monotonic()) > 0.0:
             attempts += 1
+            if self.link is not None and not self.linked():
+                last = "no router"
+                self.link.wait_up(left)  # nothing can answer before it is back
+                continue
             instance = self._balancer.choose(service) if service is not None else None
-            answered = False
+            answered, token = False, zenoh.CancellationToken()
+            with self._lock:
+                self._pending[id(token)] = token
             try:
                 target = own_key(key_expr, instance) if instance is not None else key_expr
                 selector = f"{target}?{deadlines.PARAMETER}={left:.3f}"  # the deadline it has
-                for reply in self.session.get(selector, payload=payload, timeout=left):
+                replies = self.session.get(selector, payload=payload, timeout=left, cancellation_token=token)
+                for reply in replies:
                     if reply.ok is None:
                         last = f"error reply: {reply.err.payload.to_string()}"
                         continue
@@ -744,9 +769,14 @@ class Bus:
                         raise BusError(f"{key_expr}: expected {' or '.join(expect)}, got {answer.type}")
                     return answer
             finally:
+                with self._lock:
+                    self._pending.pop(id(token), None)
                 if instance is not None:
                     timed_out = time.monotonic() >= deadline - 1e-3
-                    self._balancer.done(instance, answered or timed_out)
+                    self._balancer.done(instance, answered or timed_out or token.is_cancelled)
+            if token.is_cancelled:  # the router went with the answer: ask again once it is back
+                last = "the router was gone"
+                continue
             if instance is not None:
                 last = f"{instance} gave no answer"
                 continue  # passed over: the next instance, or the shared key, at once

@@ -8,7 +8,16 @@ from dataclasses import dataclass, field
 from hypothesis import given
 from hypothesis import strategies as st
 
-from auv_mission.common.link import HOLD_LIMIT, RECORDERS_WAIT_S, Link, Outage, link_detail
+from auv_mission.common.link import (
+    HOLD_LIMIT,
+    RECORDERS_WAIT_S,
+    RESEND_S,
+    SEEN_S,
+    Link,
+    Outage,
+    Seen,
+    link_detail,
+)
 from auv_mission.common.replicas import Balancer, instance_name, instance_pid
 
 
@@ -21,8 +30,11 @@ class Fake:
     sent: list[str] = field(default_factory=list)
 
     def link(self, hold_limit: int = HOLD_LIMIT, recorders_wait_s: float = RECORDERS_WAIT_S) -> Link:
-        send = lambda k, p: self.sent.append(p.decode())  # noqa: E731
-        return Link(lambda: self.there, send, lambda: self.now_s, hold_limit, recorders_wait_s)
+        return Link(lambda: self.there, self.send, lambda: self.now_s, hold_limit, recorders_wait_s)
+
+    def send(self, key_expr: str, payload: bytes, resent: bool) -> None:
+        """What reached the bus: each payload, a copy sent again marked with ``*``."""
+        self.sent.append(payload.decode() + ("*" if resent else ""))
 
 
 def test_with_the_router_there_a_publication_goes_out_at_once() -> None:
@@ -39,25 +51,39 @@ def test_publications_without_a_router_are_held_and_sent_in_order_once_it_is_bac
     outages: list[Outage] = []
     link = fake.link()
     link.listen(outages.append)
-    link.publish("k", b"1")
+    link.publish("k", b"0")
+    fake.now_s += RESEND_S + 0.1
+    link.publish("k", b"1")  # sent just before the router died: it may have died with it
     fake.there = False
     link.publish("k", b"2")
     link.publish("k", b"3")
     assert link.check() is None
-    assert fake.sent == ["1"]
-    assert link.held() == 2
+    assert fake.sent == ["0", "1"]
+    assert link.held() == 3
     fake.now_s += 5.0
     fake.there = True
     link.publish("k", b"4")  # after the held ones, never before
     outage = link.check()
-    assert fake.sent == ["1", "2", "3", "4"]
+    assert fake.sent == ["0", "1", "1*", "2", "3", "4"]
     assert outage is not None
     assert outages == [outage]
     assert outage.gap_s == 5.0
-    assert (outage.held, outage.dropped, outage.recorders_back) == (3, 0, True)
+    assert (outage.held, outage.resent, outage.dropped, outage.recorders_back) == (3, 1, 0, True)
     assert link_detail(outage)["gap_s"] == 5.0
     link.publish("k", b"5")
     assert fake.sent[-1] == "5"
+
+
+def test_a_copy_sent_again_reaches_a_subscriber_only_if_the_first_did_not() -> None:
+    fake = Fake()
+    seen = Seen(lambda: fake.now_s)
+    assert seen.fresh("k", b"1", resent=False)
+    assert not seen.fresh("k", b"1", resent=True)  # its first came: dropped
+    assert seen.fresh("k", b"2", resent=True)  # its first died with the router
+    assert seen.fresh("k", b"1", resent=False)  # a first is always passed on
+    fake.now_s += SEEN_S + 1.0
+    assert seen.fresh("k", b"3", resent=False)  # (forgets what is older than SEEN_S)
+    assert seen.fresh("k", b"1", resent=True)
 
 
 def test_the_held_ones_wait_for_the_recorders_seen_before_the_outage() -> None:
@@ -139,13 +165,13 @@ def test_an_outage_is_seen_by_the_check_alone_and_said_since_when() -> None:
 
 def test_lost_again_while_sending_the_outage_goes_on_from_its_first_loss() -> None:
     fake = Fake(there=False)
-    link = Link(lambda: fake.there, lambda k, p: lost_after(p), lambda: fake.now_s)
 
-    def lost_after(payload: bytes) -> None:
-        fake.sent.append(payload.decode())
+    def lost_after(key_expr: str, payload: bytes, resent: bool) -> None:
+        fake.send(key_expr, payload, resent)
         if len(fake.sent) == 1:
             fake.there = False  # the router dies again after the first one is out
 
+    link = Link(lambda: fake.there, lost_after, lambda: fake.now_s)
     link.publish("k", b"1")
     link.publish("k", b"2")
     start = fake.now_s
@@ -157,12 +183,13 @@ def test_lost_again_while_sending_the_outage_goes_on_from_its_first_loss() -> No
     fake.there = True
     outage = link.check()
     assert outage is not None
-    assert fake.sent == ["1", "2"]
+    assert fake.sent == ["1", "1*", "2"]  # the one sent as the router died, sent again
     assert outage.lost_s == start
-    assert outage.held == 2
+    assert (outage.held, outage.resent) == (2, 1)
 
 
 def test_close_without_a_router_says_how_many_were_not_sent() -> None:
+    """(Copies of what was sent already are not counted.)"""
     fake = Fake(there=False)
     link = fake.link()
     link.publish("k", b"1")
@@ -175,9 +202,15 @@ def test_whatever_the_router_does_every_publication_goes_out_once_in_order(
     steps: list[tuple[bool, bool]],
 ) -> None:
     """Each step: the router there or not, then a publication or a check; at the end the router
-    is back for good: all of them went out, each once, in the order they were made."""
+    is back for good: a subscriber got all of them, each once, in the order they were made."""
     fake = Fake()
-    link = fake.link(recorders_wait_s=0.0)
+    seen = Seen(lambda: fake.now_s)
+
+    def send(key_expr: str, payload: bytes, resent: bool) -> None:
+        if seen.fresh(key_expr, payload, resent):
+            fake.sent.append(payload.decode())
+
+    link = Link(lambda: fake.there, send, lambda: fake.now_s, recorders_wait_s=0.0)
     made = 0
     for there, publish in steps:
         fake.there = there
