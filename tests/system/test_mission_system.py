@@ -28,7 +28,14 @@ from auv_mission.common.messages import Body, Message, decode, encode
 from auv_mission.fuzz import GOOD
 from auv_mission.recording import UNDECODABLE, read_recording
 from auv_mission.run import run_mission
-from auv_mission.supervisor import Supervisor, endpoint_reachable, free_endpoint
+from auv_mission.supervisor import (
+    Child,
+    Supervisor,
+    endpoint_reachable,
+    free_endpoint,
+    serve_command,
+    wait_for_children,
+)
 
 pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
 
@@ -209,6 +216,34 @@ def test_run_reports_a_recording_that_lacks_the_mission_summary(
     assert summary["recording_complete"] is False
     assert "does not hold the mission's summary" in summary["recording_warning"]
     assert "does not hold the mission's summary" in capsys.readouterr().err
+
+
+def test_run_beside_a_second_recorder_records_the_whole_mission(
+    supervisor: Supervisor, tmp_path: Path
+) -> None:
+    """Before: ``run`` waited for "a recorder", found an operator's archive already on the bus and
+    started the mission before its own recorder listened: ``recording = 'auv/auv1/world/load/request':
+    holds no such message: the world it flew is not recorded`` (exit 2). It waits for its own."""
+    archive = Child(
+        "recorder",
+        serve_command("recorder", supervisor.endpoint, ["--out", str(tmp_path / "archive.mcap")]),
+        tmp_path / "archive.log",
+    )
+    archive.start()
+    try:
+        with Bus(BusOptions(connect=(supervisor.endpoint,))) as bus:
+            wait_for_children(bus, [archive], READY_S)
+        summary = run_mission(SMALL, 7, tmp_path / "out", supervisor.endpoint, show_progress=False)
+    finally:
+        archive.stop()
+    assert summary["success"] is True
+    assert summary["recording_complete"] is True
+    own = read_recording(tmp_path / "out" / "mission.mcap")
+    assert "auv/auv1/world/load/request" in {m.key for m in own.messages}  # from the mission's start
+    assert (tmp_path / "out" / "mission.png").stat().st_size > 0  # drawn from the world it recorded
+    mine = [m.payload for m in own.messages if m.key.startswith("auv/auv1/")]
+    theirs = {m.payload for m in read_recording(tmp_path / "archive.mcap").messages}
+    assert set(mine) <= theirs  # the archive recorded the same mission too
 
 
 STRAIGHT = ROOT / "examples" / "straight_planner" / "straight_planner.py"

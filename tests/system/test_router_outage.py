@@ -39,9 +39,13 @@ HANG_S = 300.0
 """Only bounds a hang: every wait here is on a condition."""
 
 
-def fly(result: list[dict[str, Any]], *args: Any, **kwargs: Any) -> threading.Thread:
-    """``run_mission(*args, **kwargs)`` in a thread; its summary lands in ``result``."""
-    flying = threading.Thread(target=lambda: result.append(run_mission(*args, show_progress=False, **kwargs)))
+def fly(
+    result: list[dict[str, Any]], scenario: Path, seed: int | None, out: Path, endpoint: str
+) -> threading.Thread:
+    """``run_mission`` in a thread; its summary lands in ``result``."""
+    flying = threading.Thread(
+        target=lambda: result.append(run_mission(scenario, seed, out, endpoint, show_progress=False))
+    )
     flying.start()
     return flying
 
@@ -89,6 +93,7 @@ def test_a_router_killed_mid_mission_is_started_again_by_the_supervisor(tmp_path
             os.kill(router.pid, signal.SIGKILL)
             flying.join(HANG_S)
         assert own.child("router").restarts >= 1
+        assert own.bus is not None
         wait_for_children(own.bus, own.children, HANG_S)  # the same services, back on the new router
         assert all(c.restarts == 0 for c in own.children if c.name != "router")
     finally:
@@ -172,7 +177,7 @@ def test_under_compose_a_fleet_of_three_survives_a_5_s_router_outage(tmp_path: P
     scenario = tmp_path / "fleet.toml"
     scenario.write_text(fleet)
     names = ("auv1", "auv2", "auv3")
-    services = [(n, []) for n in SERVICES if n != "vehicle"] + [("fleet", [])]
+    services: list[tuple[str, list[str]]] = [(n, []) for n in (*SERVICES, "fleet") if n != "vehicle"]
     services += [(f"vehicle.{v}", ["--vehicle", v, "--only-vehicle"]) for v in names]
     out = tmp_path / "out"
     result: list[dict[str, Any]] = []
