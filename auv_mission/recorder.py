@@ -11,7 +11,11 @@ A disk that fails (full, read-only, an I/O error, the file deleted) does not sto
 it records into memory and writes when it can again (:mod:`auv_mission.recording`). Each storage
 fault, and writing again after one, is printed on stderr and published as a ``mission.event``
 (``kind`` ``fault`` or ``recording``, ``detail.source`` ``recorder``) on
-``auv/<vehicle>/recorder/events``; the recorder's own subscription records it too.
+``auv/<vehicle>/recorder/events``; the recorder's own subscription records it too. So is each
+time its router was gone (``kind`` ``link``, with how long: :mod:`auv_mission.common.link`).
+
+The metadata also notes the numeric kernels of this process (:mod:`auv_mission.kernels`), which
+are the planners' when one supervisor started both: ``replay --check`` plans again with them.
 """
 
 from __future__ import annotations
@@ -24,8 +28,11 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
+from auv_mission import kernels
 from auv_mission.common.bus import PREFIX, Bus, BusOptions, key
+from auv_mission.common.link import Outage, link_detail
 from auv_mission.common.messages import Message, MissionEvent
 from auv_mission.recording import McapRecorder, StorageEvent, piece_path
 from auv_mission.supervisor import RESTARTS_ENV
@@ -89,6 +96,7 @@ def main(
         # after a crash loses only what passed while it started (tests/system/test_faults.py).
         keys = f"{PREFIX}/{options.vehicle}/**" if only_vehicle else f"{PREFIX}/**"
         record = bus.subscribe(keys, early.write)
+        bus.on_outage(report.outage)
         with _opened(out, options, scenario_file, seed, mission, piece, report) as recorder:
             early.to(recorder)
             try:
@@ -115,10 +123,21 @@ class Reporter:
 
     def __call__(self, event: StorageEvent) -> None:
         print(f"recorder: {event.message}", file=sys.stderr, flush=True)
+        self._publish(event.kind, event.detail())
+
+    def outage(self, outage: Outage) -> None:
+        """The router was gone: what was put on the bus meanwhile and not held by its publisher
+        is not in the recording; a ``link`` event says when and how long."""
+        print(
+            f"recorder: the router was gone {outage.gap_s:.1f} s; recording on", file=sys.stderr, flush=True
+        )
+        self._publish("link", {"source": "recorder", **link_detail(outage)})
+
+    def _publish(self, kind: str, detail: dict[str, Any]) -> None:
         bus = self.bus
         if bus is None:
             return
-        body = MissionEvent(kind=event.kind, mission=self.mission, detail=event.detail())
+        body = MissionEvent(kind=kind, mission=self.mission, detail=detail)
         try:
             bus.publish(self.events_key, Message(MissionEvent.TYPE, body))
         except Exception as exc:  # the bus going away must not stop the recording
@@ -171,6 +190,7 @@ def _opened(
             "piece": str(piece),
         },
         "versions": {**versions(), "commit": commit()},
+        "kernels": kernels.metadata(),  # what replay --check plans again with
     }
     attachments = [("scenario.toml", "application/toml", scenario_text)]
     return McapRecorder(out, metadata, attachments, flush_interval_s=FLUSH_S, on_event=report)

@@ -8,6 +8,10 @@
 - :func:`check`: every recorded route and path planner request is planned again, in this
   process, with today's code, and each reply is compared with the recorded one (every field but
   the measured CPU times); the differences come back readable, first ones first.
+  :func:`check_as_recorded` (``replay --check``) does it with the numeric kernels the recording
+  was made with (:mod:`auv_mission.kernels`): in a child process started with the recording's
+  kernel environment when this one's differs, so the verdict is the same in any shell; a
+  recording made with kernels this machine cannot run gets a note saying so.
 - :func:`publish`: the recording put back on the bus at its recorded pace (``speed`` times
   faster), so services and tools can consume it as if it were live.
 - :func:`figure`: the paper's Fig. 12 of the mission, drawn from the recording alone (the world's
@@ -18,15 +22,20 @@
 
 from __future__ import annotations
 
+import json
+import os
 import re
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from auv_mission import kernels
 from auv_mission.common.bus import PREFIX, Bus, BusOptions
 from auv_mission.common.messages import Body, Message, decode, encode
 from auv_mission.common.path_problem import currents_from_dict
@@ -73,6 +82,11 @@ class Difference:
 class CheckResult:
     checked: dict[str, int]
     differences: list[Difference]
+    note: str = ""
+    """Why the differences may be the machine's, not the code's (``""``: the recording's own
+    kernels were used)."""
+    child: bool = False
+    """Planned again in a child process with the recording's kernel environment."""
 
     @property
     def ok(self) -> bool:
@@ -169,6 +183,70 @@ def check(recording: Recording, limit: int = 20) -> CheckResult:
             if len(differences) < limit:
                 differences.append(Difference(service, index, request.id, field, was, is_now))
     return CheckResult(checked, differences)
+
+
+UNNOTED = (
+    "the recording does not say which numeric kernels its planners ran (it was made before they "
+    "were noted): planned again with this process's; a difference may be the machine's"
+)
+
+
+def check_as_recorded(path: Path, recording: Recording, limit: int = 20) -> CheckResult:
+    """:func:`check` with the numeric kernels the recording was made with (module docstring).
+
+    Its ``kernels`` metadata holds the environment variables that chose them and what they were
+    (:mod:`auv_mission.kernels`). When this process's variables are the same, the check runs
+    here; else in a child process (``python -m auv_mission.replay FILE``) started with the
+    recorded ones, so the shell it is run from does not matter. When the kernels that then run
+    differ from the recorded ones (another CPU, another numpy or OpenBLAS), the result's note
+    says which: the planners' searches turn a last-bit difference into another path."""
+    noted = kernels.from_metadata(recording.metadata.get("kernels"))
+    if noted is None:
+        return replace(check(recording, limit), note=UNNOTED)
+    env, recorded = noted
+    if kernels.environment() == env:
+        result, here = check(recording, limit), kernels.fingerprint()
+    else:
+        result, here = _check_in_child(path, env, limit)
+    mismatch = kernels.differences(recorded, here)
+    if not mismatch:
+        return result
+    note = (
+        "this machine cannot run the numeric kernels the recording was made with ("
+        + "; ".join(mismatch)
+        + "): a difference below may be the machine's, not the code's"
+    )
+    return replace(result, note=note)
+
+
+def _check_in_child(path: Path, env: dict[str, str], limit: int) -> tuple[CheckResult, dict[str, Any]]:
+    """:func:`check` in a child process with the kernel environment ``env`` (no other kernel
+    variable of this one's), and the child's fingerprint."""
+    child_env = {k: v for k, v in os.environ.items() if k not in kernels.VARIABLES} | env
+    command = [sys.executable, "-m", "auv_mission.replay", str(path), str(limit)]
+    done = subprocess.run(command, env=child_env, capture_output=True, text=True, check=False)
+    try:
+        answer = json.loads(done.stdout.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        raise RuntimeError(
+            f"replay --check in the recording's kernel environment failed: {done.stderr.strip()}"
+        ) from None
+    differences = [Difference(**d) for d in answer["differences"]]
+    return CheckResult(answer["checked"], differences, child=True), answer["fingerprint"]
+
+
+def _child(argv: list[str]) -> int:
+    """``python -m auv_mission.replay FILE LIMIT``: :func:`check` here, one JSON line out."""
+    from auv_mission.recording import read_recording
+
+    result = check(read_recording(Path(argv[0])), int(argv[1]))
+    differences = [asdict(d) for d in result.differences]
+    print(
+        json.dumps(
+            {"checked": result.checked, "differences": differences, "fingerprint": kernels.fingerprint()}
+        )
+    )
+    return 0
 
 
 def vehicle_of(key: str, topic: str) -> str | None:
@@ -402,3 +480,7 @@ def _fleet_scene(recording: Recording, names: list[str]) -> Scene:
             problem = problem or exc
     assert problem is not None
     raise problem
+
+
+if __name__ == "__main__":
+    sys.exit(_child(sys.argv[1:]))

@@ -65,12 +65,17 @@ def _recording(path: Path) -> Any:
     return recording
 
 
-def _replay_check(recording: Any) -> int:
-    """``replay --check``: 0 when every reply comes back as recorded, else 1 with the differences."""
-    from auv_mission.replay import check
+def _replay_check(path: Path, recording: Any) -> int:
+    """``replay --check``: 0 when every reply comes back as recorded, else 1 with the differences
+    (planned again with the recording's numeric kernels; a note when this machine has others)."""
+    from auv_mission.replay import check_as_recorded
 
-    result = check(recording)
+    result = check_as_recorded(path, recording)
+    if result.note:
+        print(f"replay --check: note: {result.note}", file=sys.stderr)
     counts = ", ".join(f"{n} {s} requests" for s, n in result.checked.items())
+    if result.child:
+        counts += " (in a child process with the recording's numeric kernel environment)"
     if result.ok:
         print(f"replay --check: {counts} planned again: every reply as recorded", file=sys.stderr)
         return 0
@@ -93,7 +98,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         from auv_mission.replay import figure
 
         print(f"wrote {figure(recording, args.figure)}", file=sys.stderr)
-    code = _replay_check(recording) if args.check else 0
+    code = _replay_check(args.file, recording) if args.check else 0
     if args.publish:
         from auv_mission.supervisor import endpoint_reachable
 

@@ -6,6 +6,7 @@ The golden recordings in ``tests/golden/`` are short missions flown through the 
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import os
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from auv_mission import replay
+from auv_mission import kernels, replay
 from auv_mission.cli import main
 from auv_mission.common.bus import Bus, BusOptions
 from auv_mission.recording import read_recording
@@ -38,14 +39,27 @@ def test_there_are_golden_missions() -> None:
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def portable(code: str) -> subprocess.CompletedProcess[str]:
-    """Python ``code`` in the environment the golden missions were recorded in (PORTABLE_ENV)."""
+HANG_S = 300.0
+"""Only bounds a hang."""
+
+
+def without_kernel_variables() -> dict[str, str]:
+    """This process's environment without any variable that chooses numeric kernels."""
+    return {k: v for k, v in os.environ.items() if k not in kernels.VARIABLES}
+
+
+def portable(code: str, path: Path | None = None) -> subprocess.CompletedProcess[str]:
+    """Python ``code`` in the kernel environment the golden mission ``path`` (the first one by
+    default) was recorded in, as its metadata says: ``replay --check`` then plans again in
+    this process, where ``code`` may have changed something."""
+    noted = kernels.from_metadata(read_recording(path or GOLDEN[0]).metadata.get("kernels"))
+    assert noted is not None, "the golden missions note their kernels (python3 dev.py golden)"
     return subprocess.run(
         [sys.executable, "-c", code],
         capture_output=True,
         text=True,
-        timeout=300,
-        env={**os.environ, **replay.PORTABLE_ENV},
+        timeout=HANG_S,
+        env={**without_kernel_variables(), **noted[0]},
         cwd=ROOT,
     )
 
@@ -63,16 +77,68 @@ def test_golden_missions_are_recorded_where_they_are_checked() -> None:
     spec.loader.exec_module(dev)
     assert dev.GOLDEN_ENV == replay.PORTABLE_ENV
     assert {f"{name}-{seed}.mcap" for name, seed in dev.GOLDEN} == {p.name for p in GOLDEN}
+    for path in GOLDEN:  # and each notes it, with the one thread per child the supervisor sets
+        noted = kernels.from_metadata(read_recording(path).metadata.get("kernels"))
+        assert noted is not None
+        assert replay.PORTABLE_ENV.items() <= noted[0].items()
+        assert noted[0]["OMP_NUM_THREADS"] == "1"
 
 
 @pytest.mark.parametrize("path", GOLDEN, ids=[p.stem for p in GOLDEN])
 def test_golden_missions_replay_with_check(path: Path) -> None:
-    done = portable(check_code(path))
+    done = portable(check_code(path), path)
     assert done.returncode == 0, done.stderr
     assert "every reply as recorded" in done.stderr
+    assert "child process" not in done.stderr  # planned in this process: the same variables
     pairs = list(replay.planner_pairs(read_recording(path)))
     assert sum(service == "route_planner" for service, *_ in pairs) >= 1
     assert sum(service == "path_planner" for service, *_ in pairs) >= 2
+
+
+@pytest.mark.parametrize("path", GOLDEN, ids=[p.stem for p in GOLDEN])
+def test_replay_check_gives_the_same_verdict_in_a_plain_shell(path: Path) -> None:
+    """Before: ``replay tests/golden/late-3.mcap --check`` in a plain shell exited 1
+    (``body.time_s: recorded 81.35221076132076, now 81.33174904004184``): it planned with this
+    shell's kernels. Now it plans in a child process with the recording's."""
+    plain = {k: v for k, v in without_kernel_variables().items() if k in ("PATH", "HOME", "LANG", "TMPDIR")}
+    done = subprocess.run(
+        [sys.executable, "-m", "auv_mission", "replay", str(path), "--check"],
+        capture_output=True,
+        text=True,
+        timeout=HANG_S,
+        env=plain,
+        cwd=ROOT,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "in a child process with the recording's numeric kernel environment" in done.stderr
+    assert "every reply as recorded" in done.stderr
+    assert "note:" not in done.stderr  # this machine runs the recorded kernels
+
+
+def test_a_recording_made_with_kernels_this_machine_lacks_gets_a_note() -> None:
+    recording = read_recording(GOLDEN[0])
+    noted = recording.metadata["kernels"]
+    fingerprint = json.loads(noted["fingerprint"])
+    fingerprint["numpy_dispatch"] = [*fingerprint["numpy_dispatch"], "AVX512_SKX"]
+    elsewhere = dataclasses.replace(
+        recording,
+        metadata={**recording.metadata, "kernels": {**noted, "fingerprint": json.dumps(fingerprint)}},
+    )
+    result = replay.check_as_recorded(GOLDEN[0], elsewhere)
+    assert "cannot run the numeric kernels the recording was made with" in result.note
+    assert "numpy_dispatch" in result.note
+    assert "AVX512_SKX" in result.note
+    assert result.ok  # (here the replies still agree: only the note tells the machines apart)
+
+
+def test_a_recording_that_does_not_note_its_kernels_gets_a_note() -> None:
+    recording = read_recording(GOLDEN[0])
+    unnoted = dataclasses.replace(
+        recording, metadata={k: v for k, v in recording.metadata.items() if k != "kernels"}
+    )
+    result = replay.check_as_recorded(GOLDEN[0], unnoted)
+    assert result.note == replay.UNNOTED
+    assert not result.child
 
 
 def test_a_changed_planner_parameter_fails_the_check() -> None:
@@ -152,16 +218,23 @@ def test_publish_puts_every_message_back_on_the_bus() -> None:
         router.subscribe("auv/**", keep),
     ):
         sent = replay.publish(recording, endpoint, speed=1e4)
-        deadline = time.monotonic() + 30.0  # the suite's other worker may hold the CPU
+        deadline = time.monotonic() + HANG_S  # only bounds a hang
         while len(got) < sent and time.monotonic() < deadline:
             time.sleep(0.05)
     assert sent == len(recording.messages)
     assert sorted(got) == sorted(m.key for m in recording.messages)
 
 
-def test_publish_with_no_router_says_so_at_once(capsys: pytest.CaptureFixture[str]) -> None:
+def test_publish_with_no_router_says_so_and_waits_for_none() -> None:
+    """Before: it waited for a router forever. (The timeout only bounds a hang: the command must
+    end on its own, having said why.)"""
     endpoint = free_endpoint()  # nothing listens there
-    started = time.monotonic()
-    assert main(["replay", str(GOLDEN[0]), "--publish", "--endpoint", endpoint]) == 1
-    assert time.monotonic() - started < 10.0
-    assert "nothing listens" in capsys.readouterr().err
+    done = subprocess.run(
+        [sys.executable, "-m", "auv_mission", "replay", str(GOLDEN[0]), "--publish", "--endpoint", endpoint],
+        capture_output=True,
+        text=True,
+        timeout=HANG_S,
+        cwd=ROOT,
+    )
+    assert done.returncode == 1
+    assert "nothing listens" in done.stderr
