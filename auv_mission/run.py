@@ -16,6 +16,7 @@ import contextlib
 import json
 import queue
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -126,10 +127,12 @@ def run_mission(
     started = time.perf_counter()
     helpers: list[Child] = []
     bus: Bus | None = None
+    recorder_said = RecorderEvents(mission)
     try:
         if own is not None:
             own.start()
         bus = Bus(BusOptions(connect=(endpoint,), vehicle=vehicle, security=security, role="operator"))
+        bus.subscribe(key("*", "recorder", "events"), recorder_said.heard)  # ends with the session
         if own is not None:
             own.wait_ready()  # its state file says so from then on
         helpers = _helpers(endpoint, out, None if own is not None else recorder_args, foxglove_port, security)
@@ -144,6 +147,8 @@ def run_mission(
                 summary = _fly(bus, scenario, text, mission, show_progress, vehicles)
             ended = summary.get("summaries_received", 1)
             recorded = _wait_for_recording(out / "mission.mcap", mission, ended)
+            if recorded:
+                recorder_said.wait_written()
         except VehicleLostError as exc:
             summary = {"success": False, "outcome": "error", "error": str(exc), "mission": mission}
             recorded = False
@@ -156,12 +161,7 @@ def run_mission(
             own.stop()
     summary["wall_s_total"] = time.perf_counter() - started
     summary["wall_s_startup"] = ready_s
-    summary["recording_complete"] = recorded
-    if not recorded:
-        summary["recording_warning"] = (
-            f"{out / 'mission.mcap'} does not hold the mission's summary: the recorder missed the end "
-            "of the mission (see logs/recorder.log)"
-        )
+    recorder_said.note(summary, out / "mission.mcap", recorded)
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     if figure:
         _figure(out / "mission.mcap", out / "mission.png")
@@ -371,8 +371,89 @@ class VehicleWatch:
 
 
 def _figure(recording: Path, out: Path) -> None:
-    """``mission.png``, drawn from what the recording holds (``auv-mission replay --figure``)."""
+    """``mission.png``, drawn from what the recording holds (``auv-mission replay --figure``);
+    a recording that cannot be drawn (a disk that never took it) is said, not raised."""
     from auv_mission.recording import read_recording
     from auv_mission.replay import figure
 
-    figure(read_recording(recording), out)
+    try:
+        figure(read_recording(recording), out)
+    except InputError as exc:
+        print(f"no {out.name}: {exc}", file=sys.stderr)
+
+
+@dataclass
+class RecorderEvents:
+    """What the mission's recorder said of its disk (``auv/*/recorder/events``, this mission's):
+    each fault and each time it wrote again, shown as they come and kept for ``summary.json``."""
+
+    mission: str
+    events: list[dict[str, Any]] = field(default_factory=list)
+    _changed: threading.Condition = field(default_factory=threading.Condition)
+
+    def wait_written(self, timeout_s: float = 10.0) -> None:
+        """Once the recording holds the summary, a recorder that last said it could not write
+        has written again: wait for it to say so (it does right after), so the summary has it."""
+        with self._changed:
+            self._changed.wait_for(lambda: not self.events or self.events[-1]["kind"] != "fault", timeout_s)
+
+    def heard(self, where: str, payload: bytes) -> None:
+        try:
+            message = decode(payload)
+        except MessageError:
+            return
+        body = message.body
+        if message.type != "mission.event" or body.get("mission") != self.mission:
+            return
+        detail = dict(body.get("detail") or {})
+        if detail.get("source") != "recorder" or body.get("kind") == "link":
+            return
+        with self._changed:
+            self.events.append({"kind": body["kind"], **detail})
+            self._changed.notify_all()
+        said = f"{detail.get('error', '')}".strip()
+        tqdm.write(
+            f"  recorder: {body['kind']} ({detail.get('reason')}): {detail.get('path')}"
+            + (f": {said}" if said else ""),
+            file=sys.stderr,
+        )
+
+    def note(self, summary: dict[str, Any], path: Path, recorded: bool) -> None:
+        """``summary``'s ``recording_complete``, ``recording_faults`` and ``recording_warning``
+        (docs/contracts.md): whether ``path`` holds the mission's summary, and what it lacks."""
+        summary["recording_complete"] = recorded
+        if self.events:
+            summary["recording_faults"] = self.events
+        warning = self.warning()
+        if not recorded:
+            missed = f"{path} does not hold the mission's summary: the recorder missed the end of the mission"
+            warning = f"{missed} (see logs/recorder.log)" + (f"; {warning}" if warning else "")
+        if warning:
+            summary["recording_warning"] = warning
+
+    def warning(self) -> str:
+        """What the recording lacks because of its disk, for a person (``""``: nothing)."""
+        if not self.events:
+            return ""
+        last = self.events[-1]
+        path = last.get("path", "the recording")
+        gone = "".join(
+            f"; the file was deleted mid-mission: the {e.get('lost_messages', 0)} messages it held are gone"
+            for e in self.events
+            if e.get("reason") == "deleted"
+        )
+        if last["kind"] == "fault" and last.get("reason") != "deleted":
+            return (
+                f"{path}: the recorder could not write it ({last.get('reason')}: {last.get('error', '')}); "
+                f"{last.get('held_messages', 0)} messages were held in memory when the run ended; the file "
+                f"holds the mission up to its last chunk before (see logs/recorder.log){gone}"
+            )
+        resumed = [e for e in self.events if e["kind"] == "recording"]
+        if resumed:
+            r = resumed[-1]
+            held, dropped = r.get("held_messages", 0), r.get("dropped_messages", 0)
+            return (
+                f"{path}: the recorder could not write it for {r.get('since_s', 0.0):.1f} s; it held "
+                f"{held} messages and wrote them, {dropped} dropped{gone}"
+            )
+        return f"{path}: {gone.lstrip('; ')}"

@@ -14,6 +14,7 @@ what a child does is its own ``main`` (``auv-mission serve NAME``: the service's
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import random
@@ -534,6 +535,46 @@ def left_behind(endpoint: str, state: dict[str, Any]) -> list[int]:
         if endpoint.encode() in argv:  # the pid was not reused by something else
             found.append(pid)
     return found
+
+
+class LogStream(io.TextIOBase):
+    """A child's stdout or stderr that loses a line rather than the process: the supervisor
+    points them at log files, and a write to a full or failing disk raises ``OSError`` wherever
+    a service prints (a mission thread, a Zenoh callback). Unbuffered: each write goes straight
+    to the file (and is counted in :attr:`lost_bytes` when it cannot)."""
+
+    def __init__(self, fd: int) -> None:
+        super().__init__()
+        self.fd = fd
+        self.lost_bytes = 0
+
+    def write(self, text: str) -> int:
+        data = text.encode("utf-8", "replace")
+        try:
+            while data:
+                data = data[os.write(self.fd, data) :]
+        except OSError:
+            self.lost_bytes += len(data)
+        return len(text)
+
+    def writable(self) -> bool:
+        return True
+
+    def fileno(self) -> int:
+        return self.fd
+
+    def isatty(self) -> bool:
+        return os.isatty(self.fd)
+
+    @property
+    def encoding(self) -> str:  # type: ignore[override]
+        return "utf-8"
+
+
+def keep_logging() -> None:
+    """This process's stdout and stderr as :class:`LogStream` (a service started by a supervisor:
+    its log's disk may fill up; the service goes on)."""
+    sys.stdout, sys.stderr = LogStream(1), LogStream(2)
 
 
 def until_signalled() -> threading.Event:

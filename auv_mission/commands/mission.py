@@ -19,7 +19,7 @@ from auv_mission.commands.options import (
     scenario_options,
     sigterm_unwinds,
 )
-from auv_mission.common.bus import SERVICES, add_bus_arguments
+from auv_mission.common.bus import SERVICES, BusOptions, add_bus_arguments
 from auv_mission.common.validation import InputError
 
 
@@ -110,6 +110,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"{PROG}: error: {summary.get('error')}", file=sys.stderr)
     if not summary.get("recording_complete", True):
         print(f"{PROG}: error: {summary.get('recording_warning')}", file=sys.stderr)
+    elif summary.get("recording_warning"):
+        print(f"{PROG}: warning: {summary['recording_warning']}", file=sys.stderr)
     return 0 if summary.get("success") and summary.get("recording_complete", True) else 1
 
 
@@ -269,27 +271,35 @@ def cmd_down(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_serve(args: argparse.Namespace) -> int:
-    """One service (or the recorder) until SIGINT/SIGTERM (or its supervisor is gone): its
-    ``main(options, stop)``."""
+def _serve_options(args: argparse.Namespace) -> BusOptions:
+    """The session of ``serve NAME``: a router listens (by default where clients connect) and
+    links to ``--connect``; the others connect; bad combinations are errors naming the option."""
     from auv_mission.common.bus import DEFAULT_ROUTER, options_from_args, security_from_args
     from auv_mission.common.security import role_of
-    from auv_mission.supervisor import until_signalled
 
     if args.name == "router":
         from auv_mission.router import options as router_options
 
-        options = router_options(
-            tuple(args.listen or (DEFAULT_ROUTER,)), tuple(args.connect or ()), security_from_args(args)
-        )
-    else:
-        options = options_from_args(args, role_of(args.name, args.vehicle))
+        listen, links = tuple(args.listen or (DEFAULT_ROUTER,)), tuple(args.connect or ())
+        return router_options(listen, links, security_from_args(args))
+    options = options_from_args(args, role_of(args.name, args.vehicle))
     if options.security and args.name == "vehicle" and not args.only_vehicle:
         raise InputError(
             "--only-vehicle", None, "under --security a vehicle process flies its own vehicle alone"
         )
     if args.name == "recorder" and args.out is None:
         raise InputError("--out", None, "the recorder needs the MCAP file to write")
+    return options
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    """One service (or the recorder, the router) until SIGINT/SIGTERM (or its supervisor is
+    gone): its ``main(options, stop)``."""
+    from auv_mission.supervisor import SUPERVISOR_ENV, keep_logging, until_signalled
+
+    if os.environ.get(SUPERVISOR_ENV):  # its output goes to a log file: a full disk must not end it
+        keep_logging()
+    options = _serve_options(args)
     stop = until_signalled()
     if stop.is_set():  # started after its supervisor died: nothing to serve, no router to reach
         return 0

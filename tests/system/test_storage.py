@@ -409,3 +409,46 @@ def test_kill_9_mid_mission_leaves_a_file_read_to_its_last_flushed_chunk(
     assert before in got
     assert holds(m.reference(), got) == []  # what it kept was on the bus, in the order received
     print(f"kill -9: {len(got)} messages kept, {m.out.stat().st_size} bytes, {recording.warning}")
+
+
+def test_run_says_what_its_own_recorder_could_not_write(supervisor: Supervisor, tmp_path: Path) -> None:
+    """``run --out`` on a disk that fills mid-mission: its recorder holds what it cannot write
+    (and its log, on the same disk, loses lines rather than the recorder), ``run`` shows the fault
+    as it comes, and once space is back the summary says how long the recording was held."""
+    with tmpfs(tmp_path / "disk", "2m") as disk, Bus(BusOptions(connect=(supervisor.endpoint,))) as bus:
+        events: queue.Queue[Message] = queue.Queue()
+        states: queue.Queue[bytes] = queue.Queue()
+        kept = [  # a subscription lives as long as its object
+            bus.subscribe(EVENTS, lambda k, p: events.put(decode(p))),
+            bus.subscribe(key("auv1", "vehicle", "state"), lambda k, p: states.put(p)),
+        ]
+        argv = [*AUV_MISSION, "run", "--endpoint", supervisor.endpoint, "--scenario", str(SMALL)]
+        run = subprocess.Popen(
+            [*argv, "--out", str(disk / "out"), "--quiet"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            states.get(timeout=HANG_S)  # the vehicle flies
+            fill(disk / "filler")
+            fault = events.get(timeout=HANG_S)
+            assert (fault.body["kind"], fault.body["detail"]["reason"]) == (FAULT, "write")
+            (disk / "filler").unlink()
+            _, err = run.communicate(timeout=HANG_S)
+        finally:
+            if run.poll() is None:
+                run.kill()
+        assert kept
+        summary = json.loads((disk / "out" / "summary.json").read_text())
+    assert run.returncode == 0, err
+    assert summary["recording_complete"] is True
+    assert [(e["kind"], e["reason"]) for e in summary["recording_faults"]] == [
+        (FAULT, "write"),
+        (RECORDING, "resumed"),
+    ]
+    assert "the recorder could not write it for" in summary["recording_warning"]
+    assert "0 dropped" in summary["recording_warning"]
+    assert "recorder: fault (write)" in err  # shown as it came
+    assert "No space left on device" in err
+    assert "warning: " in err
