@@ -18,6 +18,7 @@ import io
 import json
 import os
 import random
+import shutil
 import signal
 import socket
 import subprocess
@@ -62,6 +63,33 @@ is down is lost to the recording (the services' queries wait out a planner's res
 waits for the recorder), and while the router is down nothing moves at all."""
 WATCH_S = 0.05
 """How often the watcher looks for a child that exited."""
+LOG_MAX_BYTES = 10 * 2**20
+LOG_KEEP = 3
+LOG_CHECK_S = 1.0
+"""A child's log is rotated when it passes :data:`LOG_MAX_BYTES` (looked at every
+:data:`LOG_CHECK_S`): ``NAME.log`` goes to ``NAME.log.1`` (and ``.1`` to ``.2``, ... up to
+:data:`LOG_KEEP`; the oldest is dropped), so a day of missions keeps at most
+``(LOG_KEEP + 1) * LOG_MAX_BYTES`` per child."""
+
+
+def rotate(log: Path, max_bytes: int = LOG_MAX_BYTES, keep: int = LOG_KEEP) -> bool:
+    """Rotate ``log`` if it holds more than ``max_bytes`` (:data:`LOG_MAX_BYTES`): copied to
+    ``.1`` (the older ones moved up, the one past ``keep`` dropped), then cut to nothing in place
+    (logrotate's ``copytruncate``): the child writes on through the descriptor it has, which is
+    open for appending, so its next line lands at the start of the emptied file. Whether it did."""
+    try:
+        if log.stat().st_size <= max_bytes:
+            return False
+        for n in range(keep - 1, 0, -1):
+            older = log.with_name(f"{log.name}.{n}")
+            if older.exists():
+                older.replace(log.with_name(f"{log.name}.{n + 1}"))
+        shutil.copyfile(log, log.with_name(f"{log.name}.1"))
+        os.truncate(log, 0)
+    except OSError as exc:  # a full disk: try again at the next look
+        print(f"supervisor: could not rotate {log}: {exc}", file=sys.stderr)
+        return False
+    return True
 
 
 def runtime_dir() -> Path:
@@ -325,6 +353,9 @@ class Supervisor:
     connect to :attr:`endpoint`."""
     on_restart: Callable[[str, int, float], None] = lambda name, code, delay_s: None
     """Called with the child's name, its exit code and the delay before it starts again."""
+    log_max_bytes: int = LOG_MAX_BYTES
+    """Each child's log is rotated past this size (:func:`rotate`), keeping :attr:`log_keep`."""
+    log_keep: int = LOG_KEEP
     kind: str = ""
     """Who runs it (``up``, ``run``, ``montecarlo``): given, the supervisor keeps the endpoint's state file
     (:func:`pid_file`) while it runs, rewritten when a child starts again, removed on stop."""
@@ -398,9 +429,14 @@ class Supervisor:
         return sorted({role_of(n, v) for n in names for v in (vehicles if n == "vehicle" else ("",))})
 
     def _watch(self) -> None:
-        """Start again each child that exited, once its back-off has passed."""
+        """Start again each child that exited, once its back-off has passed; rotate the logs."""
+        rotated_at = time.monotonic()
         while not self._stopping.wait(WATCH_S):
             now = time.monotonic()
+            if now - rotated_at >= LOG_CHECK_S:
+                rotated_at = now
+                for child in self.children:
+                    rotate(child.log, self.log_max_bytes, self.log_keep)
             for child in self.children:
                 if child.alive() or self._stopping.is_set():
                     continue
