@@ -52,6 +52,11 @@ def register(commands: Any) -> None:
     replicas_option(up)
     foxglove_option(up)
     up.add_argument(
+        "--fleet",
+        action="store_true",
+        help="serve fleets too: the fleet service (run --vehicles N through it)",
+    )
+    up.add_argument(
         "--detach", action="store_true", help="run in the background (stop with auv-mission down)"
     )
     up.set_defaults(func=cmd_up)
@@ -199,6 +204,7 @@ def cmd_up(args: argparse.Namespace) -> int:
             command += ["--replicas", f"{name}={count}"]
         if args.foxglove is not None:
             command += ["--foxglove", str(args.foxglove)]
+        command += ["--fleet"] if args.fleet else []
         subprocess.Popen(
             command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
         )
@@ -217,6 +223,7 @@ def cmd_up(args: argparse.Namespace) -> int:
 
     supervisor = Supervisor(
         endpoint,
+        services=(*SERVICES, "fleet") if args.fleet else SERVICES,
         log_dir=log_dir,
         commands=commands,
         replicas=replicas,
