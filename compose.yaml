@@ -21,10 +21,17 @@
 #   docker compose --profile live up -d foxglove
 name: auv-mission
 
+x-logging: &logging  # each container's log rotates as the supervisor's logs do (10 MB, 3 kept)
+  driver: json-file
+  options:
+    max-size: 10m
+    max-file: "4"
+
 x-auv-mission: &auv-mission
   build: .
   image: auv-mission:latest
   restart: unless-stopped
+  logging: *logging
   depends_on: [router]
   environment:
     AUV_ZENOH_CONNECT: tcp/router:7447
@@ -35,7 +42,8 @@ x-auv-mission: &auv-mission
 services:
   router:
     image: eclipse/zenoh:1.10.2
-    restart: unless-stopped
+    restart: unless-stopped  # every service comes back by itself to the restarted router
+    logging: *logging
     command: ["--listen", "tcp/0.0.0.0:7447", "--no-multicast-scouting"]
     ports:
       - "7447:7447"

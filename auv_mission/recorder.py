@@ -83,10 +83,13 @@ def main(
     The subscription comes first: what arrives while the file is opened is written first.
     A recorder its supervisor started again (``AUV_MISSION_RESTARTS`` > 0) writes the next piece,
     ``out`` with ``.N`` before its suffix, and leaves what its predecessor recorded as it is:
-    :func:`auv_mission.recording.read_recording` joins the pieces.
+    :func:`auv_mission.recording.read_recording` joins the pieces. Nor does any recorder write over
+    a piece that holds something (one started again by compose, or by hand): it takes the next.
     """
     restarts = os.environ.get(RESTARTS_ENV, "0")
     piece = int(restarts) if restarts.isdigit() else 0
+    while (taken := piece_path(out, piece)).is_file() and taken.stat().st_size > 0:
+        piece += 1  # never over what is recorded: a recorder restarted by compose writes on
     out = piece_path(out, piece)
     early = _Early()
     bus = Bus(options)

@@ -244,11 +244,12 @@ def _own_supervisor(
 
 
 def _fresh(out: Path) -> None:
-    """The output folder, without the pieces of an earlier run's recording (this run's recording
-    is ``mission.mcap`` joined with the pieces its recorder writes if it is restarted)."""
+    """The output folder, without an earlier run's recording (this run's recording is
+    ``mission.mcap`` joined with the pieces its recorder writes if it is restarted; a recorder
+    never writes over a piece that holds something)."""
     out.mkdir(parents=True, exist_ok=True)
-    for stale in pieces_of(out / "mission.mcap")[1:]:
-        stale.unlink()
+    for stale in pieces_of(out / "mission.mcap"):
+        stale.unlink(missing_ok=True)
 
 
 def _wait_for_recording(path: Path, mission: str, summaries: int = 1, timeout_s: float = 10.0) -> bool:

@@ -52,6 +52,16 @@ def test_a_zenohd_router_that_the_services_connect_to() -> None:
     assert mission[mission.index("--endpoint") + 1] == "tcp/router:7447"
 
 
+def test_every_long_running_container_restarts_and_its_log_rotates() -> None:
+    """The router may die and come back (every service reconnects by itself); no log grows
+    without bound (docs/deployment.md, When something fails)."""
+    for name, service in _compose()["services"].items():
+        if "job" not in service.get("profiles", []):
+            assert service.get("restart") in ("always", "unless-stopped"), name
+        options = service.get("logging", {}).get("options", {})
+        assert options.get("max-size") and int(options.get("max-file", "0")) >= 2, name
+
+
 def test_the_fleet_profile_has_the_fleet_service_and_a_process_per_vehicle() -> None:
     services = _ours()
     assert services["fleet"]["command"][:2] == ["serve", "fleet"]

@@ -21,6 +21,7 @@ import pytest
 from auv_mission import replay
 from auv_mission.common.bus import SERVICES, Bus, BusOptions, key
 from auv_mission.common.messages import Message, decode
+from auv_mission.common.validation import InputError
 from auv_mission.recording import pieces_of, read_recording
 from auv_mission.run import run_mission
 from auv_mission.supervisor import (
@@ -32,6 +33,7 @@ from auv_mission.supervisor import (
     pid_file,
     read_pid_file,
     serve_command,
+    wait_for_children,
 )
 
 pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
@@ -332,3 +334,40 @@ def test_down_after_a_crash_stops_what_the_dead_supervisor_left(
     finally:
         if left.poll() is None:
             left.kill()
+
+
+def recorded(path: Path) -> list[bytes]:
+    """The payloads ``path`` holds so far (none before the recorder has created it)."""
+    try:
+        return [m.payload for m in read_recording(path).messages]
+    except InputError:
+        return []
+
+
+def test_a_recorder_started_again_by_someone_else_writes_on_beside_what_was_recorded(tmp_path: Path) -> None:
+    """Before: a recorder that compose (or an operator) started again opened ``bus.mcap`` anew:
+    everything recorded before was gone. Now it writes the next piece and leaves the first."""
+    endpoint = free_endpoint()
+    out = tmp_path / "bus.mcap"
+    with (
+        Bus(BusOptions(mode="router", connect=(), listen=(endpoint,))),
+        Bus(BusOptions(connect=(endpoint,))) as bus,
+    ):
+        for life in ("first", "second"):
+            recorder = Child(
+                "recorder", serve_command("recorder", endpoint, ["--out", str(out)]), tmp_path / "r.log"
+            )
+            recorder.start()
+            wait_for_children(bus, [recorder], 60.0)
+            assert bus.subscribed("auv/auv1/test/mark", 60.0)
+            bus.publish_bytes("auv/auv1/test/mark", life.encode())
+            deadline = time.monotonic() + 60.0  # only bounds a hang: the recorder flushes every 0.25 s
+            while life.encode() not in recorded(out):
+                assert time.monotonic() < deadline, f"{life} not recorded"
+                time.sleep(0.05)
+            recorder.stop()
+    assert [p.name for p in pieces_of(out)] == ["bus.mcap", "bus.1.mcap"]
+    assert [m.payload for m in read_recording(out).messages if m.key == "auv/auv1/test/mark"] == [
+        b"first",
+        b"second",
+    ]

@@ -73,6 +73,16 @@ def link_events(recording: Path, vehicle: str) -> list[dict[str, Any]]:
     return found
 
 
+def recorder_events(recording: Path, vehicle: str = "auv1") -> list[dict[str, Any]]:
+    """The recorder's events the recording holds (its own: it records them too)."""
+    found = []
+    for m in read_recording(recording).messages:
+        message = m.message
+        if m.key == key(vehicle, "recorder", "events") and message is not None:
+            found.append({"kind": message.body["kind"], **message.body["detail"]})
+    return found
+
+
 def states_recorded(recording: Path, vehicle: str) -> int:
     return sum(m.key == key(vehicle, "vehicle", "state") for m in read_recording(recording).messages)
 
@@ -165,6 +175,10 @@ def test_under_compose_a_5_s_router_outage_mid_mission_is_survived(tmp_path: Pat
     assert gap["recorders_back"] is True  # what it held waited for run's recorder
     assert states_recorded(out / "mission.mcap", "auv1") == len(summary["track_m"])  # none lost
     assert "the router was gone" in (tmp_path / "logs" / "vehicle.log").read_text()
+    said = [e for e in recorder_events(out / "mission.mcap") if e["kind"] == "link"]
+    assert said, "run's recorder did not say the router was gone"
+    assert said[0]["source"] == "recorder"
+    assert said[0]["gap_s"] >= OUTAGE_S - 0.5
 
 
 def test_under_compose_a_fleet_of_three_survives_a_5_s_router_outage(tmp_path: Path) -> None:
