@@ -59,7 +59,8 @@ def test_every_long_running_container_restarts_and_its_log_rotates() -> None:
         if "job" not in service.get("profiles", []):
             assert service.get("restart") in ("always", "unless-stopped"), name
         options = service.get("logging", {}).get("options", {})
-        assert options.get("max-size") and int(options.get("max-file", "0")) >= 2, name
+        assert options.get("max-size"), name
+        assert int(options.get("max-file", "0")) >= 2, name
 
 
 def test_the_fleet_profile_has_the_fleet_service_and_a_process_per_vehicle() -> None:
