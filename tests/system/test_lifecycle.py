@@ -86,7 +86,7 @@ def test_answers_under_way_are_drained_before_the_session_closes(router: Bus) ->
             asking.start()
             assert started.wait(10.0)
         # Left the active phase while the handler sleeps: declared() waited for it to answer.
-        asking.join(timeout=10.0)
+        asking.join(timeout=60.0)  # only bounds a hang
     assert replies == ["auv/auv1/route_planner/plan: slow but answered"]
 
 
@@ -96,7 +96,7 @@ def test_sigterm_stops_a_served_process_at_once_and_cleanly(router: Bus) -> None
         try:
             router.wait_for({"path_planner"}, timeout_s=60.0)
             child.send_signal(signal.SIGTERM)
-            assert child.wait(timeout=10.0) == 0
+            assert child.wait(timeout=60.0) == 0  # only bounds a hang
         finally:
             if child.poll() is None:
                 child.kill()

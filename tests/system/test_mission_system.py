@@ -294,8 +294,9 @@ def test_killed_path_planner_is_restarted_and_the_mission_ends(tmp_path: Path) -
         replies = bus.subscribe(
             "auv/auv1/path_planner/plan/reply", lambda k, p: path_replies.append(time.monotonic())
         )
-        subscriptions.append(replies)
-        time.sleep(0.3)  # let the subscriptions reach the router before the mission starts
+        subscriptions.append(
+            replies
+        )  # declared before the start query, on the same link: the router has them
         body = {"scenario_toml": "", "seed": 1, "mission": mission}
         started = bus.query(key("auv1", "vehicle", "start"), Message("mission.start", body), timeout_s=30.0)
         assert started.type == "mission.started"
@@ -335,9 +336,11 @@ def test_killed_path_planner_is_restarted_and_the_mission_ends(tmp_path: Path) -
 
 
 # -- every queryable ----------------------------------------------------------------------------
-def raw_get(bus: Bus, key_expr: str, payload: bytes, attempts: int = 20) -> list[bytes]:
-    """The reply payloads of one raw ``get`` (retried while nobody answers: a fresh session)."""
-    for _ in range(attempts):
+def raw_get(bus: Bus, key_expr: str, payload: bytes) -> list[bytes]:
+    """The reply payloads of one raw ``get`` (retried while nobody answers: a fresh session;
+    READY_S only bounds a hang)."""
+    deadline = time.monotonic() + READY_S
+    while time.monotonic() < deadline:
         replies = list(bus.session.get(key_expr, payload=payload, timeout=30))
         answers = [r.ok.payload.to_bytes() for r in replies if r.ok is not None]
         errors = [r.err.payload.to_string() for r in replies if r.ok is None]
@@ -345,7 +348,7 @@ def raw_get(bus: Bus, key_expr: str, payload: bytes, attempts: int = 20) -> list
         if answers:
             return answers
         time.sleep(0.25)
-    raise AssertionError(f"{key_expr}: no reply after {attempts} attempts")
+    raise AssertionError(f"{key_expr}: no reply within {READY_S:g} s")
 
 
 def ask(bus: Bus, service: str, topic: str, message: Message) -> Message:
@@ -400,8 +403,7 @@ def test_queryable_answers_garbage_with_an_error_then_serves(
 
     summaries: queue.Queue[bytes] = queue.Queue()
     if service == "vehicle":  # the probe mission flies in the background: wait for its end
-        probe.subscribe(key(PROBE, "vehicle", "summary"), lambda k, p: summaries.put(p))
-        time.sleep(0.3)
+        probe.subscribe(key(PROBE, "vehicle", "summary"), lambda k, p: summaries.put(p))  # before the start
     if service == "fleet" and topic != "join":  # the fleet's requests come from a member
         ask(probe, "fleet", "join", good_request("fleet", "join", probe_world))
     request = good_request(service, topic, probe_world)

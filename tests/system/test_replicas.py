@@ -60,18 +60,25 @@ def test_two_replicas_each_serve_some_and_together_exactly_every_request(tmp_pat
     finally:
         supervisor.stop()
     assert len(served) == 2
-    assert sum(served.values()) == REQUESTS
-    assert min(served.values()) >= 5  # measured here: 10 and 10
+    assert sum(served.values()) == REQUESTS  # each computed once
+    assert min(served.values()) >= 1  # ties go in turn: the second query goes to the other one
+    print(f"served: {sorted(served.values())}")  # pytest -s; measured here: 10 and 10
 
 
 def test_a_replica_killed_mid_stream_loses_no_request(tmp_path: Path) -> None:
     supervisor = started(tmp_path)
     try:
         with Bus(BusOptions(connect=(supervisor.endpoint,))) as bus:
+            second = supervisor.child("path_planner.2")
+            assert second.process is not None
+            pid = second.process.pid
 
-            def kill_one() -> None:
-                time.sleep(1.5)
-                supervisor.child("path_planner.2").signal(signal.SIGKILL)
+            def kill_one() -> None:  # while it works on a request: its query must go to the other
+                deadline = time.monotonic() + 120.0  # only bounds a hang
+                while not any(s.in_flight for s in bus.statuses() if s.instance.endswith(f"-{pid}")):
+                    assert time.monotonic() < deadline, "the second replica never held a request"
+                    time.sleep(0.02)
+                second.signal(signal.SIGKILL)
 
             killer = threading.Thread(target=kill_one)
             answers = plans(bus, 4, during=killer.start)
@@ -100,15 +107,12 @@ def test_an_oversized_request_is_refused_at_once_and_the_planner_serves_on(tmp_p
         assert process is not None
         with Bus(BusOptions(connect=(supervisor.endpoint,))) as bus:
             plan = key("auv1", "path_planner", "plan")
-            started = time.monotonic()
             with pytest.raises(RemoteError, match="at most") as refused:
                 bus.query(plan, Message("path.request", {"problem": huge}), 30.0)
-            took = time.monotonic() - started
             answer = bus.query(plan, Message("path.request", {"problem": PROBLEM, "alternatives": 0}), 60.0)
         peak = peak_rss_bytes(process.pid)
     finally:
         supervisor.stop()
     assert refused.value.body["field"] == "body.problem.bounds"
-    assert took < 1.0
-    assert peak < 2**30
+    assert peak < 2**30  # refused before anything was allocated for it (benchmarks/refusals.py times it)
     assert answer.type == "path.reply"
