@@ -269,11 +269,20 @@ def main() -> int:
     parser.add_argument("--fleet-share", type=float, default=0.25)
     parser.add_argument("--sample-every-s", type=float, default=30.0)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument(
+        "--report", type=Path, metavar="DIR", help="only write DIR's report again (soak.md, soak.png)"
+    )
     args = parser.parse_args()
+    if args.report is not None:
+        return report(args.report)
 
     out: Path = args.out
     shutil.rmtree(out, ignore_errors=True)
     (out / "missions").mkdir(parents=True)
+    (out / "command.txt").write_text(
+        f".venv/bin/python benchmarks/soak.py --hours {args.hours:g} --kill-every-s {args.kill_every_s:g} "
+        f"--fleet-share {args.fleet_share:g} --seed {args.seed}\n"
+    )
     fleet_text = (ROOT / "scenarios" / "fleet.toml").read_text()
     (out / "fleet.toml").write_text(
         fleet_text.replace("time_budget_s = 7200.0", f"time_budget_s = {FLEET_BUDGET_S}")
@@ -338,10 +347,12 @@ def main() -> int:
             reference.wait(timeout=60)
         up.send_signal(signal.SIGTERM)
         up.wait(timeout=120)
-    return report(out, flown, rows, kills, args)
+    write_tables(out, flown, rows, kills)
+    return report(out)
 
 
-def report(out: Path, flown: list[Flown], rows: list[dict[str, Any]], kills: list[Any], args: Any) -> int:
+def write_tables(out: Path, flown: list[Flown], rows: list[dict[str, Any]], kills: list[Any]) -> None:
+    """``samples.csv``, ``missions.csv`` and ``kills.csv``: what :func:`report` reads."""
     with (out / "samples.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
@@ -350,38 +361,96 @@ def report(out: Path, flown: list[Flown], rows: list[dict[str, Any]], kills: lis
         table = csv.writer(f)
         table.writerow(["n", "kind", "seed", "started_s", "ended_s", "exit_code", "outcome", "lost"])
         for m in flown:
-            table.writerow(
-                [
-                    m.n,
-                    m.kind,
-                    m.seed,
-                    round(m.started_s, 1),
-                    round(m.ended_s, 1),
-                    m.exit_code,
-                    m.summary.get("outcome"),
-                    m.lost,
-                ]
+            row = [m.n, m.kind, m.seed, round(m.started_s, 1), round(m.ended_s, 1), m.exit_code]
+            table.writerow([*row, m.summary.get("outcome"), m.lost])
+    with (out / "kills.csv").open("w", newline="") as f:
+        table = csv.writer(f)
+        table.writerow(["t_s", "victim", "pid"])
+        table.writerows([round(t, 1), v, pid] for t, v, pid in kills)
+
+
+def read_tables(out: Path) -> tuple[list[Flown], list[dict[str, Any]], list[str]]:
+    """The missions (with their summaries), the samples and the victims of a soak's folder. A
+    folder without ``kills.csv`` (an earlier version) counts the kills in ``up.log``."""
+    flown = []
+    with (out / "missions.csv").open(newline="") as f:
+        for r in csv.DictReader(f):
+            where = out / "missions" / f"{int(r['n']):04d}"
+            m = Flown(
+                int(r["n"]), r["kind"], int(r["seed"]), where, float(r["started_s"]), float(r["ended_s"])
             )
+            m.exit_code = int(r["exit_code"])
+            try:
+                m.summary = json.loads((where / "summary.json").read_text())
+            except (OSError, ValueError):
+                m.summary = {}
+            flown.append(m)
+    with (out / "samples.csv").open(newline="") as f:
+        rows: list[dict[str, Any]] = [
+            {k: (v if k == "process" else float(v) if "." in v else int(v)) for k, v in r.items()}
+            for r in csv.DictReader(f)
+        ]
+    if (out / "kills.csv").is_file():
+        with (out / "kills.csv").open(newline="") as f:
+            victims = [r["victim"] for r in csv.DictReader(f)]
+    else:
+        said = (out / "up.log").read_text().splitlines()
+        victims = [line.split()[1] for line in said if "exited (-9)" in line]
+    return flown, rows, victims
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    """Memory, threads and open files of each process over the soak (a process started again
+    after a kill shows as a drop: a new life)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    for name in sorted({r["process"] for r in rows}):
+        mine = [r for r in rows if r["process"] == name]
+        hours = [r["t_s"] / 3600.0 for r in mine]
+        for ax, measure in zip(axes, ("rss_mb", "threads", "fds"), strict=True):
+            ax.plot(hours, [r[measure] for r in mine], label=name, linewidth=1)
+    for ax, label in zip(axes, ("resident memory (MB)", "threads", "open files"), strict=True):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("hours")
+    axes[0].legend(fontsize=7, ncol=3)
+    fig.suptitle("benchmarks/soak.py: each process of one up over the soak")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def report(out: Path) -> int:
+    """``soak.md`` and ``soak.png`` of a soak's folder (module docstring)."""
+    flown, rows, victims = read_tables(out)
     in_reference, lacked_by_own, lacked_by_reference = messages_lost(flown, out / "reference.mcap")
     outcomes = Counter(m.summary.get("outcome", "no summary") for m in flown)
     lost = [m for m in flown if m.lost]
+    hours = max((r["t_s"] for r in rows), default=0.0) / 3600.0
+    command = (out / "command.txt").read_text().strip() if (out / "command.txt").is_file() else ""
     lines = [
-        f"# Soak: {args.hours:g} h of missions through one `up`",
+        f"# Soak: {hours:.2f} h of missions through one `up`",
         "",
-        f"`.venv/bin/python benchmarks/soak.py --hours {args.hours:g} --kill-every-s {args.kill_every_s:g} "
-        f"--fleet-share {args.fleet_share:g} --seed {args.seed}`",
+        f"`{command}`" if command else "",
         "",
         f"- missions flown: {len(flown)} ({sum(m.kind == 'fleet' for m in flown)} fleets of three); "
         f"outcomes: {dict(outcomes)}",
         f"- **missions lost: {len(lost)}**" + (f" ({', '.join(str(m.n) for m in lost)})" if lost else ""),
-        f"- services killed (SIGKILL, in turn): {len(kills)} ({dict(Counter(v for _, v, _ in kills))})",
+        f"- services killed (SIGKILL, in turn): {len(victims)} ({dict(Counter(victims))})",
         f"- messages of the missions' vehicles the reference recorder holds: {in_reference}; "
         f"a mission's own recording lacks **{lacked_by_own}** of them; the reference lacks "
         f"**{lacked_by_reference}** of the missions' own",
         "",
         *figures(rows, 3600.0),
         "",
+        "![each process over the soak](soak.png)",
+        "",
     ]
+    plot(rows, out / "soak.png")
     (out / "soak.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0 if not lost else 1
