@@ -659,7 +659,9 @@ class Bus:
             requests = self._in_flight
         try:
             where = load_key(self._stats.service, self._stats.instance)
-            self.publish(where, message(ServiceLoad(requests=requests)))
+            # Straight out, never held nor sent again after an outage: a load is superseded by
+            # the next one, and an old one would mislead the balancers.
+            self._put(where, encode(message(ServiceLoad(requests=requests))))
         except Exception:
             traceback.print_exc(file=sys.stderr)
 
