@@ -14,6 +14,7 @@ mission.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from typing import Any
@@ -38,9 +39,11 @@ class LiveView:
         self.skipped = 0
 
     def on_subscribe(self, client: Any, channel: Any) -> None:
-        """A client subscribed (the Foxglove SDK's ``ServerListener``): a latched topic's latest
-        message is logged again, so a client that joins mid-mission sees the map at once."""
+        """A client subscribed (the Foxglove SDK's ``ServerListener``; said in the log): a latched
+        topic's latest message is logged again, so a client that joins mid-mission sees the map
+        at once."""
         topic = str(channel.topic)
+        print(f"foxglove: a client subscribed to {topic}", file=sys.stderr, flush=True)
         with self.lock:
             if topic in LATCHED and topic in self.exporter.last:
                 message, ns = self.exporter.last[topic]

@@ -1,4 +1,4 @@
-"""The live view (issue 16): during a mission run with ``--foxglove PORT``, a WebSocket client
+"""The live view (issue 16): during a mission served with ``--foxglove PORT``, a WebSocket client
 speaking the Foxglove protocol subscribes to the vehicle's pose and decodes poses in the map's
 frame, inside the box; the mission itself goes on as without the view."""
 
@@ -7,20 +7,22 @@ from __future__ import annotations
 import asyncio
 import json
 import struct
-import subprocess
-import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
 import websockets
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 
-from auv_mission.supervisor import free_endpoint
+from auv_mission.run import run_mission
+from auv_mission.supervisor import Supervisor, free_endpoint
 
 pytestmark = pytest.mark.system
 
 ROOT = Path(__file__).resolve().parents[2]
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+HANG_S = 120.0
 
 
 async def poses(port: int, wanted: int, timeout_s: float) -> tuple[list[PoseInFrame], dict[str, str]]:
@@ -64,23 +66,35 @@ async def poses(port: int, wanted: int, timeout_s: float) -> tuple[list[PoseInFr
 
 
 def test_a_foxglove_client_sees_the_vehicle_fly_during_the_mission(tmp_path: Path) -> None:
-    endpoint = free_endpoint()
+    """``up --foxglove``'s live view: a client subscribed before the mission (its log says so)
+    receives the vehicle's poses as it flies, and the mission goes on as without the view."""
     port = int(free_endpoint().rsplit(":", 1)[1])
-    command = [
-        sys.executable,
-        "-m",
-        "auv_mission",
-        "run",
-        "--scenario",
-        str(ROOT / "scenarios" / "small.toml"),
-    ]
-    command += ["--out", str(tmp_path), "--quiet", "--endpoint", endpoint, "--foxglove", str(port)]
-    run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    supervisor = Supervisor(free_endpoint(), log_dir=tmp_path / "logs", foxglove_port=port)
+    got: list[tuple[list[PoseInFrame], dict[str, str]]] = []
     try:
-        seen, schemas = asyncio.run(poses(port, 5, 120.0))
+        supervisor.start()
+        supervisor.wait_ready(HANG_S)
+        client = threading.Thread(target=lambda: got.append(asyncio.run(poses(port, 5, HANG_S))))
+        client.start()
+        log = tmp_path / "logs" / "foxglove.log"
+        deadline = time.monotonic() + HANG_S  # only bounds a hang
+        while "subscribed to /vehicle/pose" not in (log.read_text() if log.is_file() else ""):
+            assert client.is_alive(), "the client ended before it subscribed"
+            assert time.monotonic() < deadline, "the client never subscribed"
+            time.sleep(0.05)
+        summary = run_mission(
+            ROOT / "scenarios" / "small.toml",
+            None,
+            tmp_path / "out",
+            supervisor.endpoint,
+            show_progress=False,
+        )
+        client.join(HANG_S)
     finally:
-        _out, err = run.communicate(timeout=300)
-    assert run.returncode == 0, err
+        supervisor.stop()
+    assert summary["success"]
+    assert got, "the client ended without an answer"
+    seen, schemas = got[0]
     assert schemas["/vehicle/pose"] == "foxglove.PoseInFrame"
     assert schemas["/map"] == "foxglove.Grid"  # the same schemas as export foxglove
     assert schemas["/map received"] == "yes"
@@ -89,5 +103,3 @@ def test_a_foxglove_client_sees_the_vehicle_fly_during_the_mission(tmp_path: Pat
         assert pose.frame_id == "map"
         assert 0.0 <= pose.pose.position.x <= 10_000.0
         assert 0.0 <= pose.pose.position.y <= 10_000.0
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["success"]
