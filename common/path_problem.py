@@ -41,6 +41,11 @@ default 25 m; the issue's 200 km square at 25 m would be 64 million)."""
 MAX_BOX_SIDE_M = 100_000.0
 """At most this wide and long a box (m): the returned path is sampled every 10 m or less, so its
 length (and the reply) grows with the box."""
+MAX_DEPTH_M = 11_000.0
+"""``bounds.z_m`` lies within this of the surface (m, either way): the ocean's deepest (a depth
+of 2^63 m once asked the path planner for a 685 PiB grid)."""
+MAX_SPEED_MPS = 50.0
+"""At most this fast a vehicle (m/s): far above any AUV; 1e300 made the kinematics overflow."""
 MAX_OBSTACLES = 100
 """At most this many obstacles (the grid planner tests every cell and move against each)."""
 MAX_VORTICES = 100
@@ -182,8 +187,14 @@ def path_problem_from_dict(data: object) -> PathProblem:
     start = np.array(root.vector("start", 3))
     goal = np.array(root.vector("goal", 3))
     speed = root.number("speed_mps", gt=0.0)
+    if speed > MAX_SPEED_MPS:
+        raise InputError(root.name("speed_mps"), speed, f"at most {MAX_SPEED_MPS:g} m/s")
     b = root.table("bounds")
     bounds = np.array([b.interval(k, (0.0, 0.0)) for k in ("x_m", "y_m", "z_m")])
+    if not np.all(np.abs(bounds[2]) <= MAX_DEPTH_M):
+        raise InputError(
+            b.name("z_m"), bounds[2].tolist(), f"at most {MAX_DEPTH_M:g} m from the surface, either way"
+        )
     b.done()
     for axis, (lo, hi) in zip(("x_m", "y_m"), bounds[:2], strict=True):
         if not hi > lo:

@@ -185,6 +185,16 @@ def test_the_limits_are_inclusive() -> None:
         ({"alternatives": MAX_ALTERNATIVES + 1}, "body.alternatives"),
         ({"config": {"population": MAX_FIREFLIES + 1}}, "body.config.population"),
         ({"config": {"polish_population": MAX_FIREFLIES + 1}}, "body.config.polish_population"),
+        # Found by the fuzzing: internal errors in the planner, now refused as they are read.
+        (
+            {"problem": {**BASE, "bounds": {**BASE["bounds"], "z_m": [0.0, 2.0**63]}}},
+            "body.problem.bounds.z_m",
+        ),
+        (
+            {"problem": {**BASE, "bounds": {**BASE["bounds"], "z_m": [-1e300, 100.0]}}},
+            "body.problem.bounds.z_m",
+        ),
+        ({"problem": {**BASE, "speed_mps": 1e300}}, "body.problem.speed_mps"),
     ],
 )
 def test_oversized_asks_are_refused_naming_the_field(
@@ -193,6 +203,7 @@ def test_oversized_asks_are_refused_naming_the_field(
     reply, planned, _ = refused({"problem": BASE, **body}, monkeypatch)
     assert reply.type == "error"
     assert reply.body["field"] == field
+    assert "at most" in reply.body["error"]
     assert planned == []
 
 
