@@ -179,16 +179,22 @@ def payloads(service: str, topic: str, count: int, seed: int) -> Iterator[bytes]
             yield unchecked(request_type, mutated(good, rng), 100.0, f"fuzz-{i}")
 
 
+ASK_S = 60.0
+"""How long one fuzzed payload may take to be answered (a valid one is a real plan)."""
+
+
 def ask(bus: Bus, key_expr: str, payload: bytes) -> tuple[Message, float]:
-    """The one reply to ``payload`` and how long it took (an empty answer is a failure)."""
+    """The one reply to ``payload`` and how long it took (no answer within :data:`ASK_S` is a
+    failure). Asked again only when the get came back empty before its timeout: right after a
+    (re)start nobody may serve yet; a slow answer is waited for, never asked twice."""
     started = time.monotonic()
-    for _ in range(20):  # right after a (re)start a get may come back empty: ask again
-        replies = [r for r in bus.session.get(key_expr, payload=payload, timeout=5.0) if r.ok is not None]
+    while (left := ASK_S - (time.monotonic() - started)) > 0.0:
+        replies = [r for r in bus.session.get(key_expr, payload=payload, timeout=left) if r.ok is not None]
         if replies:
             assert len(replies) == 1, f"{len(replies)} replies"
             return decode(replies[0].ok.payload.to_bytes()), time.monotonic() - started
         time.sleep(0.05)
-    raise AssertionError(f"no reply on {key_expr}")
+    raise AssertionError(f"no reply on {key_expr} within {ASK_S:g} s")
 
 
 @dataclass

@@ -631,7 +631,7 @@ class Bus:
             with self._idle:
                 self._in_flight += 1
             self._put_load()
-            arrived = time.monotonic()
+            arrived = deadlines.now_s()  # the clock the deadlines are read on
             work.put((query, deadlines.deadline_from(arrived, query.parameters.get(deadlines.PARAMETER))))
 
         def answer_in_turn() -> None:

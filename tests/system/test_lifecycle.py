@@ -20,6 +20,8 @@ from auv_mission.supervisor import free_endpoint
 
 pytestmark = pytest.mark.system  # real processes: `pytest -m "not system"` leaves these out
 
+HANG_S = 60.0
+"""Only bounds a hang: the waits are on conditions."""
 PROBLEM = {
     "nodes": [[0.0, 0.0, 0.0], [100.0, 0.0, 0.0]],
     "edges": [{"u": 0, "v": 1, "task": None}],
@@ -48,16 +50,20 @@ def test_a_service_serves_while_announced_and_undeclares_everything_when_stopped
     life = threading.Thread(target=lambda: result.append(route_planner.main(options, stop)))
     life.start()
     try:
-        router.wait_for({"route_planner"}, timeout_s=30.0)
+        router.wait_for({"route_planner"}, timeout_s=HANG_S)
         plan = key("auv1", "route_planner", "plan")
-        reply = router.query(plan, Message("route.request", {"problem": PROBLEM}), timeout_s=10.0)
+        reply = router.query(plan, Message("route.request", {"problem": PROBLEM}), timeout_s=HANG_S)
         assert reply.body["nodes"] == [0, 1]
     finally:
         stop.set()
-        life.join(timeout=15.0)
+        life.join(timeout=HANG_S)
     assert not life.is_alive()
     assert result == [0]
-    assert "route_planner" not in router.alive()
+    # Its token went before its session closed; the router drops it from its view a moment later.
+    deadline = time.monotonic() + HANG_S
+    while "route_planner" in router.alive():
+        assert time.monotonic() < deadline, "the service's token outlived it"
+        time.sleep(0.05)
     with pytest.raises(BusError):  # its queryable is gone with it
         router.query(plan, Message("route.request", {"problem": PROBLEM}), timeout_s=0.5)
 
