@@ -16,8 +16,9 @@ from typing import Any
 import numpy as np
 import pytest
 from mcap.exceptions import EndOfFile
-from mcap.reader import NonSeekingReader, make_reader
+from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
+from support import library_read
 
 from auv_mission.common.messages import Body, Message, encode, schema_json
 from auv_mission.common.validation import InputError
@@ -40,20 +41,6 @@ ATTACHMENTS = [
     ("scenario.toml", "application/toml", b"[vehicle]\nspeed_mps = 1.5\n"),
     ("blob", "x/y", b"\0\1"),
 ]
-
-
-def library_read(path: Path) -> tuple[list[tuple[str, bytes]], BaseException | None]:
-    """The messages the mcap library's own reader yields from ``path`` (topic, data), and what it
-    raised at the end (``None`` for a complete file). ``NonSeekingReader`` reads front to back;
-    ``make_reader`` on a file without footer raises before any message."""
-    found = []
-    with path.open("rb") as stream:
-        try:
-            for _, channel, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
-                found.append((channel.topic, bytes(message.data)))
-        except Exception as exc:  # at the cut of a file without footer
-            return found, exc
-    return found, None
 
 
 def ends_on_a_record(path: Path) -> bool:

@@ -13,11 +13,12 @@ import os
 import re
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 import pytest
+from support import until
 
 from auv_mission.common import bus as bus_module
 from auv_mission.common import deadlines
@@ -39,15 +40,6 @@ def client() -> Iterator[Bus]:
         Bus(BusOptions(connect=(endpoint,))) as bus,
     ):
         yield bus
-
-
-def until(condition: Callable[[], bool], what: str, timeout_s: float = HANG_S) -> None:
-    """Wait until ``condition()`` holds (``AssertionError`` naming ``what`` after ``timeout_s``)."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"not within {timeout_s:g} s: {what}")
-        time.sleep(0.02)
 
 
 @dataclass

@@ -17,7 +17,6 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -27,6 +26,7 @@ import msgspec
 import numpy as np
 import pytest
 from numpy.typing import NDArray
+from support import until
 
 from auv_mission.common.bus import QUERIES, Bus, BusOptions, key
 from auv_mission.common.currents import LambField
@@ -453,15 +453,6 @@ def test_a_request_built_as_the_vehicle_builds_it_round_trips_through_the_projec
 # -- the program on a bus ---------------------------------------------------------------------------------
 HANG_S = 60.0
 """Bounds a wait for a condition: only a hang takes this long."""
-
-
-def until(condition: Callable[[], bool], what: str, timeout_s: float = HANG_S) -> None:
-    """Wait until ``condition()`` holds (``AssertionError`` naming ``what`` after ``timeout_s``)."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"not within {timeout_s:g} s: {what}")
-        time.sleep(0.05)
 
 
 @pytest.mark.system

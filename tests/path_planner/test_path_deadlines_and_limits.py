@@ -13,11 +13,11 @@ import copy
 import time
 import tracemalloc
 import zlib
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pytest
+from support import DEADLINE_S, on_clock
 from test_path_service import BASE as OPEN_WATER
 from test_path_service import BUS, KEY
 
@@ -49,34 +49,6 @@ HUGE: dict[str, Any] = {  # the issue's case: 200 km x 200 km at the default 25 
     "goal": [190_000.0, 190_000.0, 20.0],
     "bounds": {"x_m": [0.0, 200_000.0], "y_m": [0.0, 200_000.0], "z_m": [0.0, 100.0]},
 }
-DEADLINE_S = 1.0
-"""The deadline in these tests, on :class:`CheckClock`."""
-
-
-@dataclass
-class CheckClock:
-    """The deadlines' clock in these tests: it reads 0 s (before :data:`DEADLINE_S`) until its
-    ``passes_at``-th reading and 2 s (after it) from then on; with ``passes_at`` ``None`` the
-    deadline never passes. ``reads`` counts the readings."""
-
-    passes_at: int | None = None
-    reads: int = 0
-
-    def __call__(self) -> float:
-        self.reads += 1
-        return 2.0 if self.passed else 0.0
-
-    @property
-    def passed(self) -> bool:
-        """Whether the deadline has passed on this clock (at its last reading)."""
-        return self.passes_at is not None and self.reads >= self.passes_at
-
-
-def on_clock(monkeypatch: pytest.MonkeyPatch, passes_at: int | None) -> CheckClock:
-    """Put every deadline check on a :class:`CheckClock` for this test."""
-    clock = CheckClock(passes_at)
-    monkeypatch.setattr(deadlines, "now_s", clock)
-    return clock
 
 
 def planner_calls(monkeypatch: pytest.MonkeyPatch) -> list[str]:

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 from conftest import random_problem
+from support import DEADLINE_S, CheckClock, on_clock
 
 from auv_mission.common import deadlines
 from auv_mission.common.bus import Bus
@@ -33,34 +34,6 @@ from auv_mission.services.route_planner.service import handlers
 BUS = Bus(session=object())  # answer() needs no session: nothing is opened
 KEY = "auv/auv1/route_planner/plan"
 BIG = random_problem(5, nodes=300, extra_edges=900, tasks=60)  # DE needs 54 generations, > 10
-DEADLINE_S = 1.0
-"""The deadline in these tests, on :class:`CheckClock`."""
-
-
-@dataclass
-class CheckClock:
-    """The deadlines' clock in these tests: it reads 0 s (before :data:`DEADLINE_S`) until its
-    ``passes_at``-th reading and 2 s (after it) from then on; with ``passes_at`` ``None`` the
-    deadline never passes. ``reads`` counts the readings."""
-
-    passes_at: int | None = None
-    reads: int = 0
-
-    def __call__(self) -> float:
-        self.reads += 1
-        return 2.0 if self.passed else 0.0
-
-    @property
-    def passed(self) -> bool:
-        """Whether the deadline has passed on this clock (at its last reading)."""
-        return self.passes_at is not None and self.reads >= self.passes_at
-
-
-def on_clock(monkeypatch: pytest.MonkeyPatch, passes_at: int | None) -> CheckClock:
-    """Put every deadline check on a :class:`CheckClock` for this test."""
-    clock = CheckClock(passes_at)
-    monkeypatch.setattr(deadlines, "now_s", clock)
-    return clock
 
 
 @dataclass

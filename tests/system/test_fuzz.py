@@ -17,11 +17,12 @@ from __future__ import annotations
 import threading
 import time
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support import until
 
 from auv_mission.common.bus import QUERIES, SERVICES, Bus, BusOptions, key
 from auv_mission.common.messages import Message, decode, encode
@@ -37,15 +38,6 @@ VEHICLE = "fuzz"
 PER_QUERYABLE = 1000
 HANG_S = 60.0
 """Bounds a wait for a condition: only a hang takes this long."""
-
-
-def until(condition: Callable[[], bool], what: str, timeout_s: float = HANG_S) -> None:
-    """Wait until ``condition()`` holds (``AssertionError`` naming ``what`` after ``timeout_s``)."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"not within {timeout_s:g} s: {what}")
-        time.sleep(0.2)
 
 
 @pytest.fixture(scope="module")

@@ -11,11 +11,11 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
+from support import until
 
 from auv_mission.common.bus import Bus, BusOptions, key
 from auv_mission.common.messages import Message
@@ -159,14 +159,6 @@ def holding(bus: Bus, instance: str) -> bool:
     return any(s.in_flight for s in bus.statuses() if s.instance == instance)
 
 
-def wait_until(condition: Callable[[], bool], what: str, timeout_s: float = 120.0) -> None:
-    """Poll ``condition``; the timeout only bounds a hang."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, what
-        time.sleep(0.1)
-
-
 def test_a_link_between_routers_cut_and_restored_mid_study_loses_no_mission(tmp_path: Path) -> None:
     """Machine B (its router and a path planner replica) is cut off from machine A in the middle
     of a study through A's services, then linked again: the queries go to A's replica within
@@ -209,12 +201,12 @@ def test_a_link_between_routers_cut_and_restored_mid_study_loses_no_mission(tmp_
             )
             studying.start()
             # Cut while B's replica works on a request: its answer cannot come back that way.
-            wait_until(lambda: requests_of(client, b) >= 1 and holding(client, b), "B's replica never served")
+            until(lambda: requests_of(client, b) >= 1 and holding(client, b), "B's replica never served")
             link.cut()
-            wait_until(lambda: f"path_planner/{b}" not in client.instances(), "A still sees B's replica")
+            until(lambda: f"path_planner/{b}" not in client.instances(), "A still sees B's replica")
             time.sleep(3.0)  # the cut itself: A's services plan alone meanwhile
             link.restore()
-            wait_until(lambda: f"path_planner/{b}" in client.instances(), "B's replica did not come back")
+            until(lambda: f"path_planner/{b}" in client.instances(), "B's replica did not come back")
             studying.join(600.0)
             served = requests_of(client, b)
             for i in range(6):  # ties go in turn: B's replica gets some of these

@@ -20,15 +20,15 @@ import json
 import queue
 import subprocess
 import sys
-import time
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import pytest
 import zenoh
+from support import until
 
 from auv_mission import security
 from auv_mission.common.bus import QUERIES, SERVICES, Bus, BusError, BusOptions, key
@@ -109,15 +109,6 @@ def secured(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Secured]:
         subprocess.run(
             [*AUV_MISSION, "down", "--security", folder], check=True, timeout=60, capture_output=True
         )
-
-
-def until(condition: Callable[[], bool], what: str, timeout_s: float = HANG_S) -> None:
-    """Wait until ``condition()`` holds (``AssertionError`` naming ``what`` after ``timeout_s``)."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"not within {timeout_s:g} s: {what}")
-        time.sleep(0.1)
 
 
 def flushed(*buses: Bus) -> None:

@@ -16,7 +16,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -25,8 +24,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-from mcap.reader import NonSeekingReader
 from mcap.stream_reader import StreamReader
+from support import library_read, until
 
 from auv_mission.common.bus import Bus, BusOptions, key
 from auv_mission.common.messages import Message, decode
@@ -45,15 +44,6 @@ EVENTS = key("auv1", "recorder", "events")
 MARKS = "auv/auv1/test/mark"
 """The test's own payloads (incompressible, 16 KiB: more than a filesystem page), to know what
 reached the file when, and to make the recorder write at once."""
-
-
-def wait_until(condition: Callable[[], Any], what: str) -> Any:
-    """Poll ``condition`` until it is truthy; its value."""
-    deadline = time.monotonic() + HANG_S
-    while not (found := condition()):
-        assert time.monotonic() < deadline, f"no {what} within {HANG_S:g} s"
-        time.sleep(0.02)
-    return found
 
 
 @contextlib.contextmanager
@@ -100,18 +90,6 @@ def ends_on_a_record(path: Path) -> bool:
         except Exception:  # the cut
             pass
     return end == path.stat().st_size
-
-
-def library_read(path: Path) -> tuple[list[tuple[str, bytes]], BaseException | None]:
-    """What the mcap library's own reader yields (topic, data), and what it raised at the end."""
-    found = []
-    with path.open("rb") as stream:
-        try:
-            for _, channel, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
-                found.append((channel.topic, bytes(message.data)))
-        except Exception as exc:  # at the cut of a file without footer
-            return found, exc
-    return found, None
 
 
 def pairs(recording: Recording) -> list[tuple[str, bytes]]:
@@ -203,7 +181,7 @@ class Mission:
     def wait_alive(self) -> None:
         assert self.recorder is not None
         name = f"-{self.recorder.pid}"
-        wait_until(lambda: any(n.endswith(name) for n in self.bus.instances()), "live recorder")
+        until(lambda: any(n.endswith(name) for n in self.bus.instances()), "live recorder")
 
     def start_run(self) -> None:
         argv = [*AUV_MISSION, "run", "--endpoint", self.supervisor.endpoint, "--scenario", str(SMALL)]
@@ -290,7 +268,7 @@ def test_a_full_disk_mid_mission_holds_the_recording_until_space_is_back(
         m.start_recorder()
         m.start_run()
         before = m.mark()
-        wait_until(lambda: m.in_file(before), "mark written")
+        until(lambda: m.in_file(before), "mark written")
         fill(disk / "filler")
         during = m.mark()
         fault = m.event(FAULT)
@@ -364,7 +342,7 @@ def test_a_file_deleted_mid_mission_is_written_again(
     m.start_recorder()
     m.start_run()
     before = m.mark()
-    wait_until(lambda: m.in_file(before), "mark written")
+    until(lambda: m.in_file(before), "mark written")
     written = len(read_recording(m.out).messages)
     m.out.unlink()
     fault = m.event(FAULT)
@@ -398,7 +376,7 @@ def test_kill_9_mid_mission_leaves_a_file_read_to_its_last_flushed_chunk(
     m.start_recorder()
     m.start_run()
     before = m.mark()
-    wait_until(lambda: m.in_file(before), "mark written")
+    until(lambda: m.in_file(before), "mark written")
     m.mark()  # most likely in the chunk under way
     assert m.recorder is not None
     os.kill(m.recorder.pid, signal.SIGKILL)

@@ -5,11 +5,10 @@ their own)."""
 from __future__ import annotations
 
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from support import until
 
 from auv_mission.supervisor import (
     RESTART_FIRST_S,
@@ -28,15 +27,6 @@ CHATTY = [
     "-c",
     "import time\nwhile True:\n    print('x' * 1000, flush=True)\n    time.sleep(0.001)",
 ]
-HANG_S = 120.0
-"""Only bounds a hang: the waits are on conditions."""
-
-
-def wait_until(condition: Callable[[], bool], what: str) -> None:
-    deadline = time.monotonic() + HANG_S
-    while not condition():
-        assert time.monotonic() < deadline, what
-        time.sleep(0.05)
 
 
 def test_backoff_doubles_while_a_child_keeps_crashing_and_starts_again_after_a_stable_run() -> None:
@@ -59,7 +49,7 @@ def test_a_crashing_child_is_restarted_ever_later_and_its_output_is_logged(
     )
     try:
         supervisor.start()
-        wait_until(lambda: len(exits) >= 3, "three crashes")
+        until(lambda: len(exits) >= 3, "three crashes")
     finally:
         supervisor.stop()
     child = supervisor.child("world")
@@ -92,8 +82,8 @@ def test_a_log_that_grows_is_rotated_and_the_child_writes_on(tmp_path: Path) -> 
     log = tmp_path / "world.log"
     try:
         supervisor.start()
-        wait_until(lambda: log.with_name("world.log.3").exists(), "three rotations")
-        wait_until(lambda: log.stat().st_size > 0, "the child writing on into the emptied log")
+        until(lambda: log.with_name("world.log.3").exists(), "three rotations")
+        until(lambda: log.stat().st_size > 0, "the child writing on into the emptied log")
     finally:
         supervisor.stop()
     assert supervisor.child("world").restarts == 0  # the same process wrote on
