@@ -57,7 +57,7 @@ RESTART_FIRST_S = 0.5
 RESTART_MAX_S = 30.0
 STABLE_S = 30.0
 """A child that ran this long before it exited is restarted after :data:`RESTART_FIRST_S` again."""
-RECORDER_RESTART_FIRST_S = 0.05
+QUICK_RESTART_FIRST_S = 0.05
 """The first back-off of the recorder and the router: what passes on the bus while the recorder
 is down is lost to the recording (the services' queries wait out a planner's restart; nothing
 waits for the recorder), and while the router is down nothing moves at all."""
@@ -378,7 +378,7 @@ class Supervisor:
         router = Child(
             "router", router_command(self.listen or (self.endpoint,), self.security), log_dir / "router.log"
         )
-        router.backoff = Backoff(first_s=RECORDER_RESTART_FIRST_S)
+        router.backoff = Backoff(first_s=QUICK_RESTART_FIRST_S)
         router.start()
         self.children.append(router)
         # A client of its own router, which it watches for its children's tokens: it waits for
@@ -414,7 +414,7 @@ class Supervisor:
                 child = Child(child_name, child_command, log_dir / f"{child_name}.log")
                 child.replaced = name in self.commands
                 if name == "recorder":
-                    child.backoff = Backoff(first_s=RECORDER_RESTART_FIRST_S)
+                    child.backoff = Backoff(first_s=QUICK_RESTART_FIRST_S)
                 child.start()
                 self.children.append(child)
         self._write_state()
