@@ -67,6 +67,15 @@ def versions() -> dict[str, str]:
     return out
 
 
+PIECE_BYTES = 256 * 2**20
+"""A recording goes on in a new piece once its file holds this much (``serve recorder
+--piece-mb``): the MCAP writer keeps an index entry per chunk for the file's summary, so its
+memory grows with the file (38 MB over the 30,000 chunks of two hours of a busy bus:
+benchmarks/soak.py); finishing the piece writes its summary and frees them."""
+PIECE_CHECK_S = 1.0
+"""How often the recorder looks at its file's size."""
+
+
 def main(
     options: BusOptions,
     stop: threading.Event,
@@ -75,6 +84,7 @@ def main(
     seed: int | None = None,
     mission: str = "",
     only_vehicle: bool = False,
+    piece_bytes: int = PIECE_BYTES,
 ) -> int:
     """Record ``auv/**`` (with ``only_vehicle``: ``auv/<options.vehicle>/**``, one mission among
     several on the bus) into ``out`` until ``stop`` is set: the file is opened first and finished
@@ -85,34 +95,51 @@ def main(
     ``out`` with ``.N`` before its suffix, and leaves what its predecessor recorded as it is:
     :func:`auv_mission.recording.read_recording` joins the pieces. Nor does any recorder write over
     a piece that holds something (one started again by compose, or by hand): it takes the next.
+    A piece that holds ``piece_bytes`` is finished and the recording goes on in the next one.
     """
     restarts = os.environ.get(RESTARTS_ENV, "0")
-    piece = int(restarts) if restarts.isdigit() else 0
-    while (taken := piece_path(out, piece)).is_file() and taken.stat().st_size > 0:
-        piece += 1  # never over what is recorded: a recorder restarted by compose writes on
-    out = piece_path(out, piece)
+    piece = _free_piece(out, int(restarts) if restarts.isdigit() else 0)
     early = _Early()
     bus = Bus(options)
     report = Reporter(bus, key(options.vehicle, "recorder", "events"), mission)
+    recorder: McapRecorder | None = None
     try:
         # Subscribed before anything else is done (the commit, the file): a recorder started again
         # after a crash loses only what passed while it started (tests/system/test_faults.py).
         keys = f"{PREFIX}/{options.vehicle}/**" if only_vehicle else f"{PREFIX}/**"
         record = bus.subscribe(keys, early.write)
         bus.on_outage(report.outage)
-        with _opened(out, options, scenario_file, seed, mission, piece, report) as recorder:
-            early.to(recorder)
-            try:
-                with bus.announce("recorder"):
-                    stop.wait()
-            finally:
-                record.undeclare()
-                report.bus = None  # what close() reports goes to stderr alone
-                bus.close()  # before the file is finished: no message arrives after it
+        recorder = _opened(piece_path(out, piece), options, scenario_file, seed, mission, piece, report)
+        early.to(recorder)
+        try:
+            with bus.announce("recorder"):
+                while not stop.wait(PIECE_CHECK_S):
+                    if recorder.file_bytes >= piece_bytes:
+                        piece = _free_piece(out, piece + 1)
+                        full = recorder
+                        recorder = _opened(
+                            piece_path(out, piece), options, scenario_file, seed, mission, piece, report
+                        )
+                        early.to(recorder)  # from now on into the new piece; the full one is finished
+                        full.close()
+        finally:
+            record.undeclare()
+            report.bus = None  # what close() reports goes to stderr alone
+            bus.close()  # before the file is finished: no message arrives after it
     finally:
         report.bus = None
         bus.close()
+        if recorder is not None:
+            recorder.close()
     return 0
+
+
+def _free_piece(out: Path, piece: int) -> int:
+    """The first piece from ``piece`` on that holds nothing (never over what is recorded: a
+    recorder restarted by compose writes on)."""
+    while (taken := piece_path(out, piece)).is_file() and taken.stat().st_size > 0:
+        piece += 1
+    return piece
 
 
 class Reporter:
@@ -148,7 +175,9 @@ class Reporter:
 
 
 class _Early:
-    """What arrives before the file is open is kept, and written first once it is (in order)."""
+    """What arrives before the file is open is kept, and written first once it is (in order);
+    :meth:`to` a new piece's recorder, every message after it goes there (none to the old one,
+    which may then be finished)."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
@@ -161,7 +190,7 @@ class _Early:
             if self._recorder is None:
                 self._held.append((key_expr, payload, now_ns))
                 return
-        self._recorder.write(key_expr, payload, now_ns)
+            self._recorder.write(key_expr, payload, now_ns)
 
     def to(self, recorder: McapRecorder) -> None:
         with self._lock:

@@ -46,7 +46,8 @@ from mcap.records import Message as McapMessage
 from mcap.stream_reader import StreamReader
 
 from auv_mission.common.bus import Bus, BusOptions
-from auv_mission.recording import read_recording
+from auv_mission.common.messages import MessageError, decode
+from auv_mission.recording import pieces_of, read_recording
 from auv_mission.supervisor import free_endpoint, read_pid_file
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -159,19 +160,32 @@ def kill(victim: str, endpoint: str) -> int | None:
 
 
 def _records(path: Path) -> Any:
-    """Every message record of an MCAP file, with its channel's topic, as far as it reads."""
-    channels: dict[int, str] = {}
-    with path.open("rb") as stream:
-        try:
-            for record in StreamReader(stream).records:
-                if isinstance(record, Channel):
-                    channels[record.id] = record.topic
-                elif isinstance(record, McapMessage):
-                    yield record.log_time, channels.get(record.channel_id, ""), bytes(record.data)
-                elif isinstance(record, Schema):
-                    continue
-        except Exception:  # a file cut short: what came before counts
-            return
+    """Every message record of a recording (each of its pieces), with its channel's topic, as
+    far as it reads; streamed, not held (the reference holds a million messages)."""
+    for piece in pieces_of(path):
+        channels: dict[int, str] = {}
+        with piece.open("rb") as stream:
+            try:
+                for record in StreamReader(stream).records:
+                    if isinstance(record, Channel):
+                        channels[record.id] = record.topic
+                    elif isinstance(record, McapMessage):
+                        yield record.log_time, channels.get(record.channel_id, ""), bytes(record.data)
+                    elif isinstance(record, Schema):
+                        continue
+            except Exception:  # a piece cut short: what came before counts
+                continue
+
+
+def _the_references_own(topic: str, data: bytes) -> bool:
+    """An event of the reference recorder itself (it has no ``--mission``): about the reference,
+    not any mission, so no mission's recording need hold it."""
+    if not topic.endswith("/recorder/events"):
+        return False
+    try:
+        return bool(decode(data).body.get("mission") == "")
+    except MessageError:
+        return False
 
 
 def messages_lost(flown: list[Flown], reference: Path) -> tuple[int, int, int]:
@@ -202,7 +216,7 @@ def messages_lost(flown: list[Flown], reference: Path) -> tuple[int, int, int]:
         if k < 0 or log_time > windows[k][1]:
             continue
         index = windows[k][2]
-        if not topic.startswith(vehicles[index]):
+        if not topic.startswith(vehicles[index]) or _the_references_own(topic, data):
             continue
         digest = hash((topic, data))
         in_reference += 1

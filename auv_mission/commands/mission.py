@@ -72,6 +72,12 @@ def register(commands: Any) -> None:
     serve.add_argument("--scenario", type=Path, help="recorder: the scenario file to attach")
     serve.add_argument("--seed", type=int, help="recorder: the seed to note")
     serve.add_argument("--mission", default="", help="recorder: the mission id to note")
+    serve.add_argument(
+        "--piece-mb",
+        type=float,
+        default=256.0,
+        help="recorder: go on in a new piece (FILE.1.mcap, ...) once a file holds this many MB (256)",
+    )
     serve.add_argument("--port", type=int, default=8765, help="foxglove: the WebSocket port (default 8765)")
     serve.add_argument("--host", default="127.0.0.1", help="foxglove: the address to listen on (127.0.0.1)")
     serve.add_argument(
@@ -296,6 +302,8 @@ def _serve_options(args: argparse.Namespace) -> BusOptions:
         )
     if args.name == "recorder" and args.out is None:
         raise InputError("--out", None, "the recorder needs the MCAP file to write")
+    if args.name == "recorder" and not args.piece_mb > 0:
+        raise InputError("--piece-mb", args.piece_mb, "must be > 0")
     return options
 
 
@@ -323,7 +331,14 @@ def cmd_serve(args: argparse.Namespace) -> int:
             from auv_mission import recorder
 
             return recorder.main(
-                options, stop, args.out, args.scenario, args.seed, args.mission, args.only_vehicle
+                options,
+                stop,
+                args.out,
+                args.scenario,
+                args.seed,
+                args.mission,
+                args.only_vehicle,
+                int(args.piece_mb * 2**20),
             )
         if args.name == "world":
             from auv_mission.services.world.service import main

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import queue
+import random
 import signal
 import subprocess
 import sys
@@ -17,6 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from mcap.reader import make_reader
+from support import until
 
 from auv_mission import replay
 from auv_mission.common.bus import SERVICES, Bus, BusOptions, key
@@ -389,4 +392,42 @@ def test_a_recorder_started_again_by_someone_else_writes_on_beside_what_was_reco
     assert [m.payload for m in read_recording(out).messages if m.key == "auv/auv1/test/mark"] == [
         b"first",
         b"second",
+    ]
+
+
+def test_a_long_recording_goes_on_in_pieces_each_finished_and_nothing_lost(tmp_path: Path) -> None:
+    """Before: one file for as long as the recorder ran, the writer's index for its summary
+    growing with it (the soak's reference recorder: +10 % of memory in its second hour). Past
+    ``--piece-mb`` a piece is finished (summary, footer: the mcap library's ``make_reader`` reads
+    it) and the recording goes on in the next; ``read_recording`` joins them, nothing lost."""
+    endpoint = free_endpoint()
+    out = tmp_path / "long.mcap"
+    batches = [
+        [random.Random(b * 100 + n).randbytes(2000) for n in range(60)] for b in range(4)
+    ]  # 120 kB each
+    router = Bus(BusOptions(mode="router", connect=(), listen=(endpoint,)))
+    with router, Bus(BusOptions(connect=(endpoint,))) as bus:
+        argv = ["--out", str(out), "--piece-mb", "0.1"]
+        recorder = Child("recorder", serve_command("recorder", endpoint, argv), tmp_path / "r.log")
+        recorder.start()
+        try:
+            wait_for_children(bus, [recorder], 60.0)
+            assert bus.subscribed("auv/auv1/test/mark", 60.0)
+            for b, batch in enumerate(batches):
+                for payload in batch:
+                    bus.publish_bytes("auv/auv1/test/mark", payload)
+                # More than a piece's worth: the recorder goes on in a new piece (it looks every second).
+                begun = b + 2
+                until(lambda: len(pieces_of(out)) >= begun, f"piece {begun - 1} begun", 60.0)  # noqa: B023
+        finally:
+            recorder.stop()
+    pieces = pieces_of(out)
+    assert len(pieces) == len(batches) + 1, [p.name for p in pieces]
+    for piece in pieces:
+        with piece.open("rb") as stream:
+            assert make_reader(stream).get_summary() is not None  # finished: a summary and a footer
+    recording = read_recording(out)
+    assert recording.complete
+    assert [m.payload for m in recording.messages if m.key == "auv/auv1/test/mark"] == [
+        p for batch in batches for p in batch
     ]
